@@ -25,17 +25,6 @@ fn convert(input: &Path, out: &Path, extra: &[&str]) -> Run {
     r
 }
 
-/// Fails with one line on stderr that names `file` and contains every one of `words`.
-fn fails(r: &Run, file: &str, words: &[&str]) {
-    assert_ne!(r.status, 0, "should fail: {}", r.stdout);
-    let lines: Vec<&str> = r.stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert_eq!(lines.len(), 1, "one line: {}", r.stderr);
-    assert!(lines[0].contains(file), "names {file}: {}", lines[0]);
-    for w in words {
-        assert!(lines[0].contains(w), "mentions {w:?}: {}", lines[0]);
-    }
-}
-
 fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().unwrap()
 }

@@ -29,6 +29,17 @@ pub struct Run {
 }
 
 /// Runs `bin` (a test's `env!("CARGO_BIN_EXE_armcomfort")`) with `args`.
+/// Fails with one line on stderr that names `file` and contains every one of `words`.
+pub fn fails(r: &Run, file: &str, words: &[&str]) {
+    assert_ne!(r.status, 0, "should fail: {}", r.stdout);
+    let lines: Vec<&str> = r.stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one line: {}", r.stderr);
+    assert!(lines[0].contains(file), "names {file}: {}", lines[0]);
+    for w in words {
+        assert!(lines[0].contains(w), "mentions {w:?}: {}", lines[0]);
+    }
+}
+
 pub fn run_bin(bin: &str, args: &[&str]) -> Run {
     let out: Output = Command::new(bin)
         .args(args)

@@ -41,6 +41,8 @@ enum Command {
     View(ViewArgs),
     /// Predicted elbow and wrist against the measured ones (the paper's Table 1), per objective.
     Evaluate(EvaluateArgs),
+    /// Plot a converted file's joint angles, torques, comfort, dcl* and landmarks (HTML or SVG).
+    Report(ReportArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq)]
@@ -59,26 +61,13 @@ struct EvaluateArgs {
     #[arg(long, value_enum, default_value = "all")]
     objective: EvalObjective,
     /// Print JSON instead of the table.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "markdown")]
     json: bool,
+    /// Print Markdown tables (as in README.md).
     #[arg(long)]
-    map: Option<String>,
-    #[arg(long, value_enum, default_value = "right")]
-    side: SideArg,
-    #[arg(long)]
-    subject: Option<PathBuf>,
-    #[arg(long)]
-    no_thorax: bool,
-    /// Track the hand's orientation too (the 6-D task) from the first three hand_frame markers
-    /// (experimental: trades some hand position for orientation).
-    #[arg(long)]
-    hand_orientation: bool,
-    #[arg(long, default_value_t = 6.0)]
-    cutoff: f64,
-    #[arg(long)]
-    no_filter: bool,
-    #[arg(long, default_value = "+Z", allow_hyphen_values = true)]
-    up: String,
+    markdown: bool,
+    #[command(flatten)]
+    setup: SetupArgs,
 }
 
 #[derive(clap::Args)]
@@ -158,16 +147,10 @@ enum SideArg {
     Left,
 }
 
-#[derive(clap::Args)]
-struct ConvertArgs {
-    /// One or more MCAP files with an armcomfort.MarkerFrame channel.
-    #[arg(required = true)]
-    inputs: Vec<PathBuf>,
-    /// Output file, or an existing directory (required for several inputs).
-    #[arg(short, long)]
-    output: PathBuf,
-    #[arg(long, value_enum, default_value = "comfort")]
-    objective: ObjectiveArg,
+/// How a recording is set up for the solver: shared by convert and evaluate, so that evaluate
+/// measures exactly what convert would write.
+#[derive(clap::Args, Clone)]
+struct SetupArgs {
     /// Landmark map, e.g. shoulder=ACRO_tip,elbow=EPICl,wrist=STYLr+STYLu,hand=INDEX+LASTC
     #[arg(long)]
     map: Option<String>,
@@ -203,10 +186,10 @@ struct ConvertArgs {
     /// Keep the lab's axes for the chain instead of following a thorax frame.
     #[arg(long)]
     no_thorax: bool,
-    /// Track the hand's orientation too (the 6-D task) from the first three hand_frame markers
-    /// (experimental: trades some hand position for orientation).
+    /// Track the hand position only (the 3-D task), even when 3+ hand_frame markers give the
+    /// hand's orientation (by default their orientation is tracked after the position).
     #[arg(long)]
-    hand_orientation: bool,
+    no_hand_orientation: bool,
     /// The marker channel's topic, when the input has several.
     #[arg(long)]
     channel: Option<String>,
@@ -219,6 +202,20 @@ struct ConvertArgs {
     /// Newton refinements per frame.
     #[arg(long)]
     iterations: Option<usize>,
+}
+
+#[derive(clap::Args)]
+struct ConvertArgs {
+    /// One or more MCAP files with an armcomfort.MarkerFrame channel.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Output file, or an existing directory (required for several inputs).
+    #[arg(short, long)]
+    output: PathBuf,
+    #[arg(long, value_enum, default_value = "comfort")]
+    objective: ObjectiveArg,
+    #[command(flatten)]
+    setup: SetupArgs,
     /// Skip corrupted chunks with a warning instead of failing.
     #[arg(long)]
     skip_corrupt_chunks: bool,
@@ -260,6 +257,7 @@ fn main() -> ExitCode {
         Command::Model(a) => run_model(a),
         Command::View(a) => run_view(a),
         Command::Evaluate(a) => run_evaluate(a),
+        Command::Report(a) => run_report(a),
     };
     match result {
         Ok(code) => code,
@@ -323,16 +321,16 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
         ObjectiveArg::MinNorm => Objective::MinNorm,
     };
     let mut settings = Settings::for_objective(objective);
-    if let Some(x) = a.alpha {
+    if let Some(x) = a.setup.alpha {
         settings.alpha = x;
     }
-    if let Some(x) = a.damping {
+    if let Some(x) = a.setup.damping {
         settings.damping = x;
     }
-    if let Some(x) = a.iterations {
+    if let Some(x) = a.setup.iterations {
         settings.iterations = x;
     }
-    let (subject, subject_source) = match &a.subject {
+    let (subject, subject_source) = match &a.setup.subject {
         Some(p) => (
             Subject::from_toml(&read(p, "subject")?, &p.display().to_string())?,
             p.display().to_string(),
@@ -342,11 +340,14 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
             "defaults (male, 75 kg, 1.75 m)".to_string(),
         ),
     };
-    let profile_path = a.strength.clone().or_else(|| {
-        subject.strength_profile.as_ref().map(|s| match &a.subject {
-            Some(sp) => sp.parent().unwrap_or(Path::new(".")).join(s),
-            None => PathBuf::from(s),
-        })
+    let profile_path = a.setup.strength.clone().or_else(|| {
+        subject
+            .strength_profile
+            .as_ref()
+            .map(|s| match &a.setup.subject {
+                Some(sp) => sp.parent().unwrap_or(Path::new(".")).join(s),
+                None => PathBuf::from(s),
+            })
     });
     let (profile, profile_source) = match &profile_path {
         Some(p) => (
@@ -358,15 +359,15 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
             "built in (gymnast-quadratic)".to_string(),
         ),
     };
-    let spec = match &a.model {
-        Some(_) => Some(load_spec(&a.model, a.side)?),
+    let spec = match &a.setup.model {
+        Some(_) => Some(load_spec(&a.setup.model, a.setup.side)?),
         None => None,
     };
-    let side = match a.side {
+    let side = match a.setup.side {
         SideArg::Right => Side::Right,
         SideArg::Left => Side::Left,
     };
-    let map = match (&a.map, &a.preset) {
+    let map = match (&a.setup.map, &a.setup.preset) {
         (Some(m), _) => Some(LandmarkMap::parse(m).map_err(|e| anyhow::anyhow!("--map: {e}"))?),
         (None, Some(p)) => Some(
             Preset::parse(p)
@@ -380,15 +381,18 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
     {
         bail!("--viz-rate {r} must be a positive rate in Hz");
     }
-    if !(a.max_gap.is_finite() && a.max_gap >= 0.0) {
+    if !(a.setup.max_gap.is_finite() && a.setup.max_gap >= 0.0) {
         bail!(
             "--max-gap {} must be a non-negative number of seconds",
-            a.max_gap
+            a.setup.max_gap
         );
     }
-    let cutoff_ok = a.cutoff.is_finite() && a.cutoff > 0.0;
-    if !a.no_filter && !cutoff_ok {
-        bail!("--cutoff {} must be a positive frequency in Hz", a.cutoff);
+    let cutoff_ok = a.setup.cutoff.is_finite() && a.setup.cutoff > 0.0;
+    if !a.setup.no_filter && !cutoff_ok {
+        bail!(
+            "--cutoff {} must be a positive frequency in Hz",
+            a.setup.cutoff
+        );
     }
     Ok(ConvertOptions {
         map,
@@ -398,18 +402,23 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
             profile,
             spec,
             settings,
-            max_gap_s: a.max_gap,
-            cutoff_hz: if a.no_filter { None } else { Some(a.cutoff) },
-            up: axis(&a.up, "--up")?,
+            max_gap_s: a.setup.max_gap,
+            cutoff_hz: if a.setup.no_filter {
+                None
+            } else {
+                Some(a.setup.cutoff)
+            },
+            up: axis(&a.setup.up, "--up")?,
             forward: a
+                .setup
                 .forward
                 .as_deref()
                 .map(|f| axis(f, "--forward"))
                 .transpose()?,
-            thorax: !a.no_thorax,
-            hand_orientation: a.hand_orientation,
+            thorax: !a.setup.no_thorax,
+            hand_orientation: !a.setup.no_hand_orientation,
         },
-        channel: a.channel.clone(),
+        channel: a.setup.channel.clone(),
         write: WriteOptions {
             compression: a.compression.get(),
             force: a.force,
@@ -446,10 +455,20 @@ fn print_summary(s: &ConvertSummary) {
     let lengths: Vec<String> = s
         .lengths
         .iter()
-        .map(|(n, l, src)| format!("{n} {:.1} mm ({src})", l * 1e3))
+        .map(|l| match l.measured {
+            Some(m) if l.source.starts_with("measured") => format!(
+                "{} {:.1} mm (median of {} frames, IQR {:.1} mm)",
+                l.segment,
+                l.length * 1e3,
+                m.frames,
+                m.iqr * 1e3
+            ),
+            _ => format!("{} {:.1} mm ({})", l.segment, l.length * 1e3, l.source),
+        })
         .collect();
     println!("  segments: {}", lengths.join(", "));
     println!("  landmarks: {}", s.map);
+    println!("  task: {}", s.task);
     match peak_memory_mb() {
         Some(mb) => println!("  time taken {:.2} s, peak memory {mb:.1} MB", s.elapsed_s),
         None => println!("  time taken {:.2} s", s.elapsed_s),
@@ -711,23 +730,7 @@ fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
         inputs: a.inputs.clone(),
         output: PathBuf::new(),
         objective: ObjectiveArg::Comfort,
-        map: a.map.clone(),
-        preset: None,
-        side: a.side,
-        subject: a.subject.clone(),
-        strength: None,
-        model: None,
-        max_gap: 0.1,
-        cutoff: a.cutoff,
-        no_filter: a.no_filter,
-        up: a.up.clone(),
-        forward: None,
-        no_thorax: a.no_thorax,
-        hand_orientation: a.hand_orientation,
-        channel: None,
-        alpha: None,
-        damping: None,
-        iterations: None,
+        setup: a.setup.clone(),
         skip_corrupt_chunks: false,
         compression: CompressionArg::Lz4,
         force: false,
@@ -743,17 +746,57 @@ fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
         EvalObjective::MinTorque => vec![Objective::MinTorque],
         EvalObjective::MinNorm => vec![Objective::MinNorm],
     };
+    use armcomfort_pipeline::evaluate::{
+        evaluate_file, format_markdown, format_table, mean_over_files,
+    };
     let mut all = Vec::new();
     for input in &a.inputs {
-        let e = armcomfort_pipeline::evaluate::evaluate_file(input, &opts, &objectives)
+        let e = evaluate_file(input, &opts, &objectives, a.setup.alpha)
             .with_context(|| format!("evaluating {}", input.display()))?;
-        if !a.json {
-            println!("{}", armcomfort_pipeline::evaluate::format_table(&e));
-        }
         all.push(e);
     }
+    let mean = if all.len() > 1 {
+        mean_over_files(&all)
+    } else {
+        None
+    };
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&all)?);
+        let v = serde_json::json!({ "files": all, "mean": mean });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        let format = if a.markdown {
+            format_markdown
+        } else {
+            format_table
+        };
+        let blocks: Vec<String> = all.iter().chain(&mean).map(format).collect();
+        print!("{}", blocks.join("\n"));
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(clap::Args)]
+struct ReportArgs {
+    /// An MCAP written by `armcomfort convert`.
+    input: PathBuf,
+    /// The report to write: .html (one self-contained page) or .svg (all plots stacked).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Replace an existing report.
+    #[arg(long)]
+    force: bool,
+}
+
+fn run_report(a: ReportArgs) -> Result<ExitCode> {
+    let w = armcomfort_report::write_report(&a.input, &a.output, a.force)
+        .with_context(|| format!("reporting on {}", a.input.display()))?;
+    println!(
+        "{}: {} plots of {} frames ({:.2} s) from {}",
+        w.path.display(),
+        w.panels,
+        w.frames,
+        w.duration_s,
+        a.input.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

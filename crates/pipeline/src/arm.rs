@@ -4,12 +4,13 @@
 
 use crate::filter::{Biquad, ZeroLagFilter};
 use crate::gaps::{GapFiller, max_gap_frames};
+use crate::hand_frame::HandFrameTracker;
 use crate::landmarks::{LandmarkFrame, ResolvedMap};
 use armcomfort_solver::comfort::{Comfort, comfort};
 use armcomfort_solver::kinematics::{Data, forward_kinematics};
 use armcomfort_solver::rnea::gravity_torques;
 use armcomfort_solver::{
-    FrameInput, FrameState, MAX_LANDMARKS, Model, Settings, SolveError, Solver, flags,
+    FrameInput, FrameState, MAX_AXES, MAX_LANDMARKS, Model, Settings, SolveError, Solver, flags,
 };
 use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
@@ -18,10 +19,12 @@ use std::collections::VecDeque;
 pub const FILLED: u32 = 32;
 
 /// The filter carries shoulder, elbow, wrist, hand, c7, t8, ij, px, in this order, then the
-/// hand-frame markers.
+/// elbow and wrist axes, then the hand-frame markers.
 const SHOULDER: usize = 0;
 const HAND: usize = 3;
 const POINT_LANDMARKS: usize = 8;
+const AXES: [&str; 2] = ["elbow_axis", "wrist_axis"];
+const HAND_FRAME: usize = POINT_LANDMARKS + AXES.len();
 
 /// How the pipeline is set up for one recording.
 #[derive(Clone, Debug)]
@@ -37,7 +40,7 @@ pub struct ArmSetup {
     pub base_rotation: Matrix3<f64>,
     /// Follow a thorax frame built from the trunk markers each frame (SPEC section 8).
     pub thorax: bool,
-    /// Track the hand's orientation (the 6-D task) from the first three hand-frame markers.
+    /// Track the hand's orientation (the 6-D task) from the hand-frame markers (any 3+ present).
     pub hand_orientation: bool,
 }
 
@@ -86,10 +89,13 @@ pub struct ArmPipeline {
     filt: Vec<Option<[f64; 3]>>,
     lm_buf: Vec<Option<[f64; 3]>>,
     hand_orientation: bool,
+    hand_frame: HandFrameTracker,
     /// Whether the solver started with an orientation (it must, to track one later).
     orientation_started: Option<bool>,
     solver: Solver,
     landmark_index: [Option<usize>; 4],
+    /// Model axis index of each of `AXES`.
+    axis_index: [Option<usize>; 2],
     base_rotation: Matrix3<f64>,
     thorax: bool,
     /// Frames in flight, oldest first: their log times and whether they were filled.
@@ -110,7 +116,7 @@ impl ArmPipeline {
         let used = resolved.used_markers();
         let max_gap = max_gap_frames(setup.max_gap_s, setup.rate_hz).map_err(|e| e.to_string())?;
         let gap = GapFiller::new(used.len(), max_gap).map_err(|e| e.to_string())?;
-        let channels = POINT_LANDMARKS
+        let channels = HAND_FRAME
             + resolved
                 .indices(crate::landmarks::Landmark::HandFrame)
                 .map_or(0, <[usize]>::len);
@@ -124,6 +130,7 @@ impl ArmPipeline {
         };
         let model = setup.model.clone();
         let landmark_index = ["shoulder", "elbow", "wrist", "hand"].map(|n| model.landmark(n));
+        let axis_index = AXES.map(|n| model.axis(n));
         let frame = resolved.new_frame();
         let held_data = Data::new(&model);
         Ok(ArmPipeline {
@@ -136,10 +143,12 @@ impl ArmPipeline {
             filter,
             filt: vec![None; channels],
             lm_buf: vec![None; channels],
-            hand_orientation: setup.hand_orientation && channels >= POINT_LANDMARKS + 3,
+            hand_orientation: setup.hand_orientation && channels >= HAND_FRAME + 3,
+            hand_frame: HandFrameTracker::new(channels - HAND_FRAME),
             orientation_started: None,
             solver: Solver::new(model, setup.settings),
             landmark_index,
+            axis_index,
             base_rotation: setup.base_rotation,
             thorax: setup.thorax,
             pending: VecDeque::with_capacity(1024),
@@ -153,6 +162,21 @@ impl ArmPipeline {
 
     pub fn solver(&self) -> &Solver {
         &self.solver
+    }
+
+    /// The IK task this run tracks (after the first frame: the 6-D task needs the hand frame
+    /// there to calibrate it).
+    pub fn task(&self) -> &'static str {
+        match (self.hand_orientation, self.orientation_started) {
+            (true, Some(true)) | (true, None) => {
+                "hand pose (6-D: position first, then the orientation the hand_frame markers \
+                 give, by forearm and wrist)"
+            }
+            (true, Some(false)) => {
+                "hand position (3-D): the hand_frame markers were missing at the first frame"
+            }
+            (false, _) => "hand position (3-D)",
+        }
     }
 
     /// Samples filled per used marker, with its index in the recording's marker list.
@@ -242,7 +266,8 @@ impl ArmPipeline {
         let f = &self.frame;
         let lm = [f.shoulder, f.elbow, f.wrist, f.hand, f.c7, f.t8, f.ij, f.px];
         self.lm_buf[..POINT_LANDMARKS].copy_from_slice(&lm);
-        for (slot, p) in self.lm_buf[POINT_LANDMARKS..]
+        self.lm_buf[POINT_LANDMARKS..HAND_FRAME].copy_from_slice(&[f.elbow_axis, f.wrist_axis]);
+        for (slot, p) in self.lm_buf[HAND_FRAME..]
             .iter_mut()
             .zip(&self.frame.hand_frame)
         {
@@ -297,7 +322,15 @@ impl ArmPipeline {
             hand: if shoulder.is_some() { hand } else { None },
             hand_orientation: None,
             landmarks: [None; MAX_LANDMARKS],
+            axes: [None; MAX_AXES],
         };
+        for (k, ai) in self.axis_index.iter().enumerate() {
+            if let Some(ai) = *ai
+                && ai < MAX_AXES
+            {
+                input.axes[ai] = v(self.filt[POINT_LANDMARKS + k]);
+            }
+        }
         if let Some(p) = self.pending.get_mut(off) {
             p.measured = measured;
             p.base_rotation = self.base_rotation;
@@ -311,17 +344,7 @@ impl ArmPipeline {
         }
         if self.hand_orientation && input.hand.is_some() && self.orientation_started != Some(false)
         {
-            let m = |k: usize| {
-                self.filt
-                    .get(POINT_LANDMARKS + k)
-                    .copied()
-                    .flatten()
-                    .map(Vector3::from)
-            };
-            input.hand_orientation = match (m(0), m(1), m(2)) {
-                (Some(a), Some(b), Some(c)) => marker_frame(&a, &b, &c),
-                _ => None,
-            };
+            input.hand_orientation = self.hand_frame.rotation(&self.filt[HAND_FRAME..]);
         }
         if !self.started {
             if input.hand.is_none() {
@@ -421,15 +444,6 @@ impl ArmPipeline {
             base_rotation: p.base_rotation,
         })
     }
-}
-
-/// An orthonormal frame from three hand markers: x toward the second, z normal to their plane.
-/// Only its change over time matters: the solver calibrates it to the model's hand frame at the
-/// first frame.
-fn marker_frame(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Option<Matrix3<f64>> {
-    let x = (b - a).try_normalize(1e-6)?;
-    let z = x.cross(&(c - a)).try_normalize(1e-6)?;
-    Some(Matrix3::from_columns(&[x, z.cross(&x), z]))
 }
 
 /// The thorax frame of the ISB recommendation (Wu et al. 2005) as the chain's base axes

@@ -35,6 +35,36 @@ pub struct ConvertOptions {
     pub profile_source: String,
 }
 
+impl ConvertOptions {
+    /// What `armcomfort convert` does without options: the right arm of the default subject
+    /// and strength profile, comfort objective, 0.1 s gap fill, 6 Hz zero-lag low-pass, +Z up,
+    /// thorax frame and hand orientation when their markers exist, every viewer channel.
+    pub fn defaults() -> Result<ConvertOptions, armcomfort_solver::ModelError> {
+        Ok(ConvertOptions {
+            map: None,
+            setup: SetupOptions {
+                side: armcomfort_solver::Side::Right,
+                subject: armcomfort_solver::Subject::default(),
+                profile: armcomfort_solver::StrengthProfile::default_profile()?,
+                spec: None,
+                settings: armcomfort_solver::Settings::default(),
+                max_gap_s: 0.1,
+                cutoff_hz: Some(6.0),
+                up: [0.0, 0.0, 1.0],
+                forward: None,
+                thorax: true,
+                hand_orientation: true,
+            },
+            channel: None,
+            write: WriteOptions::default(),
+            skip_corrupt_chunks: false,
+            viz_rate_hz: Some(0.0),
+            subject_source: "defaults (male, 75 kg, 1.75 m)".into(),
+            profile_source: "built in (gymnast-quadratic)".into(),
+        })
+    }
+}
+
 /// What a conversion did, for the final summary.
 #[derive(Clone, Debug, Default)]
 pub struct ConvertSummary {
@@ -55,12 +85,14 @@ pub struct ConvertSummary {
     pub skipped_duplicates: u64,
     pub elapsed_s: f64,
     pub warnings: Vec<String>,
-    pub lengths: Vec<(String, f64, &'static str)>,
+    pub lengths: Vec<crate::setup::SegmentLength>,
     pub map: String,
+    /// The IK task: "hand position (3-D)" or "hand pose (6-D, orientation from ...)".
+    pub task: String,
 }
 
 /// The measured landmarks the solver was given (after gap filling and filtering).
-pub const MEASURED_TOPIC: &str = "/arm/measured_landmarks";
+pub const MEASURED_TOPIC: &str = topics::MEASURED_LANDMARKS;
 
 pub(crate) fn file_name(p: &Path) -> String {
     p.file_name().map_or_else(
@@ -454,11 +486,8 @@ pub fn convert(
     summary.filled_frames = t.filled_frames;
     summary.held_frames = t.held;
     summary.beyond_capacity_frames = t.beyond_capacity;
-    summary.lengths = prepared
-        .lengths
-        .iter()
-        .map(|l| (l.segment.clone(), l.length, l.source))
-        .collect();
+    summary.lengths = prepared.lengths.clone();
+    summary.task = pipeline.task().to_string();
     summary.elapsed_s = started.elapsed().as_secs_f64();
     progress(done, done);
     Ok(summary)

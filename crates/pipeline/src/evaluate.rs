@@ -84,25 +84,39 @@ pub fn landmark_metrics(measured: &[Option<[f64; 3]>], predicted: &[[f64; 3]]) -
             None => missing += 1,
         }
     }
-    let frames = y[0].len();
     let r2 = [0, 1, 2].map(|k| r_squared(&y[k], &yh[k]));
     let mre_m = [0, 1, 2].map(|k| mean_residual_error(&y[k], &yh[k]));
-    let (r2_mean, r2_sd) = mean_sd(&r2);
-    let (mre_mean_m, mre_sd_m) = mean_sd(&mre_m);
-    LandmarkMetrics {
-        r2,
-        mre_m,
-        r2_mean,
-        r2_sd,
-        mre_mean_m,
-        mre_sd_m,
-        rms_3d_m: if frames > 0 {
-            (ss / frames as f64).sqrt()
-        } else {
-            f64::NAN
-        },
-        frames,
-        missing,
+    LandmarkMetrics::new(r2, mre_m, (&r2, &mre_m), ss, y[0].len(), missing)
+}
+
+impl LandmarkMetrics {
+    /// From the per-axis figures, the values the mean and SD are taken over, the sum of squared
+    /// 3-D distances and the frame counts.
+    fn new(
+        r2: [f64; 3],
+        mre_m: [f64; 3],
+        spread_over: (&[f64], &[f64]),
+        ss: f64,
+        frames: usize,
+        missing: usize,
+    ) -> LandmarkMetrics {
+        let (r2_mean, r2_sd) = mean_sd(spread_over.0);
+        let (mre_mean_m, mre_sd_m) = mean_sd(spread_over.1);
+        LandmarkMetrics {
+            r2,
+            mre_m,
+            r2_mean,
+            r2_sd,
+            mre_mean_m,
+            mre_sd_m,
+            rms_3d_m: if frames > 0 {
+                (ss / frames as f64).sqrt()
+            } else {
+                f64::NAN
+            },
+            frames,
+            missing,
+        }
     }
 }
 
@@ -160,12 +174,59 @@ pub struct MethodResult {
     pub method: String,
     pub elbow: LandmarkMetrics,
     pub wrist: LandmarkMetrics,
+    /// How well the solver tracked its own input, the hand (RMS and largest error, m), and the
+    /// mean and peak of the arm discomfort dcl* it produced (NaN for the floor, which solves
+    /// nothing).
+    pub hand_rms_m: f64,
+    pub hand_max_m: f64,
+    pub dcl_star_mean: f64,
+    pub dcl_star_max: f64,
+    /// Mean of sum tau_i^2 (N^2 m^2), min-torque's objective.
+    pub tau_sq_mean: f64,
+}
+
+/// (RMS, max) of the hand error, (mean, max) of dcl* and the mean of sum tau^2 over the solved
+/// frames.
+fn solver_figures(frames: &[ArmOutput]) -> (f64, f64, f64, f64, f64) {
+    let n = frames.len().max(1) as f64;
+    let he = frames.iter().map(|f| f.state.hand_error);
+    let dcl = frames.iter().map(|f| f.state.comfort.dcl_star);
+    (
+        (frames
+            .iter()
+            .map(|f| f.state.hand_error.powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt(),
+        he.fold(0.0, f64::max),
+        frames.iter().map(|f| f.state.comfort.dcl_star).sum::<f64>() / n,
+        dcl.fold(0.0, f64::max),
+        frames
+            .iter()
+            .map(|f| f.state.tau[..f.state.n].iter().map(|t| t * t).sum::<f64>())
+            .sum::<f64>()
+            / n,
+    )
+}
+
+/// A segment length the model used and how much the landmark distance behind it varied.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SegmentSpread {
+    pub segment: String,
+    pub length_m: f64,
+    pub source: String,
+    /// Interquartile range of the measured landmark distance (m), when measured.
+    pub iqr_m: Option<f64>,
+    pub frames: Option<u64>,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct FileEvaluation {
     pub file: String,
     pub frames: usize,
+    /// The IK task (3-D hand position or 6-D hand pose).
+    pub task: String,
+    pub segments: Vec<SegmentSpread>,
     pub methods: Vec<MethodResult>,
 }
 
@@ -183,7 +244,7 @@ fn solve(
     input: &Path,
     opts: &ConvertOptions,
     first: &FirstPass,
-) -> Result<(Vec<ArmOutput>, usize, usize), PipelineError> {
+) -> Result<(Vec<ArmOutput>, usize, usize, &'static str), PipelineError> {
     let FirstPass {
         name,
         channel,
@@ -233,14 +294,17 @@ fn solve(
             Ok(())
         })
         .map_err(|e| PipelineError::file(name, e))?;
-    Ok((out, elbow, wrist))
+    Ok((out, elbow, wrist, pipeline.task()))
 }
 
-/// Evaluates one file for each objective and the floor.
+/// Evaluates one file for each objective and the floor. Each objective runs with
+/// `opts.setup.settings` (damping, iterations, ...) and its own default alpha unless `alpha`
+/// is given (the objectives' H have different units, so one alpha cannot serve all).
 pub fn evaluate_file(
     input: &Path,
     opts: &ConvertOptions,
     objectives: &[Objective],
+    alpha: Option<f64>,
 ) -> Result<FileEvaluation, PipelineError> {
     let name = file_name(input);
     let channel = marker_channel(input, &name, opts.channel.as_deref())?;
@@ -252,27 +316,48 @@ pub fn evaluate_file(
         names,
         stats,
     };
+    let prepared =
+        prepare(&first.stats, &opts.setup).map_err(|e| PipelineError::file(&first.name, e))?;
+    let segments = prepared
+        .lengths
+        .iter()
+        .map(|l| SegmentSpread {
+            segment: l.segment.clone(),
+            length_m: l.length,
+            source: l.source.to_string(),
+            iqr_m: l.measured.map(|m| m.iqr),
+            frames: l.measured.map(|m| m.frames),
+        })
+        .collect();
+    let mut task = "";
     let mut methods = Vec::new();
     let mut measured_frames: Option<Vec<[Option<[f64; 3]>; 4]>> = None;
     // Measured landmarks come as (shoulder, elbow, wrist, hand).
     let (elbow, wrist) = (1, 2);
     for &objective in objectives {
         let mut o = opts.clone();
-        o.setup.settings = armcomfort_solver::Settings {
-            objective,
-            ..armcomfort_solver::Settings::for_objective(objective)
-        };
-        let (frames, model_elbow, model_wrist) = solve(input, &o, &first)?;
+        o.setup.settings.objective = objective;
+        o.setup.settings.alpha =
+            alpha.unwrap_or_else(|| armcomfort_solver::Settings::for_objective(objective).alpha);
+        let (frames, model_elbow, model_wrist, t) = solve(input, &o, &first)?;
+        task = t;
         let measured: Vec<[Option<[f64; 3]>; 4]> = frames.iter().map(|f| f.measured).collect();
         let pred = |k: usize| -> Vec<[f64; 3]> {
             frames.iter().map(|f| f.state.landmarks[k].into()).collect()
         };
         let me: Vec<Option<[f64; 3]>> = measured.iter().map(|m| m[elbow]).collect();
         let mw: Vec<Option<[f64; 3]>> = measured.iter().map(|m| m[wrist]).collect();
+        let (hand_rms_m, hand_max_m, dcl_star_mean, dcl_star_max, tau_sq_mean) =
+            solver_figures(&frames);
         methods.push(MethodResult {
             method: objective.as_str().to_string(),
             elbow: landmark_metrics(&me, &pred(model_elbow)),
             wrist: landmark_metrics(&mw, &pred(model_wrist)),
+            hand_rms_m,
+            hand_max_m,
+            dcl_star_mean,
+            dcl_star_max,
+            tau_sq_mean,
         });
         measured_frames.get_or_insert(measured);
     }
@@ -294,17 +379,176 @@ pub fn evaluate_file(
         method: "first-frame floor".into(),
         elbow: landmark_metrics(&me, &pe),
         wrist: landmark_metrics(&mw, &pw),
+        hand_rms_m: f64::NAN,
+        hand_max_m: f64::NAN,
+        dcl_star_mean: f64::NAN,
+        dcl_star_max: f64::NAN,
+        tau_sq_mean: f64::NAN,
     });
     Ok(FileEvaluation {
         file: file_name(input),
         frames: measured.len(),
+        task: task.to_string(),
+        segments,
         methods,
     })
+}
+
+/// The mean over several files' evaluations, method by method (methods in the first file's
+/// order; a method missing from a file is left out of that file's share). Per axis, R^2 and MRE
+/// are the means over files; `r2_mean`/`r2_sd` (and the MRE's) are over every file's three axes;
+/// the 3-D RMS is the RMS over all frames; frames and missing frames are summed.
+pub fn mean_over_files(evals: &[FileEvaluation]) -> Option<FileEvaluation> {
+    let first = evals.first()?;
+    let mut methods = Vec::new();
+    for m in &first.methods {
+        let of = |f: &FileEvaluation| f.methods.iter().find(|x| x.method == m.method).cloned();
+        let found: Vec<MethodResult> = evals.iter().filter_map(of).collect();
+        let pool = |pick: &dyn Fn(&MethodResult) -> &LandmarkMetrics| {
+            let ms: Vec<&LandmarkMetrics> = found.iter().map(pick).collect();
+            let nf = ms.len() as f64;
+            let axis = |get: &dyn Fn(&LandmarkMetrics) -> [f64; 3]| {
+                [0, 1, 2].map(|k| ms.iter().map(|x| get(x)[k]).sum::<f64>() / nf)
+            };
+            let pooled = |get: &dyn Fn(&LandmarkMetrics) -> [f64; 3]| -> Vec<f64> {
+                ms.iter().flat_map(|x| get(x)).collect()
+            };
+            let frames: usize = ms.iter().map(|x| x.frames).sum();
+            let ss: f64 = ms
+                .iter()
+                .map(|x| x.rms_3d_m.powi(2) * x.frames as f64)
+                .sum();
+            LandmarkMetrics::new(
+                axis(&|x| x.r2),
+                axis(&|x| x.mre_m),
+                (&pooled(&|x| x.r2), &pooled(&|x| x.mre_m)),
+                ss,
+                frames,
+                ms.iter().map(|x| x.missing).sum(),
+            )
+        };
+        let nf = found.len() as f64;
+        let avg = |get: &dyn Fn(&MethodResult) -> f64| found.iter().map(get).sum::<f64>() / nf;
+        let max =
+            |get: &dyn Fn(&MethodResult) -> f64| found.iter().map(get).fold(f64::NAN, f64::max);
+        methods.push(MethodResult {
+            method: m.method.clone(),
+            elbow: pool(&|x| &x.elbow),
+            wrist: pool(&|x| &x.wrist),
+            hand_rms_m: avg(&|x| x.hand_rms_m),
+            hand_max_m: max(&|x| x.hand_max_m),
+            dcl_star_mean: avg(&|x| x.dcl_star_mean),
+            dcl_star_max: max(&|x| x.dcl_star_max),
+            tau_sq_mean: avg(&|x| x.tau_sq_mean),
+        });
+    }
+    Some(FileEvaluation {
+        file: format!("mean over {} files", evals.len()),
+        frames: evals.iter().map(|e| e.frames).sum(),
+        task: String::new(),
+        segments: Vec::new(),
+        methods,
+    })
+}
+
+/// R^2 and MRE over both landmarks and all three axes (the paper's headline figures, which
+/// pool its 12 joint trajectories): (R^2 mean, R^2 SD, MRE mean in m).
+pub fn headline(m: &MethodResult) -> (f64, f64, f64) {
+    let r2: Vec<f64> = m.elbow.r2.iter().chain(&m.wrist.r2).copied().collect();
+    let mre: Vec<f64> = m
+        .elbow
+        .mre_m
+        .iter()
+        .chain(&m.wrist.mre_m)
+        .copied()
+        .collect();
+    let (r2_mean, r2_sd) = mean_sd(&r2);
+    (r2_mean, r2_sd, mean_sd(&mre).0)
+}
+
+/// The task and the segment lengths with their spread, a line each (empty for a mean block).
+fn describe_setup(e: &FileEvaluation) -> String {
+    let mut s = String::new();
+    if !e.task.is_empty() {
+        s.push_str(&format!("task: {}\n", e.task));
+    }
+    let segs: Vec<String> = e
+        .segments
+        .iter()
+        .map(|g| match (g.iqr_m, g.frames) {
+            (Some(iqr), Some(n)) if g.source.starts_with("measured") => format!(
+                "{} {:.1} mm (median of {n} frames, IQR {:.1} mm)",
+                g.segment,
+                g.length_m * 1e3,
+                iqr * 1e3
+            ),
+            _ => format!("{} {:.1} mm ({})", g.segment, g.length_m * 1e3, g.source),
+        })
+        .collect();
+    if !segs.is_empty() {
+        s.push_str(&format!("segments: {}\n", segs.join(", ")));
+    }
+    s
+}
+
+/// The table as Markdown (for the README): one row per method and landmark.
+pub fn format_markdown(e: &FileEvaluation) -> String {
+    let mut s = format!("**{}** ({} frames)\n\n", e.file, e.frames);
+    let setup = describe_setup(e);
+    if !setup.is_empty() {
+        s.push_str(&setup.replace("\n", "  \n"));
+        s.push('\n');
+    }
+    s.push_str("| method | landmark | R² X | R² Y | R² Z | R² mean ± SD | MRE X (mm) | MRE Y | MRE Z | MRE mean ± SD | RMS 3-D (mm) |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mm = |v: f64| v * 1e3;
+    for m in &e.methods {
+        for (lm, x) in [("elbow", &m.elbow), ("wrist", &m.wrist)] {
+            s.push_str(&format!(
+                "| {} | {} | {:.4} | {:.4} | {:.4} | {:.4} ± {:.4} | {:.1} | {:.1} | {:.1} | {:.1} ± {:.1} | {:.1} |\n",
+                m.method,
+                lm,
+                x.r2[0],
+                x.r2[1],
+                x.r2[2],
+                x.r2_mean,
+                x.r2_sd,
+                mm(x.mre_m[0]),
+                mm(x.mre_m[1]),
+                mm(x.mre_m[2]),
+                mm(x.mre_mean_m),
+                mm(x.mre_sd_m),
+                mm(x.rms_3d_m)
+            ));
+        }
+    }
+    s.push('\n');
+    for m in &e.methods {
+        let (r2, sd, mre) = headline(m);
+        s.push_str(&format!(
+            "- {}: R² {:.4} ± {:.4}, MRE {:.1} mm (elbow and wrist, X, Y, Z pooled)",
+            m.method,
+            r2,
+            sd,
+            mm(mre)
+        ));
+        if m.dcl_star_mean.is_finite() {
+            s.push_str(&format!(
+                "; hand tracked to {:.3} mm RMS; dcl* mean {:.4}, peak {:.2}",
+                mm(m.hand_rms_m),
+                m.dcl_star_mean,
+                m.dcl_star_max
+            ));
+        }
+        s.push('\n');
+    }
+    s
 }
 
 /// The table, laid out like the paper's Table 1.
 pub fn format_table(e: &FileEvaluation) -> String {
     let mut s = format!("{} ({} frames)\n", e.file, e.frames);
+    s.push_str(&describe_setup(e));
     s.push_str("method             landmark   R2 X    R2 Y    R2 Z    mean    SD    | MRE X   MRE Y   MRE Z   mean    SD (m) | RMS 3-D (m)\n");
     for m in &e.methods {
         for (lm, x) in [("elbow", &m.elbow), ("wrist", &m.wrist)] {
@@ -313,6 +557,20 @@ pub fn format_table(e: &FileEvaluation) -> String {
                 m.method, lm, x.r2[0], x.r2[1], x.r2[2], x.r2_mean, x.r2_sd, x.mre_m[0], x.mre_m[1], x.mre_m[2], x.mre_mean_m, x.mre_sd_m, x.rms_3d_m, x.frames, x.missing
             ));
         }
+    }
+    for m in &e.methods {
+        let (r2, sd, mre) = headline(m);
+        s.push_str(&format!(
+            "{:<18} pooled   R2 {r2:.4} +- {sd:.4}, MRE {mre:.4} m (elbow and wrist, X, Y, Z)",
+            m.method
+        ));
+        if m.dcl_star_mean.is_finite() {
+            s.push_str(&format!(
+                "; hand RMS {:.5} m, max {:.5} m; dcl* mean {:.4}, peak {:.3}",
+                m.hand_rms_m, m.hand_max_m, m.dcl_star_mean, m.dcl_star_max
+            ));
+        }
+        s.push('\n');
     }
     s
 }
@@ -357,6 +615,87 @@ mod tests {
         assert!((m.mre_m[2] - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(m.mre_m[0], 0.0);
         assert_eq!(m.r2[0], 1.0);
+    }
+
+    fn metrics(r2: [f64; 3], mre: [f64; 3], rms: f64, frames: usize) -> LandmarkMetrics {
+        let (r2_mean, r2_sd) = mean_sd(&r2);
+        let (mre_mean_m, mre_sd_m) = mean_sd(&mre);
+        LandmarkMetrics {
+            r2,
+            mre_m: mre,
+            r2_mean,
+            r2_sd,
+            mre_mean_m,
+            mre_sd_m,
+            rms_3d_m: rms,
+            frames,
+            missing: 1,
+        }
+    }
+
+    fn file(name: &str, elbow: LandmarkMetrics, wrist: LandmarkMetrics) -> FileEvaluation {
+        FileEvaluation {
+            file: name.into(),
+            frames: elbow.frames + 1,
+            task: String::new(),
+            segments: Vec::new(),
+            methods: vec![MethodResult {
+                method: "comfort".into(),
+                elbow,
+                wrist,
+                hand_rms_m: 0.001,
+                hand_max_m: 0.002,
+                dcl_star_mean: 0.1,
+                dcl_star_max: 0.5,
+                tau_sq_mean: 10.0,
+            }],
+        }
+    }
+
+    #[test]
+    fn the_mean_over_files_matches_hand_calculations() {
+        let a = file(
+            "a",
+            metrics([0.9, 0.8, 0.7], [0.01, 0.02, 0.03], 0.03, 100),
+            metrics([1.0, 1.0, 1.0], [0.0; 3], 0.0, 100),
+        );
+        let b = file(
+            "b",
+            metrics([0.7, 0.6, 0.5], [0.03, 0.04, 0.05], 0.06, 300),
+            metrics([1.0, 1.0, 1.0], [0.0; 3], 0.0, 300),
+        );
+        let m = mean_over_files(&[a, b]).unwrap();
+        let e = &m.methods[0].elbow;
+        for (k, want) in [0.8, 0.7, 0.6].iter().enumerate() {
+            assert!((e.r2[k] - want).abs() < 1e-12);
+        }
+        assert!((e.mre_m[1] - 0.03).abs() < 1e-12);
+        // Over all six axis values (0.9 0.8 0.7 0.7 0.6 0.5): mean 0.7, SD sqrt(0.10 / 5).
+        assert!((e.r2_mean - 0.7).abs() < 1e-12);
+        assert!((e.r2_sd - (0.10_f64 / 5.0).sqrt()).abs() < 1e-12);
+        // RMS over every frame: sqrt((100 * 0.03^2 + 300 * 0.06^2) / 400).
+        let want = ((100.0 * 0.0009 + 300.0 * 0.0036) / 400.0_f64).sqrt();
+        assert!((e.rms_3d_m - want).abs() < 1e-12);
+        assert_eq!((e.frames, e.missing, m.frames), (400, 2, 402));
+        assert_eq!(m.file, "mean over 2 files");
+        assert!(mean_over_files(&[]).is_none());
+    }
+
+    #[test]
+    fn the_headline_pools_both_landmarks_and_all_axes() {
+        let f = file(
+            "a",
+            metrics([0.9, 0.8, 0.7], [0.01, 0.02, 0.03], 0.03, 10),
+            metrics([1.0, 0.9, 0.8], [0.0, 0.01, 0.02], 0.02, 10),
+        );
+        let (r2, sd, mre) = headline(&f.methods[0]);
+        // R^2 values 0.9 0.8 0.7 1.0 0.9 0.8: mean 0.85, squares of deviations sum 0.055.
+        assert!((r2 - 0.85).abs() < 1e-12);
+        assert!((sd - (0.055_f64 / 5.0).sqrt()).abs() < 1e-12);
+        assert!((mre - 0.015).abs() < 1e-12);
+        let md = format_markdown(&f);
+        assert!(md.contains("| comfort | elbow | 0.9000 | 0.8000 | 0.7000 | 0.8000 ± 0.1000 |"));
+        assert!(md.contains("R² 0.8500 ± 0.1049, MRE 15.0 mm"), "{md}");
     }
 
     #[test]

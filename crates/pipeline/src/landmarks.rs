@@ -14,8 +14,9 @@
 use std::collections::BTreeSet;
 use std::fmt;
 
-/// The landmarks the solver uses. Positions are the mean of their markers; `HandFrame` is a
-/// set of 3+ hand markers that give the hand's orientation.
+/// The landmarks the solver uses. Positions are the mean of their markers; `ElbowAxis` and
+/// `WristAxis` are directions from a second marker to a first (for the first-frame fit);
+/// `HandFrame` is a set of 3+ hand markers that give the hand's orientation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Landmark {
     Shoulder,
@@ -30,11 +31,15 @@ pub enum Landmark {
     Ij,
     /// Processus xiphoideus (Plug-in Gait STRN).
     Px,
+    /// Lateral and medial epicondyle, in that order (the elbow's flexion axis).
+    ElbowAxis,
+    /// Radial and ulnar styloid (or wrist-bar thumb and pinky side), in that order.
+    WristAxis,
     /// 3+ markers on the hand giving its orientation (not averaged).
     HandFrame,
 }
 
-const N_LANDMARKS: usize = 9;
+const N_LANDMARKS: usize = 11;
 
 impl Landmark {
     pub const ALL: [Landmark; N_LANDMARKS] = [
@@ -46,6 +51,8 @@ impl Landmark {
         Landmark::T8,
         Landmark::Ij,
         Landmark::Px,
+        Landmark::ElbowAxis,
+        Landmark::WristAxis,
         Landmark::HandFrame,
     ];
 
@@ -60,6 +67,8 @@ impl Landmark {
             Landmark::T8 => "t8",
             Landmark::Ij => "ij",
             Landmark::Px => "px",
+            Landmark::ElbowAxis => "elbow_axis",
+            Landmark::WristAxis => "wrist_axis",
             Landmark::HandFrame => "hand_frame",
         }
     }
@@ -91,7 +100,16 @@ impl Landmark {
 
     /// Fewest markers that make this landmark.
     pub fn min_markers(self) -> usize {
-        if self == Landmark::HandFrame { 3 } else { 1 }
+        match self {
+            Landmark::HandFrame => 3,
+            Landmark::ElbowAxis | Landmark::WristAxis => 2,
+            _ => 1,
+        }
+    }
+
+    /// A direction (first marker minus second), not a point.
+    pub fn is_axis(self) -> bool {
+        matches!(self, Landmark::ElbowAxis | Landmark::WristAxis)
     }
 
     fn index(self) -> usize {
@@ -249,6 +267,16 @@ impl LandmarkMap {
                 problem: "a marker is listed twice".into(),
             });
         }
+        if landmark.is_axis() && markers.len() != 2 {
+            return Err(LandmarkError::BadItem {
+                item: item(),
+                problem: format!(
+                    "`{landmark}` takes exactly 2 markers (first minus second gives its \
+                     direction), got {}",
+                    markers.len()
+                ),
+            });
+        }
         if markers.len() < landmark.min_markers() {
             return Err(LandmarkError::BadItem {
                 item: item(),
@@ -320,10 +348,11 @@ pub enum Side {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Preset {
     /// Vicon Plug-in Gait upper body: RSHO, RELB, RWRA+RWRB, RFIN (or L...); trunk C7, T10,
-    /// CLAV (as ij), STRN (as px).
+    /// CLAV (as ij), STRN (as px); wrist axis RWRA-RWRB.
     PlugInGait(Side),
     /// The pyomeca box-transfer trial (right arm): ACRO_tip, EPICl+EPICm, STYLr+STYLu,
-    /// INDEX+LASTC, hand frame INDEX+LASTC+MEDH+LATH; trunk T1 (as c7), T10, STER, XIPH.
+    /// INDEX+LASTC, hand frame INDEX+LASTC+MEDH+LATH; trunk T1 (as c7), T10, STER, XIPH;
+    /// elbow axis EPICl-EPICm, wrist axis STYLr-STYLu.
     PyomecaBoxTransfer,
 }
 
@@ -336,6 +365,7 @@ const PIG_RIGHT: &[(Landmark, &[&str])] = &[
     (Landmark::T8, &["T10"]),
     (Landmark::Ij, &["CLAV"]),
     (Landmark::Px, &["STRN"]),
+    (Landmark::WristAxis, &["RWRA", "RWRB"]),
 ];
 const PIG_LEFT: &[(Landmark, &[&str])] = &[
     (Landmark::Shoulder, &["LSHO"]),
@@ -346,6 +376,7 @@ const PIG_LEFT: &[(Landmark, &[&str])] = &[
     (Landmark::T8, &["T10"]),
     (Landmark::Ij, &["CLAV"]),
     (Landmark::Px, &["STRN"]),
+    (Landmark::WristAxis, &["LWRA", "LWRB"]),
 ];
 // The elbow joint centre lies between the epicondyles, hence the EPICl+EPICm mean.
 const PYOMECA: &[(Landmark, &[&str])] = &[
@@ -357,6 +388,8 @@ const PYOMECA: &[(Landmark, &[&str])] = &[
     (Landmark::T8, &["T10"]),
     (Landmark::Ij, &["STER"]),
     (Landmark::Px, &["XIPH"]),
+    (Landmark::ElbowAxis, &["EPICl", "EPICm"]),
+    (Landmark::WristAxis, &["STYLr", "STYLu"]),
     (Landmark::HandFrame, &["INDEX", "LASTC", "MEDH", "LATH"]),
 ];
 
@@ -557,6 +590,9 @@ pub struct LandmarkFrame {
     pub t8: Option<[f64; 3]>,
     pub ij: Option<[f64; 3]>,
     pub px: Option<[f64; 3]>,
+    /// First minus second marker (m); `None` when unmapped or either is missing.
+    pub elbow_axis: Option<[f64; 3]>,
+    pub wrist_axis: Option<[f64; 3]>,
     /// One entry per hand-frame marker in map order (each may be missing on its own, so the
     /// caller can use any 3 present); empty when no hand frame is mapped.
     pub hand_frame: Vec<Option<[f64; 3]>>,
@@ -574,6 +610,8 @@ impl LandmarkFrame {
             Landmark::T8 => self.t8,
             Landmark::Ij => self.ij,
             Landmark::Px => self.px,
+            Landmark::ElbowAxis => self.elbow_axis,
+            Landmark::WristAxis => self.wrist_axis,
             Landmark::HandFrame => None,
         }
     }
@@ -588,6 +626,8 @@ impl LandmarkFrame {
             Landmark::T8 => &mut self.t8,
             Landmark::Ij => &mut self.ij,
             Landmark::Px => &mut self.px,
+            Landmark::ElbowAxis => &mut self.elbow_axis,
+            Landmark::WristAxis => &mut self.wrist_axis,
             Landmark::HandFrame => return None,
         })
     }
@@ -629,7 +669,11 @@ impl ResolvedMap {
         for l in Landmark::ALL {
             let idx = &self.indices[l.index()];
             let Some(slot) = out.slot(l) else { continue };
-            *slot = mean(points, idx);
+            *slot = if l.is_axis() {
+                difference(points, idx)
+            } else {
+                mean(points, idx)
+            };
         }
         out.hand_frame.clear();
         out.hand_frame.extend(
@@ -638,6 +682,12 @@ impl ResolvedMap {
                 .map(|&i| present(points, i)),
         );
     }
+}
+
+fn difference(points: &[Option<[f64; 3]>], idx: &[usize]) -> Option<[f64; 3]> {
+    let [a, b] = idx else { return None };
+    let (a, b) = (present(points, *a)?, present(points, *b)?);
+    Some([a[0] - b[0], a[1] - b[1], a[2] - b[2]])
 }
 
 fn mean(points: &[Option<[f64; 3]>], idx: &[usize]) -> Option<[f64; 3]> {
@@ -755,6 +805,9 @@ mod tests {
         r.compute(&pts, &mut f);
         assert_eq!(f.shoulder, Some([1.0, 0.0, 0.0]));
         assert_eq!(f.wrist, Some([0.0, 0.0, 2.0]));
+        // The wrist bar's axis: RWRA minus RWRB.
+        assert_eq!(f.wrist_axis, Some([0.0, 0.0, -2.0]));
+        assert_eq!(f.elbow_axis, None, "not in Plug-in Gait");
         assert_eq!(f.hand, None);
         assert_eq!(f.c7, None, "non-finite counts as missing");
         assert_eq!(f.t8, None);
@@ -762,6 +815,28 @@ mod tests {
         r.compute(&pts[..2], &mut f);
         assert_eq!(f.wrist, None);
         assert_eq!(f.elbow, Some([0.0, 1.0, 0.0]));
+    }
+
+    #[test]
+    fn axes_take_exactly_two_markers_first_minus_second() {
+        let base = "shoulder=A,elbow=B,wrist=C,hand=D";
+        for bad in ["elbow_axis=L", "elbow_axis=L+M+N", "wrist_axis=R"] {
+            let e = LandmarkMap::parse(&format!("{base},{bad}")).unwrap_err();
+            assert!(e.to_string().contains("exactly 2 markers"), "{bad}: {e}");
+        }
+        let map = LandmarkMap::parse(&format!("{base},elbow_axis=L+M")).unwrap();
+        let r = resolve(&map, &labels(&["A", "B", "C", "D", "L", "M"])).unwrap();
+        let mut pts = vec![Some([0.0, 0.0, 0.0]); 6];
+        pts[4] = Some([0.3, 0.5, 0.1]);
+        pts[5] = Some([0.3, 0.45, 0.1]);
+        let mut f = r.new_frame();
+        r.compute(&pts, &mut f);
+        let a = f.elbow_axis.unwrap();
+        assert!((a[1] - 0.05).abs() < 1e-12 && a[0] == 0.0 && a[2] == 0.0);
+        pts[5] = None;
+        r.compute(&pts, &mut f);
+        assert_eq!(f.elbow_axis, None, "one missing marker, no axis");
+        assert_eq!(LandmarkMap::parse(&map.to_string()).unwrap(), map);
     }
 
     #[test]

@@ -21,6 +21,7 @@ pub mod error;
 pub mod evaluate;
 pub mod filter;
 pub mod gaps;
+pub mod hand_frame;
 pub mod import;
 pub mod inspect;
 pub mod landmarks;

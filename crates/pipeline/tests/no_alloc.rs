@@ -6,6 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use armcomfort_pipeline::filter::{Biquad, ZeroLagFilter};
 use armcomfort_pipeline::gaps::GapFiller;
+use armcomfort_pipeline::hand_frame::HandFrameTracker;
 use armcomfort_pipeline::landmarks::{Preset, resolve};
 
 struct Counting;
@@ -58,6 +59,8 @@ fn push_and_finish_do_not_allocate() {
     let n = 20_000u64;
     let mut emitted = 0u64;
     let mut sink = 0.0;
+    let mut hand = HandFrameTracker::new(4);
+    let mut hand_markers = [None; 4];
     for k in 0..n + 1 {
         if k == 1000 {
             COUNTING.store(true, Ordering::Relaxed);
@@ -74,6 +77,19 @@ fn push_and_finish_do_not_allocate() {
         }
         map.compute(&frame, &mut lf);
         sink += lf.shoulder.map_or(0.0, |p| p[0]);
+        // Four hand markers turning about z, one of them missing now and then.
+        let a = k as f64 * 0.01;
+        for (i, m) in hand_markers.iter_mut().enumerate() {
+            let (x, y) = ([0.0, 0.08, 0.02, 0.06][i], [0.0, 0.01, 0.07, 0.05][i]);
+            *m = (k % 7 != i as u64).then(|| {
+                [
+                    x * a.cos() - y * a.sin(),
+                    x * a.sin() + y * a.cos(),
+                    0.01 * i as f64,
+                ]
+            });
+        }
+        sink += hand.rotation(&hand_markers).map_or(0.0, |r| r[(0, 0)]);
         let filled = if k < n {
             gf.push(k as f64 / 100.0, &frame).unwrap()
         } else {

@@ -81,6 +81,16 @@ fn box_transfer_preset_and_landmarks() {
             None => wrist_missing += 1,
         }
         assert_eq!(lf.hand_frame.len(), 4);
+        // The axes are differences: epicondyle and styloid widths of an adult.
+        let e = lf.elbow_axis.unwrap();
+        assert!(
+            (0.04..0.10).contains(&dist(e, [0.0; 3])),
+            "epicondyles {e:?}"
+        );
+        if let Some(w) = lf.wrist_axis {
+            assert!((0.03..0.09).contains(&dist(w, [0.0; 3])), "styloids {w:?}");
+        }
+        assert_eq!(lf.wrist_axis.is_none(), lf.wrist.is_none());
     }
     // Wrist = STYLr + STYLu: missing exactly where STYLu is.
     assert_eq!(wrist_missing, 29);
@@ -105,13 +115,16 @@ fn tennis_preset_and_landmarks() {
         let r = resolve(&Preset::PlugInGait(side).map(), &rec.labels).unwrap();
         assert!(r.warnings.is_empty(), "{:?}", r.warnings);
         assert!(r.indices(Landmark::HandFrame).is_none());
+        // Plug-in Gait has no medial epicondyle: the wrist bar gives the only axis.
+        assert!(r.indices(Landmark::ElbowAxis).is_none());
+        assert!(r.indices(Landmark::WristAxis).is_some());
         let mut lf = r.new_frame();
         let mut upper = vec![];
         for f in &rec.frames {
             r.compute(&f.points, &mut lf);
             for l in Landmark::ALL
                 .into_iter()
-                .filter(|&l| l != Landmark::HandFrame)
+                .filter(|&l| !matches!(l, Landmark::HandFrame | Landmark::ElbowAxis))
             {
                 assert!(lf.get(l).is_some(), "{l} at {} s", f.time_s);
             }

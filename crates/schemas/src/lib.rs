@@ -39,6 +39,17 @@ pub mod names {
     pub const COMFORT: &str = "armcomfort.Comfort";
 }
 
+/// Topic names of the channels `armcomfort convert` writes (and `armcomfort report` reads).
+pub mod topics {
+    pub const JOINT_ANGLES: &str = "/arm/joint_angles";
+    pub const JOINT_TORQUES: &str = "/arm/joint_torques";
+    pub const COMFORT: &str = "/arm/comfort";
+    pub const LANDMARKS: &str = "/arm/landmarks";
+    /// The measured landmarks the solver was given (after gap filling and filtering).
+    pub const MEASURED_LANDMARKS: &str = "/arm/measured_landmarks";
+    pub const MARKERS: &str = "/markers";
+}
+
 /// Bits of [`Comfort::flags`].
 pub mod flags {
     /// Some joint torque exceeds its capacity.

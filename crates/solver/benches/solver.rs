@@ -53,6 +53,41 @@ fn frame_step(c: &mut Criterion) {
     }
 }
 
+/// The comfort objective with the 6-D task: the hand also turns 0.2 rad about the vertical.
+fn frame_step_6d(c: &mut Criterion) {
+    let m = Model::default_right_arm().expect("default model");
+    let (q, lms) = start(&m);
+    let centre = lms[m.hand].expect("hand");
+    let mut d = Data::new(&m);
+    forward_kinematics(&m, &mut d, &q[..m.dof()]);
+    let r0 = armcomfort_solver::kinematics::hand_rotation(&m, &d);
+    let pose = |k: u64| {
+        let mut f = target(centre, k);
+        let w = std::f64::consts::TAU * 0.5 * f.time;
+        f.hand_orientation = Some(
+            nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.2 * w.sin()).into_inner()
+                * r0,
+        );
+        f
+    };
+    let mut solver = Solver::new(m.clone(), Settings::default());
+    let mut first = pose(0);
+    first.landmarks = lms;
+    solver.push(&first).expect("first frame");
+    let mut k = 1;
+    for _ in 0..240 {
+        solver.push(&pose(k)).expect("frame");
+        k += 1;
+    }
+    c.bench_function("frame step (comfort, 6-D task by priority)", |b| {
+        b.iter(|| {
+            let out = solver.push(black_box(&pose(k))).expect("frame");
+            k += 1;
+            black_box(out)
+        })
+    });
+}
+
 fn rnea_alone(c: &mut Criterion) {
     let m = Model::default_right_arm().expect("default model");
     let n = m.dof();
@@ -84,6 +119,6 @@ fn rnea_alone(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(50).measurement_time(std::time::Duration::from_secs(3));
-    targets = frame_step, rnea_alone
+    targets = frame_step, frame_step_6d, rnea_alone
 }
 criterion_main!(benches);

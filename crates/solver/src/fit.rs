@@ -1,5 +1,6 @@
 //! Initial posture (SPEC section 6, last paragraph): q at the first frame fitted to every given
-//! landmark (shoulder, elbow, wrist, hand, and the hand's orientation when tracked) by bounded
+//! landmark (shoulder, elbow, wrist, hand), marker-measured directions (the epicondyle and
+//! styloid axes) and, in the solver's refits, the hand's orientation, by bounded
 //! Levenberg-Marquardt from several seeds, with a weak pull toward a neutral posture for the
 //! DOFs the landmarks leave free (pronation and wrist rotation under position-only landmarks).
 
@@ -19,6 +20,17 @@ pub struct FitTarget {
     pub weight: f64,
     /// The point in the landmark's joint frame, when not the model's own (a calibrated one).
     pub local: Option<Vector3<f64>>,
+}
+
+/// A measured direction for the fit (unit, base frame): `vector` of the joint frame `joint`
+/// should point along it.
+#[derive(Clone, Copy, Debug)]
+pub struct FitDirection {
+    pub joint: Option<usize>,
+    pub vector: Vector3<f64>,
+    pub direction: Vector3<f64>,
+    /// m per unit of direction error (about m/rad for small angles).
+    pub weight: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -71,6 +83,7 @@ fn residual(
     data: &mut Data,
     q: &[f64],
     targets: &[FitTarget],
+    directions: &[FitDirection],
     orientation: Option<&Matrix3<f64>>,
     neutral: &[f64],
     opts: &FitOptions,
@@ -92,6 +105,21 @@ fn residual(
             for c in 0..n {
                 j.fixed_view_mut::<3, 1>(row, c)
                     .copy_from(&(cols[c] * t.weight));
+            }
+        }
+        row += 3;
+    }
+    for d in directions {
+        let rot = d.joint.map_or_else(Matrix3::identity, |j| data.rot[j]);
+        let v = rot * d.vector;
+        r.fixed_rows_mut::<3>(row)
+            .copy_from(&((v - d.direction) * d.weight));
+        if let Some(j) = jac.as_deref_mut() {
+            // d(R v)/dq_c = axis_c x (R v) for the joints moving the frame.
+            angular_jacobian(data, d.joint, &mut cols);
+            for c in 0..n {
+                j.fixed_view_mut::<3, 1>(row, c)
+                    .copy_from(&(cols[c].cross(&v) * d.weight));
             }
         }
         row += 3;
@@ -119,16 +147,18 @@ fn residual(
     }
 }
 
-/// Fits q to `targets` (and the hand orientation) in the base frame.
+/// Fits q to `targets`, `directions` (and the hand orientation) in the base frame.
 pub fn fit_posture(
     model: &Model,
     targets: &[FitTarget],
+    directions: &[FitDirection],
     orientation: Option<&Matrix3<f64>>,
     opts: &FitOptions,
 ) -> FitResult {
     let n = model.dof();
     let mut data = Data::new(model);
-    let rows = 3 * targets.len() + if orientation.is_some() { 3 } else { 0 } + n;
+    let rows =
+        3 * (targets.len() + directions.len()) + if orientation.is_some() { 3 } else { 0 } + n;
     let neutral = opts.reference.unwrap_or_else(|| neutral_posture(model));
     let mut seeds = vec![neutral];
     if opts.reference.is_some() {
@@ -160,6 +190,7 @@ pub fn fit_posture(
             &mut data,
             &q[..n],
             targets,
+            directions,
             orientation,
             &neutral,
             opts,
@@ -187,6 +218,7 @@ pub fn fit_posture(
                 &mut data,
                 &q_try[..n],
                 targets,
+                directions,
                 orientation,
                 &neutral,
                 opts,
@@ -203,6 +235,7 @@ pub fn fit_posture(
                     &mut data,
                     &q[..n],
                     targets,
+                    directions,
                     orientation,
                     &neutral,
                     opts,

@@ -15,12 +15,13 @@
 
 use crate::comfort::{Comfort, comfort};
 use crate::error::SolveError;
-use crate::fit::{FitOptions, FitTarget, fit_posture};
+use crate::fit::{FitDirection, FitOptions, FitTarget, fit_posture};
 use crate::kinematics::{
     Data, angular_jacobian, forward_kinematics, hand_rotation, point_jacobian, point_position,
 };
-use crate::model::{MAX_DOF, Model};
+use crate::model::{MAX_AXES, MAX_DOF, Model};
 use crate::objective::{Aggregate, Objective, gradient_at};
+use crate::priority::{Damping, resolve_prioritized};
 use crate::rnea::rnea;
 use crate::spatial::rotation_log;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
@@ -64,6 +65,21 @@ pub struct Settings {
     pub tolerance: f64,
     /// Weight (m/rad) of orientation error against position error in the 6-D task.
     pub orientation_weight: f64,
+    /// Resolve the 6-D task by priority (position first, orientation in its null space, see
+    /// `priority.rs`) instead of one weighted least squares.
+    pub task_priority: bool,
+    /// The orientation level moves only the joints distal to the elbow (forearm and wrist),
+    /// leaving the elbow's swivel to the objective. With every joint, the wrist's ranges of
+    /// motion push the swivel wherever the measured hand rotation exceeds them: on the
+    /// box-transfer recording the elbow RMS error was 168 mm that way, 90 mm this way, and the
+    /// wrist 9.9 mm against 9.3 mm (`armcomfort evaluate`).
+    pub orientation_distal: bool,
+    /// Largest damping (rad) of the orientation level, and the smallest singular value of
+    /// `J2 N1` below which it starts.
+    pub orientation_damping: f64,
+    pub orientation_threshold: f64,
+    /// Weight (m per unit of direction error) of the measured axes in the first-frame fit.
+    pub axis_weight: f64,
     /// Gravitational acceleration in the world (recording) frame, m/s^2.
     pub gravity: [f64; 3],
     /// Largest joint speed (rad/s, infinity norm) of the null-space descent `-alpha grad H`.
@@ -74,6 +90,8 @@ pub struct Settings {
     pub max_step: f64,
     /// Largest task correction per update (m).
     pub max_task_step: f64,
+    /// Largest orientation correction per update (rad) of the task-priority 6-D task.
+    pub max_orientation_step: f64,
     /// Calibrate skin-marker offsets of the landmarks at the first frame (SPEC section 6).
     pub calibrate_offsets: bool,
     /// Hold the current joint accelerations in the objective's gradient (SPEC section 6,
@@ -95,11 +113,17 @@ impl Default for Settings {
             iterations: 3,
             tolerance: 1e-7,
             orientation_weight: 0.1,
+            task_priority: true,
+            orientation_distal: true,
+            orientation_damping: 0.1,
+            orientation_threshold: 0.2,
+            axis_weight: 0.2,
             gravity: [0.0, 0.0, -9.81],
-            max_null_speed: 1.0,
+            max_null_speed: 5.0,
             recover_threshold: 0.002,
             max_step: 0.5,
             max_task_step: 0.25,
+            max_orientation_step: 0.05,
             calibrate_offsets: true,
             objective_accelerations: false,
         }
@@ -115,7 +139,7 @@ impl Settings {
     pub fn for_objective(objective: Objective) -> Settings {
         let alpha = match objective {
             Objective::Comfort => 30.0,
-            Objective::MinTorque => 0.1,
+            Objective::MinTorque => 0.003,
             Objective::MinNorm => 0.0,
         };
         Settings {
@@ -140,6 +164,9 @@ pub struct FrameInput {
     pub hand_orientation: Option<Matrix3<f64>>,
     /// Measured landmarks by model landmark index, for the first frame's posture fit only.
     pub landmarks: [Option<Vector3<f64>>; MAX_LANDMARKS],
+    /// Measured directions by model axis index (world frame, any length), for the first
+    /// frame's posture fit only.
+    pub axes: [Option<Vector3<f64>>; MAX_AXES],
 }
 
 impl FrameInput {
@@ -152,6 +179,7 @@ impl FrameInput {
             hand: Some(hand),
             hand_orientation: None,
             landmarks: [None; MAX_LANDMARKS],
+            axes: [None; MAX_AXES],
         }
     }
 }
@@ -226,6 +254,8 @@ pub struct Solver {
     initial_fit_rms: f64,
     /// Joint ranges less `LIMIT_MARGIN`.
     limits: [(f64, f64); MAX_DOF],
+    /// First joint that does not move the elbow landmark (see `Settings::orientation_distal`).
+    distal_from: usize,
 }
 
 /// Joints stop this far (rad) inside their ranges: a straight elbow at exactly 0 is an exact
@@ -247,8 +277,13 @@ impl Solver {
             *l = (j.lower + m, j.upper - m);
         }
         let out_data = data.clone();
+        let distal_from = model
+            .landmark("elbow")
+            .and_then(|l| model.landmarks[l].joint)
+            .map_or(0, |j| j + 1);
         Solver {
             limits,
+            distal_from,
             model,
             settings,
             data,
@@ -484,12 +519,24 @@ impl Solver {
             weight: 3.0,
             local: None,
         });
+        let mut directions = Vec::with_capacity(MAX_AXES);
+        for (axis, d) in model.axes.iter().zip(&input.axes) {
+            if let Some(d) = d.map(|d| rot_t * d)
+                && d.norm() > 0.0
+                && d.iter().all(|c| c.is_finite())
+            {
+                directions.push(FitDirection {
+                    joint: axis.joint,
+                    vector: axis.vector,
+                    direction: d.normalize(),
+                    weight: self.settings.axis_weight,
+                });
+            }
+        }
+        // The tracked hand frame is the markers' own, not the model's: it only calibrates the
+        // offset below and must not pull the first posture toward it.
         let orientation = input.hand_orientation.map(|r| rot_t * r);
-        let opts = FitOptions {
-            orientation_weight: self.settings.orientation_weight,
-            ..FitOptions::default()
-        };
-        let fit = fit_posture(model, &targets, orientation.as_ref(), &opts);
+        let fit = fit_posture(model, &targets, &directions, None, &FitOptions::default());
         self.initial_fit_rms = fit.rms;
         let mut q0 = fit.q;
         for (q, (lo, hi)) in q0.iter_mut().zip(self.limits.iter()).take(model.dof()) {
@@ -587,7 +634,7 @@ impl Solver {
             iterations: 40,
             ..FitOptions::default()
         };
-        let fit = fit_posture(model, &targets, orient.as_ref(), &opts);
+        let fit = fit_posture(model, &targets, &[], orient.as_ref(), &opts);
         let stuck_q = self.q;
         self.q = fit.q;
         for (q, (lo, hi)) in self.q.iter_mut().zip(self.limits.iter()).take(n) {
@@ -721,20 +768,62 @@ impl Solver {
                         .copy_from(&(ang[j] * s.orientation_weight));
                 }
             }
-            let a = gram(&cols, n);
-            // Correction 5: damped least squares, lambda growing as sigma_min falls.
-            let smin = smallest_eigenvalue(&a).max(0.0).sqrt();
-            sigma = sigma.min(smin);
-            let lambda2 = if smin < s.singular_threshold {
-                flags |= flags::NEAR_SINGULAR;
-                let r = smin / s.singular_threshold;
-                s.damping * s.damping * (1.0 - r * r)
-            } else {
-                0.0
+            let primary = Damping {
+                damping: s.damping,
+                threshold: s.singular_threshold,
             };
-            let Some(mut dq) = resolve(&cols, n, &e, null.map(|z| (z, &locked)), lambda2) else {
+            let step = match orient {
+                Some(rt) if s.task_priority => {
+                    // The hand position first, its orientation in the position's null space.
+                    let cur = hand_rotation(&self.model, &self.data);
+                    let mut e2 = rotation_log(&(rt * cur.transpose()));
+                    // Like `max_task_step`: an orientation that returns after a marker gap is
+                    // taken up over a few frames, not in one jump of q.
+                    let angle = e2.norm();
+                    if angle > s.max_orientation_step {
+                        e2 *= s.max_orientation_step / angle;
+                    }
+                    let active = locked.map(|l| !l);
+                    let mut ang_d = ang;
+                    if s.orientation_distal {
+                        ang_d[..self.distal_from.min(n)].fill(Vector3::zeros());
+                    }
+                    resolve_prioritized(
+                        &lin,
+                        &ang_d,
+                        n,
+                        &active,
+                        &ep,
+                        &e2,
+                        null,
+                        &primary,
+                        &Damping {
+                            damping: s.orientation_damping,
+                            threshold: s.orientation_threshold,
+                        },
+                    )
+                    .map(|p| (p.dq, p.sigma_primary))
+                }
+                _ => {
+                    // Correction 5: damped least squares, lambda growing as sigma_min falls.
+                    let smin = smallest_eigenvalue(&gram(&cols, n)).max(0.0).sqrt();
+                    resolve(
+                        &cols,
+                        n,
+                        &e,
+                        null.map(|z| (z, &locked)),
+                        primary.lambda2(smin),
+                    )
+                    .map(|dq| (dq, smin))
+                }
+            };
+            let Some((mut dq, smin)) = step else {
                 break;
             };
+            sigma = sigma.min(smin);
+            if smin < s.singular_threshold {
+                flags |= flags::NEAR_SINGULAR;
+            }
             let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
             if big > s.max_step {
                 let k = s.max_step / big;
@@ -936,7 +1025,7 @@ pub fn lagrange3(ts: [f64; 3], ys: [f64; 3], t: f64) -> (f64, f64) {
 
 /// Smallest eigenvalue of a symmetric positive semi-definite matrix: closed form for 3x3
 /// (the position task, every frame), inverse iteration otherwise.
-fn smallest_eigenvalue<const R: usize>(a: &SMatrix<f64, R, R>) -> f64 {
+pub(crate) fn smallest_eigenvalue<const R: usize>(a: &SMatrix<f64, R, R>) -> f64 {
     if R == 3 {
         return smallest_eigenvalue_3(
             a[(0, 0)],

@@ -10,7 +10,8 @@
 //! - section 5, tau_max (eq. 2): `strength.rs`; its fit from the source curves:
 //!   `strength_fit.rs`; dcl, cl, dcl* (eqs. 1, 7): `comfort.rs`
 //! - section 6, objectives and their gradients: `objective.rs`; gradient projection with the
-//!   six corrections: `ik.rs`; the initial posture fit: `fit.rs`
+//!   six corrections: `ik.rs`; the 6-D task by priority: `priority.rs`; the initial posture
+//!   fit: `fit.rs`
 //! - spatial algebra shared by the above: `spatial.rs`
 
 // Numeric kernels index several parallel per-joint arrays at once; index loops read clearer.
@@ -24,6 +25,7 @@ pub mod kane;
 pub mod kinematics;
 pub mod model;
 pub mod objective;
+pub mod priority;
 pub mod rnea;
 pub mod rnea_derivatives;
 pub mod spatial;
@@ -35,7 +37,7 @@ pub use comfort::Comfort;
 pub use error::{ModelError, SolveError};
 pub use ik::{FrameInput, FrameState, MAX_LANDMARKS, Settings, Solver, flags};
 pub use kinematics::Data;
-pub use model::{MAX_DOF, Model, ModelSpec, Side};
+pub use model::{MAX_AXES, MAX_DOF, Model, ModelSpec, Side};
 pub use objective::{Aggregate, Objective};
 pub use strength::StrengthProfile;
 pub use subject::{Sex, Subject};

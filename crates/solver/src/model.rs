@@ -11,6 +11,9 @@ use serde::{Deserialize, Serialize};
 /// Most joints a model may have; the per-frame workspaces are fixed-size arrays of this length.
 pub const MAX_DOF: usize = 12;
 
+/// Most marker-measured directions (`[[axes]]`) a model may have.
+pub const MAX_AXES: usize = 4;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Side {
@@ -86,6 +89,20 @@ pub struct LandmarkSpec {
     pub along: Option<String>,
 }
 
+/// A direction fixed in a joint frame that two markers can measure (the epicondyles give the
+/// elbow's axis): the first-frame fit uses it to pin the rotations points leave free.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSpec {
+    pub name: String,
+    /// `base` or a joint name.
+    pub frame: String,
+    /// Unit direction in that frame.
+    pub vector: [f64; 3],
+    #[serde(default)]
+    pub source: String,
+}
+
 /// A model file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -97,6 +114,8 @@ pub struct ModelSpec {
     pub segments: Vec<SegmentSpec>,
     pub joints: Vec<JointSpec>,
     pub landmarks: Vec<LandmarkSpec>,
+    #[serde(default)]
+    pub axes: Vec<AxisSpec>,
 }
 
 impl ModelSpec {
@@ -135,6 +154,25 @@ impl ModelSpec {
 
     fn joint_index(&self, name: &str) -> Option<usize> {
         self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// `base` -> `None`, a joint's name -> its index; anything else is an error at `field`.
+    fn frame_joint(
+        &self,
+        frame: &str,
+        what: &str,
+        field: String,
+    ) -> Result<Option<usize>, ModelError> {
+        if frame == "base" {
+            return Ok(None);
+        }
+        self.joint_index(frame).map(Some).ok_or_else(|| {
+            ModelError::invalid(
+                what,
+                field,
+                format!("{frame:?} is neither \"base\" nor a joint"),
+            )
+        })
     }
 }
 
@@ -181,6 +219,16 @@ pub struct Landmark {
     pub point: Vector3<f64>,
 }
 
+/// A resolved [`AxisSpec`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyAxis {
+    pub name: String,
+    /// `None` = the base frame.
+    pub joint: Option<usize>,
+    /// Unit vector in the joint frame.
+    pub vector: Vector3<f64>,
+}
+
 /// An immutable, subject-specific arm model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Model {
@@ -190,6 +238,7 @@ pub struct Model {
     pub joints: Vec<Joint>,
     pub segments: Vec<Segment>,
     pub landmarks: Vec<Landmark>,
+    pub axes: Vec<BodyAxis>,
     /// One combined inertial per joint (zero mass for the dummy links).
     pub bodies: Vec<BodyInertial>,
     pub hand_load_kg: f64,
@@ -220,6 +269,10 @@ impl Model {
 
     pub fn landmark(&self, name: &str) -> Option<usize> {
         self.landmarks.iter().position(|l| l.name == name)
+    }
+
+    pub fn axis(&self, name: &str) -> Option<usize> {
+        self.axes.iter().position(|a| a.name == name)
     }
 
     pub fn segment(&self, name: &str) -> Option<&Segment> {
@@ -480,17 +533,7 @@ impl Model {
             if spec.landmarks[..i].iter().any(|o| o.name == l.name) {
                 return Err(ModelError::invalid(what, field("name"), "is repeated"));
             }
-            let joint = if l.frame == "base" {
-                None
-            } else {
-                Some(spec.joint_index(&l.frame).ok_or_else(|| {
-                    ModelError::invalid(
-                        what,
-                        field("frame"),
-                        format!("{:?} is neither \"base\" nor a joint", l.frame),
-                    )
-                })?)
-            };
+            let joint = spec.frame_joint(&l.frame, what, field("frame"))?;
             let mut point = Vector3::from(l.point.unwrap_or([0.0; 3]));
             if point.iter().any(|x| !x.is_finite()) {
                 return Err(ModelError::invalid(what, field("point"), "must be finite"));
@@ -532,6 +575,30 @@ impl Model {
             ));
         }
 
+        if spec.axes.len() > MAX_AXES {
+            return Err(ModelError::invalid(
+                what,
+                "axes",
+                format!("has {}; at most {MAX_AXES} are supported", spec.axes.len()),
+            ));
+        }
+        let mut axes = Vec::with_capacity(spec.axes.len());
+        for (i, a) in spec.axes.iter().enumerate() {
+            let field = |f: &str| format!("axes[{i}] ({}).{f}", a.name);
+            if spec.axes[..i].iter().any(|o| o.name == a.name) {
+                return Err(ModelError::invalid(what, field("name"), "is repeated"));
+            }
+            let joint = spec.frame_joint(&a.frame, what, field("frame"))?;
+            let vector = unit(&a.vector).ok_or_else(|| {
+                ModelError::invalid(what, field("vector"), "must be a unit vector")
+            })?;
+            axes.push(BodyAxis {
+                name: a.name.clone(),
+                joint,
+                vector,
+            });
+        }
+
         // One inertial per joint: its segments plus, on the hand's joint, the hand load.
         let mut bodies = vec![BodyInertial::default(); n];
         for s in &segments {
@@ -565,6 +632,7 @@ impl Model {
             joints,
             segments,
             landmarks,
+            axes,
             bodies,
             hand_load_kg: subject.hand_load_kg,
             strength_profile: profile.name.clone(),

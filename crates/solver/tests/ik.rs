@@ -432,3 +432,68 @@ fn six_d_task_tracks_hand_position_and_orientation() {
         "position-only tracking should not reproduce the hand rotation ({worst})"
     );
 }
+
+#[test]
+fn the_epicondyle_axis_pins_the_humeral_rotation_of_a_straight_arm() {
+    // With the elbow nearly straight, shoulder, elbow, wrist and hand are almost collinear:
+    // the points alone cannot tell the humerus's axial rotation, the epicondyle axis can.
+    let m = round_right_arm();
+    let n = m.dof();
+    let mut q = [0.0; MAX_DOF];
+    q[0] = 0.3;
+    q[1] = 0.2;
+    q[2] = -0.6;
+    q[3] = 0.05;
+    let mut d = Data::new(&m);
+    forward_kinematics(&m, &mut d, &q[..n]);
+    let ea = m.axis("elbow_axis").unwrap();
+    let axis_world = d.rot[m.axes[ea].joint.unwrap()] * m.axes[ea].vector;
+    let fit = |with_axis: bool| {
+        let mut f = FrameInput::hand(0.0, landmark_position(&m, &d, m.hand));
+        f.landmarks = landmarks(&m, &q);
+        if with_axis {
+            // Any length: the solver normalises the measured direction.
+            f.axes[ea] = Some(axis_world * 0.07);
+        }
+        let mut solver = Solver::new(m.clone(), Settings::default());
+        solver.push(&f).unwrap();
+        solver.finish().unwrap().q[2]
+    };
+    let (with, without) = (fit(true), fit(false));
+    assert!(
+        (with - q[2]).abs() < 0.02,
+        "humeral rotation {with} vs {}",
+        q[2]
+    );
+    assert!(
+        (without - q[2]).abs() > 0.1,
+        "without the axis the fit should not find it by chance ({without})"
+    );
+}
+
+#[test]
+fn an_orientation_the_wrist_cannot_reach_costs_no_hand_position() {
+    // The hand turns 2.4 rad about its long axis while it moves: past what pronation and wrist
+    // rotation allow from this start. Position comes first, so the hand point stays on target.
+    use armcomfort_solver::kinematics::hand_rotation;
+    let m = round_right_arm();
+    let n = m.dof();
+    let q0 = start_posture(&m);
+    let mut d = Data::new(&m);
+    forward_kinematics(&m, &mut d, &q0[..n]);
+    let r0 = hand_rotation(&m, &d);
+    let mut inputs = reach(&m, &uniform(100.0));
+    for f in inputs.iter_mut() {
+        let turn = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 2.4 * min_jerk(f.time));
+        f.hand_orientation = Some(r0 * turn.into_inner());
+    }
+    let out = solve(&m, Objective::Comfort, &inputs);
+    let worst = out.iter().map(|s| s.hand_error).fold(0.0, f64::max);
+    assert!(worst < 1e-4, "hand error up to {worst} m");
+    let last = out.last().unwrap();
+    assert!(
+        last.orientation_error > 0.05,
+        "the turn cannot be completed"
+    );
+    assert!(last.flags & flags::AT_JOINT_LIMIT != 0);
+}

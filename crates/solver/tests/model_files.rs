@@ -68,6 +68,18 @@ fn model_errors_name_the_offending_field() {
             "landmarks[1] (elbow).frame",
         ),
         (Box::new(|s| s.joints.clear()), "joints"),
+        (
+            Box::new(|s| s.axes[0].frame = "nowhere".into()),
+            "axes[0] (elbow_axis).frame",
+        ),
+        (
+            Box::new(|s| s.axes[1].vector = [2.0, 0.0, 0.0]),
+            "axes[1] (wrist_axis).vector",
+        ),
+        (
+            Box::new(|s| s.axes[1].name = "elbow_axis".into()),
+            "axes[1] (elbow_axis).name",
+        ),
     ];
     for (edit, field) in cases {
         let mut spec = base.clone();

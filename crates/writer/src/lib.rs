@@ -34,13 +34,8 @@ pub mod urdf;
 pub mod viz;
 
 /// Topic names written by [`OutputWriter`].
-pub mod topics {
-    pub const JOINT_ANGLES: &str = "/arm/joint_angles";
-    pub const JOINT_TORQUES: &str = "/arm/joint_torques";
-    pub const COMFORT: &str = "/arm/comfort";
-    pub const LANDMARKS: &str = "/arm/landmarks";
-    pub const MARKERS: &str = "/markers";
-}
+#[doc(no_inline)]
+pub use armcomfort_schemas::topics;
 
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

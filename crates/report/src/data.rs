@@ -1,0 +1,527 @@
+//! Decoding an armcomfort output MCAP (already in memory) into the time series the report plots.
+
+use std::collections::{BTreeMap, HashMap};
+
+use armcomfort_schemas::{Comfort, JointAngles, JointTorques, MarkerFrame, flags, names};
+use serde::Serialize;
+
+use crate::ReportError;
+use crate::stats::{Fit, fit};
+
+/// Topics read by the report (the ones `armcomfort convert` writes).
+pub use armcomfort_schemas::topics;
+
+/// The landmarks compared with their measured positions (Yang et al. 2005, Fig. 3).
+pub const COMPARED_LANDMARKS: [&str; 2] = ["elbow", "wrist"];
+/// Axis names, in the order of a MarkerFrame's packed positions.
+pub const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// Every flag bit of [`Comfort::flags`] with a name for the report.
+pub const FLAG_NAMES: [(u32, &str); 7] = [
+    (flags::BEYOND_CAPACITY, "beyond_capacity"),
+    (flags::NEAR_SINGULAR, "near_singular"),
+    (flags::AT_JOINT_LIMIT, "at_joint_limit"),
+    (flags::OUT_OF_REACH, "out_of_reach"),
+    (flags::HELD, "held"),
+    (flags::FILLED, "filled"),
+    (flags::REFITTED, "refitted"),
+];
+
+/// Values over time: `t[i]` seconds from the first arm message, `y[i]` missing where `None`
+/// (absent from that message, occluded, or not finite).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Series {
+    pub t: Vec<f64>,
+    pub y: Vec<Option<f64>>,
+}
+
+impl Series {
+    /// The present values.
+    pub fn values(&self) -> impl Iterator<Item = f64> + '_ {
+        self.y.iter().flatten().copied()
+    }
+}
+
+/// One joint's series (angle in degrees, discomfort dcl).
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointSeries {
+    pub name: String,
+    pub series: Series,
+}
+
+/// One joint's torque and its capacity at each posture, N m.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TorqueSeries {
+    pub name: String,
+    pub torque: Series,
+    pub max_torque: Series,
+}
+
+/// How many comfort frames have one flag bit set.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct FlagCount {
+    pub name: String,
+    pub bit: u32,
+    pub frames: usize,
+}
+
+/// One axis of one landmark, measured against predicted, on the union of both channels' times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandmarkAxis {
+    pub landmark: String,
+    /// "x", "y" or "z".
+    pub axis: &'static str,
+    pub t: Vec<f64>,
+    /// Metres; `None` where the marker was occluded (left as a gap in the plot).
+    pub measured: Vec<Option<f64>>,
+    pub predicted: Vec<Option<f64>>,
+    /// Agreement over the frames where both are present.
+    pub fit: Fit,
+}
+
+/// Everything the report shows, decoded from one armcomfort output MCAP.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportData {
+    /// The input's name as given to [`decode`] (for the header and error messages).
+    pub file: String,
+    /// Messages on /arm/joint_angles.
+    pub frames: usize,
+    /// First to last /arm/joint_angles message, s.
+    pub duration_s: f64,
+    /// Frames per second over that span; `None` with fewer than two frames.
+    pub rate_hz: Option<f64>,
+    /// Latest time of any plotted message, s (the x range of every panel).
+    pub end_s: f64,
+    /// Joint angles in degrees, joints in the order of the first message.
+    pub angles: Vec<JointSeries>,
+    pub torques: Vec<TorqueSeries>,
+    /// Per-joint discomfort dcl = |tau| / tau_max (comfort level cl = 1 - dcl).
+    pub discomfort: Vec<JointSeries>,
+    /// Whole-arm discomfort dcl* = max over joints of dcl.
+    pub dcl_star: Series,
+    /// The joint attaining dcl* per comfort frame (aligned with `dcl_star.t`); `None` if empty.
+    pub limiting: Vec<Option<String>>,
+    /// The flags bitmask per comfort frame (aligned with `dcl_star.t`).
+    pub frame_flags: Vec<u32>,
+    /// One entry per flag bit (every defined bit, plus any unknown bit that occurs).
+    pub flags: Vec<FlagCount>,
+    /// Elbow and wrist X/Y/Z when /arm/measured_landmarks exists; empty otherwise.
+    pub landmarks: Vec<LandmarkAxis>,
+    /// Things the reader should know that the plots cannot show (e.g. a missing landmark).
+    pub notes: Vec<String>,
+}
+
+impl ReportData {
+    /// Joint names: those of /arm/joint_angles, then any that only other channels name.
+    pub fn joint_names(&self) -> Vec<String> {
+        let mut out: Vec<String> = self.angles.iter().map(|j| j.name.clone()).collect();
+        let others = self
+            .torques
+            .iter()
+            .map(|j| &j.name)
+            .chain(self.discomfort.iter().map(|j| &j.name))
+            .chain(self.limiting.iter().flatten());
+        for n in others {
+            if !out.contains(n) {
+                out.push(n.clone());
+            }
+        }
+        out
+    }
+}
+
+/// Decoded messages of one topic, sorted by log time.
+struct Topic<M> {
+    messages: Vec<(u64, M)>,
+}
+
+impl<M> Default for Topic<M> {
+    fn default() -> Self {
+        Topic {
+            messages: Vec::new(),
+        }
+    }
+}
+
+fn check_schema(
+    file: &str,
+    channel: &mcap::Channel<'_>,
+    expected: &'static str,
+) -> Result<(), ReportError> {
+    let schema = channel.schema.as_ref().map(|s| s.name.as_str());
+    if channel.message_encoding != "protobuf" || schema != Some(expected) {
+        return Err(ReportError::WrongSchema {
+            file: file.to_string(),
+            topic: channel.topic.clone(),
+            found: format!(
+                "{} ({})",
+                schema.unwrap_or("schemaless"),
+                channel.message_encoding
+            ),
+            expected,
+        });
+    }
+    Ok(())
+}
+
+fn push<M: prost::Message + Default>(
+    file: &str,
+    topic: &mut Topic<M>,
+    m: &mcap::Message<'_>,
+    expected: &'static str,
+) -> Result<(), ReportError> {
+    check_schema(file, &m.channel, expected)?;
+    let decoded = M::decode(m.data.as_ref()).map_err(|e| ReportError::Decode {
+        file: file.to_string(),
+        topic: m.channel.topic.clone(),
+        index: topic.messages.len(),
+        expected,
+        message: e.to_string(),
+    })?;
+    topic.messages.push((m.log_time, decoded));
+    Ok(())
+}
+
+const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+/// Decodes the arm channels of the MCAP file `bytes`; `file` names it in the result and in
+/// errors. /arm/joint_angles, /arm/joint_torques and /arm/comfort are required; the landmark
+/// comparison needs both /arm/landmarks and /arm/measured_landmarks. Times are message log
+/// times (which `convert` also writes as each message's timestamp).
+pub fn decode(bytes: &[u8], file: &str) -> Result<ReportData, ReportError> {
+    if !bytes.starts_with(MCAP_MAGIC) {
+        return Err(ReportError::NotMcap {
+            file: file.to_string(),
+            reason: if bytes.len() < MCAP_MAGIC.len() {
+                format!(
+                    "it is only {} bytes long and does not start with the MCAP magic",
+                    bytes.len()
+                )
+            } else {
+                "it does not start with the MCAP magic".to_string()
+            },
+        });
+    }
+    let stream = mcap::MessageStream::new(bytes).map_err(|e| ReportError::Mcap {
+        file: file.to_string(),
+        message: crate::error_chain(&e),
+    })?;
+    let mut angles = Topic::<JointAngles>::default();
+    let mut torques = Topic::<JointTorques>::default();
+    let mut comfort = Topic::<Comfort>::default();
+    let mut predicted = Topic::<MarkerFrame>::default();
+    let mut measured = Topic::<MarkerFrame>::default();
+    for m in stream {
+        let m = m.map_err(|e| ReportError::Mcap {
+            file: file.to_string(),
+            message: crate::error_chain(&e),
+        })?;
+        match m.channel.topic.as_str() {
+            topics::JOINT_ANGLES => push(file, &mut angles, &m, names::JOINT_ANGLES)?,
+            topics::JOINT_TORQUES => push(file, &mut torques, &m, names::JOINT_TORQUES)?,
+            topics::COMFORT => push(file, &mut comfort, &m, names::COMFORT)?,
+            topics::LANDMARKS => push(file, &mut predicted, &m, names::MARKER_FRAME)?,
+            topics::MEASURED_LANDMARKS => push(file, &mut measured, &m, names::MARKER_FRAME)?,
+            _ => {}
+        }
+    }
+    for (topic, empty) in [
+        (topics::JOINT_ANGLES, angles.messages.is_empty()),
+        (topics::JOINT_TORQUES, torques.messages.is_empty()),
+        (topics::COMFORT, comfort.messages.is_empty()),
+    ] {
+        if empty {
+            return Err(ReportError::MissingChannel {
+                file: file.to_string(),
+                topic,
+            });
+        }
+    }
+    // File order is usually time order; sorting (stably) makes sure lines never go back.
+    angles.messages.sort_by_key(|(t, _)| *t);
+    torques.messages.sort_by_key(|(t, _)| *t);
+    comfort.messages.sort_by_key(|(t, _)| *t);
+    predicted.messages.sort_by_key(|(t, _)| *t);
+    measured.messages.sort_by_key(|(t, _)| *t);
+
+    let all_times = || {
+        let a = angles.messages.iter().map(|(t, _)| *t);
+        let b = torques.messages.iter().map(|(t, _)| *t);
+        let c = comfort.messages.iter().map(|(t, _)| *t);
+        let d = predicted.messages.iter().map(|(t, _)| *t);
+        let e = measured.messages.iter().map(|(t, _)| *t);
+        a.chain(b).chain(c).chain(d).chain(e)
+    };
+    let t0 = all_times().min().unwrap_or(0);
+    let end = all_times().max().unwrap_or(0);
+    let secs = |t: u64| (t - t0) as f64 * 1e-9;
+
+    let angle_series = per_joint(&angles.messages, secs, |m| {
+        m.joints
+            .iter()
+            .map(|j| (j.name.as_str(), j.angle.to_degrees()))
+            .collect()
+    });
+    let torque_series = per_joint(&torques.messages, secs, |m| {
+        m.joints
+            .iter()
+            .map(|j| (j.name.as_str(), j.torque))
+            .collect()
+    });
+    let max_series = per_joint(&torques.messages, secs, |m| {
+        m.joints
+            .iter()
+            .map(|j| (j.name.as_str(), j.max_torque))
+            .collect()
+    });
+    let torques_out = torque_series
+        .into_iter()
+        .map(|j| {
+            let max_torque = max_series
+                .iter()
+                .find(|m| m.name == j.name)
+                .map(|m| m.series.clone())
+                .unwrap_or_default();
+            TorqueSeries {
+                name: j.name,
+                torque: j.series,
+                max_torque,
+            }
+        })
+        .collect();
+    let discomfort = per_joint(&comfort.messages, secs, |m| {
+        m.joints
+            .iter()
+            .map(|j| (j.name.as_str(), j.discomfort))
+            .collect()
+    });
+    let dcl_star = Series {
+        t: comfort.messages.iter().map(|(t, _)| secs(*t)).collect(),
+        y: comfort
+            .messages
+            .iter()
+            .map(|(_, m)| finite(m.arm_discomfort))
+            .collect(),
+    };
+    let limiting = comfort
+        .messages
+        .iter()
+        .map(|(_, m)| (!m.limiting_joint.is_empty()).then(|| m.limiting_joint.clone()))
+        .collect();
+    let frame_flags: Vec<u32> = comfort.messages.iter().map(|(_, m)| m.flags).collect();
+    let flags = count_flags(frame_flags.iter().copied());
+
+    let frames = angles.messages.len();
+    let duration_s = match (angles.messages.first(), angles.messages.last()) {
+        (Some((a, _)), Some((b, _))) => (b - a) as f64 * 1e-9,
+        _ => 0.0,
+    };
+    let rate_hz = (frames > 1 && duration_s > 0.0).then(|| (frames - 1) as f64 / duration_s);
+
+    let mut notes = Vec::new();
+    let landmarks = if measured.messages.is_empty() {
+        notes.push(format!(
+            "no {} channel: no comparison of predicted and measured landmarks",
+            topics::MEASURED_LANDMARKS
+        ));
+        Vec::new()
+    } else if predicted.messages.is_empty() {
+        notes.push(format!(
+            "{} but no {} channel: no comparison of predicted and measured landmarks",
+            topics::MEASURED_LANDMARKS,
+            topics::LANDMARKS
+        ));
+        Vec::new()
+    } else {
+        compare_landmarks(
+            file,
+            &predicted.messages,
+            &measured.messages,
+            secs,
+            &mut notes,
+        )?
+    };
+
+    Ok(ReportData {
+        file: file.to_string(),
+        frames,
+        duration_s,
+        rate_hz,
+        end_s: secs(end),
+        angles: angle_series,
+        torques: torques_out,
+        discomfort,
+        dcl_star,
+        limiting,
+        frame_flags,
+        flags,
+        landmarks,
+        notes,
+    })
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// One series per joint name over all `messages`, joints in order of first appearance.
+fn per_joint<M>(
+    messages: &[(u64, M)],
+    secs: impl Fn(u64) -> f64,
+    values: impl Fn(&M) -> Vec<(&str, f64)>,
+) -> Vec<JointSeries> {
+    let t: Vec<f64> = messages.iter().map(|(t, _)| secs(*t)).collect();
+    let mut out: Vec<JointSeries> = Vec::new();
+    let mut index: HashMap<String, usize> = HashMap::new();
+    for (i, (_, m)) in messages.iter().enumerate() {
+        for (name, v) in values(m) {
+            let k = match index.get(name) {
+                Some(&k) => k,
+                None => {
+                    index.insert(name.to_string(), out.len());
+                    out.push(JointSeries {
+                        name: name.to_string(),
+                        series: Series {
+                            t: t.clone(),
+                            y: vec![None; t.len()],
+                        },
+                    });
+                    out.len() - 1
+                }
+            };
+            out[k].series.y[i] = finite(v);
+        }
+    }
+    out
+}
+
+fn count_flags(values: impl Iterator<Item = u32>) -> Vec<FlagCount> {
+    let mut counts = [0usize; 32];
+    for v in values {
+        for (bit, c) in counts.iter_mut().enumerate() {
+            if v & (1 << bit) != 0 {
+                *c += 1;
+            }
+        }
+    }
+    let mut out: Vec<FlagCount> = FLAG_NAMES
+        .iter()
+        .map(|&(bit, name)| FlagCount {
+            name: name.to_string(),
+            bit,
+            frames: counts[bit.trailing_zeros() as usize],
+        })
+        .collect();
+    // Bits newer than this report still get counted, so nothing flagged goes unseen.
+    for (i, &c) in counts.iter().enumerate() {
+        let bit = 1u32 << i;
+        if c > 0 && bit & flags::ALL == 0 {
+            out.push(FlagCount {
+                name: format!("bit_{i}"),
+                bit,
+                frames: c,
+            });
+        }
+    }
+    out
+}
+
+/// Named points of one MarkerFrame, `None` where occluded or not finite.
+type Points = BTreeMap<String, Option<[f64; 3]>>;
+
+fn points(file: &str, topic: &str, index: usize, m: &MarkerFrame) -> Result<Points, ReportError> {
+    if m.positions.len() != 3 * m.names.len() {
+        return Err(ReportError::Decode {
+            file: file.to_string(),
+            topic: topic.to_string(),
+            index,
+            expected: names::MARKER_FRAME,
+            message: format!(
+                "{} names but {} position values (expected 3 per name)",
+                m.names.len(),
+                m.positions.len()
+            ),
+        });
+    }
+    Ok(m.names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            let p = [
+                m.positions[3 * i],
+                m.positions[3 * i + 1],
+                m.positions[3 * i + 2],
+            ];
+            let hidden = m.occluded.get(i).copied().unwrap_or(false);
+            let ok = !hidden && p.iter().all(|x| x.is_finite());
+            (n.clone(), ok.then_some(p))
+        })
+        .collect())
+}
+
+fn compare_landmarks(
+    file: &str,
+    predicted: &[(u64, MarkerFrame)],
+    measured: &[(u64, MarkerFrame)],
+    secs: impl Fn(u64) -> f64,
+    notes: &mut Vec<String>,
+) -> Result<Vec<LandmarkAxis>, ReportError> {
+    // Both channels are written per frame at the same log time; a frame only one of them
+    // has is kept (a gap in the other's line).
+    // Per log time: [predicted, measured].
+    let mut frames: BTreeMap<u64, [Option<Points>; 2]> = BTreeMap::new();
+    for (i, (t, m)) in predicted.iter().enumerate() {
+        frames.entry(*t).or_default()[0] = Some(points(file, topics::LANDMARKS, i, m)?);
+    }
+    for (i, (t, m)) in measured.iter().enumerate() {
+        frames.entry(*t).or_default()[1] = Some(points(file, topics::MEASURED_LANDMARKS, i, m)?);
+    }
+    let t: Vec<f64> = frames.keys().map(|&k| secs(k)).collect();
+    let mut out = Vec::new();
+    for name in COMPARED_LANDMARKS {
+        let in_channel = |side: usize| {
+            frames
+                .values()
+                .any(|f| f[side].as_ref().is_some_and(|p| p.contains_key(name)))
+        };
+        if !in_channel(1) {
+            notes.push(format!(
+                "no {name} in {}: no {name} comparison",
+                topics::MEASURED_LANDMARKS
+            ));
+            continue;
+        }
+        if !in_channel(0) {
+            notes.push(format!(
+                "no {name} in {}: no {name} comparison",
+                topics::LANDMARKS
+            ));
+            continue;
+        }
+        for (a, axis) in AXES.iter().enumerate() {
+            let get = |side: usize| -> Vec<Option<f64>> {
+                frames
+                    .values()
+                    .map(|f| {
+                        f[side]
+                            .as_ref()
+                            .and_then(|p| p.get(name).copied().flatten())
+                            .map(|p| p[a])
+                    })
+                    .collect()
+            };
+            let measured = get(1);
+            let predicted = get(0);
+            let fit = fit(&measured, &predicted);
+            out.push(LandmarkAxis {
+                landmark: name.to_string(),
+                axis,
+                t: t.clone(),
+                measured,
+                predicted,
+                fit,
+            });
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,229 @@
+//! `armcomfort report`: plots of an armcomfort output MCAP as one HTML page or one SVG.
+//!
+//! [`decode`] turns the bytes of a file written by `armcomfort convert` into time series
+//! ([`ReportData`]); [`render()`] draws one panel per plotted quantity (every joint's angle,
+//! torque and discomfort; dcl* shaded by the limiting joint, with a strip of the flagged frames;
+//! predicted against measured elbow and wrist per axis with R^2 and mean absolute error);
+//! [`write_report`] does both for a file
+//! and writes the result atomically. Every panel carries `data-plot="…"` and summary
+//! attributes of what it plots, and the report embeds the same as JSON
+//! (`<script type="application/json" id="armcomfort-report-data">`), so the numbers can be
+//! checked against the file.
+
+use std::fs;
+use std::io::{self, Write as _};
+use std::path::{Path, PathBuf};
+
+mod data;
+mod plot;
+mod render;
+mod stats;
+
+pub use data::{
+    AXES, COMPARED_LANDMARKS, FLAG_NAMES, FlagCount, JointSeries, LandmarkAxis, ReportData, Series,
+    TorqueSeries, decode, topics,
+};
+pub use plot::PanelMeta;
+pub use render::{DATA_ID, Format, Rendered, render};
+pub use stats::{Fit, Summary, fit};
+
+/// Why a report could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(
+        "{}: unknown report format; name the output .html, .htm or .svg",
+        .path.display()
+    )]
+    UnknownFormat { path: PathBuf },
+    #[error("output file {} already exists; pass --force to overwrite it", .path.display())]
+    OutputExists { path: PathBuf },
+    #[error("output directory {} does not exist", .dir.display())]
+    OutputDirMissing { dir: PathBuf },
+    #[error("output path {} is a directory, not a file", .path.display())]
+    OutputIsDirectory { path: PathBuf },
+    #[error("refusing to overwrite the input {} with the report", .path.display())]
+    OutputIsInput { path: PathBuf },
+    #[error("cannot read {}: {error}", .path.display())]
+    Read { path: PathBuf, error: io::Error },
+    #[error(
+        "{file}: not an MCAP file: {reason}; check that this is a file written by `armcomfort convert`"
+    )]
+    NotMcap { file: String, reason: String },
+    #[error("{file}: cannot read the MCAP: {message}")]
+    Mcap { file: String, message: String },
+    #[error("no {topic} messages in {file}: is this a file written by `armcomfort convert`?")]
+    MissingChannel { file: String, topic: &'static str },
+    #[error(
+        "{topic} in {file} holds {found} messages, not protobuf {expected}: is this a file written by `armcomfort convert`?"
+    )]
+    WrongSchema {
+        file: String,
+        topic: String,
+        found: String,
+        expected: &'static str,
+    },
+    #[error("{file}: message {index} on {topic} is not a valid {expected}: {message}")]
+    Decode {
+        file: String,
+        topic: String,
+        index: usize,
+        expected: &'static str,
+        message: String,
+    },
+    #[error("drawing the {plot} plot failed: {message}")]
+    Draw { plot: String, message: String },
+    #[error("{context} {}: {error}", .path.display())]
+    Write {
+        context: &'static str,
+        path: PathBuf,
+        error: io::Error,
+    },
+}
+
+/// The error and its sources on one line (mcap's I/O errors keep the cause in `source`).
+pub(crate) fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut msg = e.to_string();
+    let mut src = e.source();
+    while let Some(s) = src {
+        msg.push_str(": ");
+        msg.push_str(&s.to_string());
+        src = s.source();
+    }
+    msg
+}
+
+impl Format {
+    /// The format named by `path`'s extension: .html / .htm or .svg (any case).
+    pub fn from_path(path: &Path) -> Result<Format, ReportError> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("html" | "htm") => Ok(Format::Html),
+            Some("svg") => Ok(Format::Svg),
+            _ => Err(ReportError::UnknownFormat {
+                path: path.to_path_buf(),
+            }),
+        }
+    }
+}
+
+/// What [`write_report`] wrote.
+#[derive(Debug, Clone)]
+pub struct Written {
+    pub path: PathBuf,
+    pub format: Format,
+    pub bytes: u64,
+    pub panels: usize,
+    pub frames: usize,
+    pub duration_s: f64,
+}
+
+fn output_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// Refuses outputs that cannot or must not be written, before any work is done.
+fn check_output(input: &Path, output: &Path, force: bool) -> Result<(), ReportError> {
+    let dir = output_dir(output);
+    if !dir.is_dir() {
+        return Err(ReportError::OutputDirMissing {
+            dir: dir.to_path_buf(),
+        });
+    }
+    if output.is_dir() {
+        return Err(ReportError::OutputIsDirectory {
+            path: output.to_path_buf(),
+        });
+    }
+    if let (Ok(a), Ok(b)) = (fs::canonicalize(input), fs::canonicalize(output))
+        && a == b
+    {
+        return Err(ReportError::OutputIsInput {
+            path: output.to_path_buf(),
+        });
+    }
+    if output.exists() && !force {
+        return Err(ReportError::OutputExists {
+            path: output.to_path_buf(),
+        });
+    }
+    Ok(())
+}
+
+/// Reads the armcomfort output MCAP `input` and writes its report to `output` (HTML or SVG by
+/// the extension). The report is written to a hidden temporary file beside `output` and
+/// renamed into place when complete, so a failed run leaves nothing that looks like a report.
+/// An existing `output` is replaced only with `force`.
+pub fn write_report(input: &Path, output: &Path, force: bool) -> Result<Written, ReportError> {
+    let format = Format::from_path(output)?;
+    check_output(input, output, force)?;
+    let bytes = fs::read(input).map_err(|error| ReportError::Read {
+        path: input.to_path_buf(),
+        error,
+    })?;
+    let name = input.file_name().map_or_else(
+        || input.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let data = decode(&bytes, &name)?;
+    let rendered = render(&data, format)?;
+
+    let dir = output_dir(output);
+    let write_err = |context: &'static str, path: &Path| {
+        let path = path.to_path_buf();
+        move |error| ReportError::Write {
+            context,
+            path,
+            error,
+        }
+    };
+    let mut prefix = std::ffi::OsString::from(".");
+    prefix.push(output.file_name().unwrap_or_default());
+    prefix.push(".partial-");
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).rand_bytes(6);
+    // tempfile creates 0600 files; a report should get the usual umask-governed mode.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder
+        .tempfile_in(dir)
+        .map_err(write_err("cannot create a temporary file in", dir))?;
+    tmp.write_all(rendered.text.as_bytes())
+        .and_then(|()| tmp.as_file().sync_all())
+        .map_err(write_err("cannot write", tmp.path()))?;
+    // Without --force, a file that appeared meanwhile is not replaced either.
+    let persisted = if force {
+        tmp.persist(output)
+    } else {
+        tmp.persist_noclobber(output)
+    };
+    if let Err(e) = persisted {
+        // Dropping `e.file` deletes the temporary file.
+        return Err(if e.error.kind() == io::ErrorKind::AlreadyExists {
+            ReportError::OutputExists {
+                path: output.to_path_buf(),
+            }
+        } else {
+            write_err("cannot rename the report to", output)(e.error)
+        });
+    }
+    Ok(Written {
+        path: output.to_path_buf(),
+        format,
+        bytes: rendered.text.len() as u64,
+        panels: rendered.panels,
+        frames: data.frames,
+        duration_s: data.duration_s,
+    })
+}
+
+#[cfg(test)]
+mod tests;
