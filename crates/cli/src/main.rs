@@ -452,20 +452,7 @@ fn print_summary(s: &ConvertSummary) {
         "  gaps: {} samples filled ({} frames), {} frames held; {} input messages copied",
         s.filled_samples, s.filled_frames, s.held_frames, s.copied_messages
     );
-    let lengths: Vec<String> = s
-        .lengths
-        .iter()
-        .map(|l| match l.measured {
-            Some(m) if l.source.starts_with("measured") => format!(
-                "{} {:.1} mm (median of {} frames, IQR {:.1} mm)",
-                l.segment,
-                l.length * 1e3,
-                m.frames,
-                m.iqr * 1e3
-            ),
-            _ => format!("{} {:.1} mm ({})", l.segment, l.length * 1e3, l.source),
-        })
-        .collect();
+    let lengths: Vec<String> = s.lengths.iter().map(|l| l.describe()).collect();
     println!("  segments: {}", lengths.join(", "));
     println!("  landmarks: {}", s.map);
     println!("  task: {}", s.task);

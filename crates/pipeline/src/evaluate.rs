@@ -218,6 +218,8 @@ pub struct SegmentSpread {
     /// Interquartile range of the measured landmark distance (m), when measured.
     pub iqr_m: Option<f64>,
     pub frames: Option<u64>,
+    /// The line the table prints.
+    pub text: String,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -327,6 +329,7 @@ pub fn evaluate_file(
             source: l.source.to_string(),
             iqr_m: l.measured.map(|m| m.iqr),
             frames: l.measured.map(|m| m.frames),
+            text: l.describe(),
         })
         .collect();
     let mut task = "";
@@ -472,19 +475,7 @@ fn describe_setup(e: &FileEvaluation) -> String {
     if !e.task.is_empty() {
         s.push_str(&format!("task: {}\n", e.task));
     }
-    let segs: Vec<String> = e
-        .segments
-        .iter()
-        .map(|g| match (g.iqr_m, g.frames) {
-            (Some(iqr), Some(n)) if g.source.starts_with("measured") => format!(
-                "{} {:.1} mm (median of {n} frames, IQR {:.1} mm)",
-                g.segment,
-                g.length_m * 1e3,
-                iqr * 1e3
-            ),
-            _ => format!("{} {:.1} mm ({})", g.segment, g.length_m * 1e3, g.source),
-        })
-        .collect();
+    let segs: Vec<&str> = e.segments.iter().map(|g| g.text.as_str()).collect();
     if !segs.is_empty() {
         s.push_str(&format!("segments: {}\n", segs.join(", ")));
     }

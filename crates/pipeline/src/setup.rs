@@ -35,6 +35,27 @@ pub struct SegmentLength {
     pub source: &'static str,
 }
 
+impl SegmentLength {
+    /// E.g. "upper_arm 310.3 mm (median of 580 frames, IQR 25.5 mm)".
+    pub fn describe(&self) -> String {
+        match self.measured {
+            Some(m) if self.source.starts_with("measured") => format!(
+                "{} {:.1} mm (median of {} frames, IQR {:.1} mm)",
+                self.segment,
+                self.length * 1e3,
+                m.frames,
+                m.iqr * 1e3
+            ),
+            _ => format!(
+                "{} {:.1} mm ({})",
+                self.segment,
+                self.length * 1e3,
+                self.source
+            ),
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Prepared {
     pub setup: ArmSetup,
