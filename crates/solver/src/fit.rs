@@ -5,8 +5,7 @@
 //! DOFs the landmarks leave free (pronation and wrist rotation under position-only landmarks).
 
 use crate::kinematics::{
-    Data, angular_jacobian, forward_kinematics, hand_rotation, landmark_position, point_jacobian,
-    point_position,
+    Data, angular_jacobian, forward_kinematics, hand_rotation, point_jacobian, point_position,
 };
 use crate::model::{MAX_DOF, Model};
 use crate::spatial::rotation_log;
@@ -181,23 +180,27 @@ pub fn fit_posture(
     let mut r = DVector::zeros(rows);
     let mut r_try = DVector::zeros(rows);
     let mut jac = DMatrix::zeros(rows, n);
-    let mut best: Option<(f64, [f64; MAX_DOF])> = None;
-    for seed in seeds {
-        let mut q = seed;
-        let mut mu = 1e-3;
+    let mut jac_try = DMatrix::zeros(rows, n);
+    let mut eval = |q: &[f64], r: &mut DVector<f64>, jac: &mut DMatrix<f64>| {
         residual(
             model,
             &mut data,
-            &q[..n],
+            q,
             targets,
             directions,
             orientation,
             &neutral,
             opts,
-            &mut r,
-            Some(&mut jac),
+            r,
+            Some(jac),
         );
-        let mut cost = r.norm_squared();
+        r.norm_squared()
+    };
+    let mut best: Option<(f64, [f64; MAX_DOF])> = None;
+    for seed in seeds {
+        let mut q = seed;
+        let mut mu = 1e-3;
+        let mut cost = eval(&q[..n], &mut r, &mut jac);
         for _ in 0..opts.iterations {
             let jt = jac.transpose();
             let g = &jt * &r;
@@ -213,35 +216,15 @@ pub fn fit_posture(
             for i in 0..n {
                 q_try[i] = (q[i] + step[i]).clamp(model.joints[i].lower, model.joints[i].upper);
             }
-            residual(
-                model,
-                &mut data,
-                &q_try[..n],
-                targets,
-                directions,
-                orientation,
-                &neutral,
-                opts,
-                &mut r_try,
-                None,
-            );
-            let c_try = r_try.norm_squared();
+            // The trial's Jacobian comes with its residual, so an accepted step needs no
+            // second evaluation.
+            let c_try = eval(&q_try[..n], &mut r_try, &mut jac_try);
             if c_try < cost {
                 let gain = cost - c_try;
                 q = q_try;
                 cost = c_try;
-                residual(
-                    model,
-                    &mut data,
-                    &q[..n],
-                    targets,
-                    directions,
-                    orientation,
-                    &neutral,
-                    opts,
-                    &mut r,
-                    Some(&mut jac),
-                );
+                std::mem::swap(&mut r, &mut r_try);
+                std::mem::swap(&mut jac, &mut jac_try);
                 mu = (mu * 0.3).max(1e-9);
                 if gain < 1e-14 {
                     break;
@@ -264,7 +247,9 @@ pub fn fit_posture(
     let ss: f64 = targets
         .iter()
         .map(|t| {
-            (landmark_position(model, &data, t.landmark) - t.position).norm_squared()
+            let lm = &model.landmarks[t.landmark];
+            (point_position(&data, lm.joint, &t.local.unwrap_or(lm.point)) - t.position)
+                .norm_squared()
                 * t.weight
                 * t.weight
         })
