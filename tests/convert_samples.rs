@@ -178,7 +178,7 @@ fn tennis_serve_converts_and_every_channel_decodes_from_the_stored_schemas() {
 }
 
 #[test]
-fn sample_logs_are_the_import_of_the_shared_recordings() {
+fn sample_logs_are_the_import_of_the_test_recordings() {
     let dir = tempfile::tempdir().unwrap();
     for (c3d, mcap) in [
         (
@@ -190,7 +190,7 @@ fn sample_logs_are_the_import_of_the_shared_recordings() {
         let out = dir.path().join(mcap);
         let r = run(&[
             "import",
-            shared_data(c3d).to_str().unwrap(),
+            test_data(c3d).to_str().unwrap(),
             "-o",
             out.to_str().unwrap(),
         ]);
@@ -388,7 +388,7 @@ fn subject_file_map_and_filter_options_change_what_they_should() {
 fn a_trc_file_imports_and_converts() {
     let dir = tempfile::tempdir().unwrap();
     let rec =
-        armcomfort_reader::import_path(&shared_data("pyomeca_markers_analogs_box_transfer.c3d"))
+        armcomfort_reader::import_path(&test_data("pyomeca_markers_analogs_box_transfer.c3d"))
             .unwrap();
     let trc = dir.path().join("box.trc");
     std::fs::write(&trc, armcomfort_reader::write_trc(&rec)).unwrap();

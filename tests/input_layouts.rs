@@ -29,7 +29,7 @@ fn convert_ok(input: &Path, out: &Path) -> String {
 
 fn import(d: &Path, name: &str, extra: &[&str]) -> PathBuf {
     let p = d.join(name);
-    let src = shared_data("pyomeca_markers_analogs_box_transfer.c3d");
+    let src = test_data("pyomeca_markers_analogs_box_transfer.c3d");
     let mut args = vec!["import", src.to_str().unwrap(), "-o", p.to_str().unwrap()];
     args.extend_from_slice(extra);
     let r = run(&args);

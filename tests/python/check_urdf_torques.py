@@ -2,8 +2,9 @@
 """Checks armcomfort's URDF export and joint torques with Pinocchio, an independent library.
 
     cargo test -p armcomfort-writer --test urdf export_pinocchio_cases
-    python3 -m venv /tmp/pinvenv && /tmp/pinvenv/bin/pip install pin
-    /tmp/pinvenv/bin/python tests/python/check_urdf_torques.py [CASES_DIR]
+    target/test-venv/bin/python tests/python/check_urdf_torques.py [CASES_DIR]
+
+(target/test-venv, with pin in it, is made by scripts/test-all.)
 
 CASES_DIR defaults to $CARGO_TARGET_DIR/urdf_cases, else target/urdf_cases at the repository
 root. It holds the URDFs and cases.json written by the test: random thorax angles and arm

@@ -16,10 +16,11 @@ pub fn sample(name: &str) -> PathBuf {
     repo().join("sample_logs").join(name)
 }
 
-pub fn shared_data(name: &str) -> PathBuf {
-    let dir = repo().join("../shared/data");
-    assert!(dir.is_dir(), "shared data not found at {}", dir.display());
-    dir.join(name)
+/// A recording kept in the repository for the tests (`tests/data`, see its README).
+pub fn test_data(name: &str) -> PathBuf {
+    let path = repo().join("tests/data").join(name);
+    assert!(path.is_file(), "test data not found at {}", path.display());
+    path
 }
 
 pub struct Run {

@@ -1,4 +1,5 @@
-//! The pipeline pieces on the two real recordings in /work/shared/data (see its MANIFEST.md).
+//! The pipeline pieces on the two real recordings kept in the repository's `tests/data` (see its
+//! README.md).
 
 // Per-channel arrays are indexed in parallel.
 #![allow(clippy::needless_range_loop)]
@@ -12,11 +13,12 @@ use armcomfort_pipeline::gaps::{
 use armcomfort_pipeline::landmarks::{Landmark, Preset, Side, resolve};
 use armcomfort_reader::{Recording, import_path};
 
-const BOX: &str = "/work/shared/data/pyomeca_markers_analogs_box_transfer.c3d";
-const TENNIS: &str = "/work/shared/data/ktk_kinematics_tennis_serve.c3d";
+const BOX: &str = "pyomeca_markers_analogs_box_transfer.c3d";
+const TENNIS: &str = "ktk_kinematics_tennis_serve.c3d";
 
-fn load(path: &str) -> Recording {
-    import_path(Path::new(path)).unwrap()
+fn load(name: &str) -> Recording {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(name);
+    import_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 fn channel(rec: &Recording, i: usize) -> Vec<Option<[f64; 3]>> {

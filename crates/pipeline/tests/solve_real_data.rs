@@ -1,4 +1,4 @@
-//! The solver with its default settings on the two shared recordings, through landmarks, gap
+//! The solver with its default settings on the two real recordings in `tests/data`, through landmarks, gap
 //! filling and the zero-lag filter (no MCAP: the recordings are read from their C3D files).
 use armcomfort_pipeline::arm::{ArmOutput, ArmPipeline};
 use armcomfort_pipeline::landmarks::{LandmarkFrame, Preset, resolve};
@@ -8,8 +8,8 @@ use armcomfort_solver::{Objective, Settings, Side, StrengthProfile, Subject, fla
 use std::path::PathBuf;
 
 fn data(file: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(dir.is_dir(), "shared data not found at {}", dir.display());
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data");
+    assert!(dir.is_dir(), "test data not found at {}", dir.display());
     dir.join(file)
 }
 

@@ -3,7 +3,7 @@
 mod common;
 
 use armcomfort_reader::{ImportError, import_path, read_c3d};
-use common::{BOX, C3dSpec, TENNIS, frame_offset, read_shared, write_c3d};
+use common::{BOX, C3dSpec, TENNIS, frame_offset, read_data, write_c3d};
 
 #[test]
 fn empty_file() {
@@ -31,7 +31,7 @@ fn hundred_bytes() {
 
 #[test]
 fn wrong_magic() {
-    let mut b = read_shared(TENNIS);
+    let mut b = read_data(TENNIS);
     b[1] = 0x51;
     let e = read_c3d(&b, "fake.c3d").unwrap_err();
     assert!(
@@ -47,7 +47,7 @@ fn wrong_magic() {
 
 #[test]
 fn truncated_in_the_point_data_keeps_complete_frames() {
-    let full = read_shared(BOX);
+    let full = read_data(BOX);
     let whole = read_c3d(&full, BOX).unwrap();
     // Cut halfway through frame 212.
     let cut = frame_offset(&full, 212) + 1000;
@@ -70,7 +70,7 @@ fn truncated_in_the_point_data_keeps_complete_frames() {
 
 #[test]
 fn truncated_before_the_first_frame_is_an_error() {
-    let full = read_shared(BOX);
+    let full = read_data(BOX);
     let cut = frame_offset(&full, 0) + 100;
     let e = read_c3d(&full[..cut], "box.c3d").unwrap_err();
     assert!(
@@ -89,7 +89,7 @@ fn truncated_before_the_first_frame_is_an_error() {
 
 #[test]
 fn truncated_in_the_parameter_section_is_an_error() {
-    let full = read_shared(BOX);
+    let full = read_data(BOX);
     for cut in [512 + 4, 512 + 100, 512 + 3000, 512 + 8000] {
         let e = read_c3d(&full[..cut], "box.c3d").unwrap_err();
         assert!(
@@ -104,7 +104,7 @@ fn truncated_in_the_parameter_section_is_an_error() {
 
 #[test]
 fn parameter_pointer_past_the_end() {
-    let mut b = read_shared(TENNIS)[..1024].to_vec();
+    let mut b = read_data(TENNIS)[..1024].to_vec();
     b[0] = 200;
     let e = read_c3d(&b, "p.c3d").unwrap_err();
     assert!(
@@ -127,7 +127,7 @@ fn parameter_pointer_past_the_end() {
 
 #[test]
 fn unknown_processor_type() {
-    let mut b = read_shared(TENNIS);
+    let mut b = read_data(TENNIS);
     b[512 + 3] = 99;
     let e = read_c3d(&b, "p.c3d").unwrap_err();
     assert!(
@@ -156,7 +156,7 @@ fn huge_point_count_is_checked_against_the_file_size() {
     );
 
     // Header patched alone on a real file: the two counts disagree.
-    let mut b = read_shared(TENNIS);
+    let mut b = read_data(TENNIS);
     b[2..4].copy_from_slice(&32_767u16.to_le_bytes());
     let e = read_c3d(&b, "t.c3d").unwrap_err();
     assert!(matches!(e, ImportError::Inconsistent { .. }), "{e:?}");
@@ -192,7 +192,7 @@ fn no_points_and_no_frames() {
 #[test]
 fn truncation_anywhere_never_panics() {
     for name in [BOX, TENNIS] {
-        let full = read_shared(name);
+        let full = read_data(name);
         let len = full.len();
         let mut offsets: Vec<usize> = (0..100).map(|i| i * len / 100).collect();
         // Dense around the header, the parameter section and the start of the data.
@@ -215,7 +215,7 @@ fn truncation_anywhere_never_panics() {
 #[test]
 fn corrupted_bytes_never_panic() {
     // Flip bytes across the header and parameter section of a real file.
-    let full = read_shared(TENNIS);
+    let full = read_data(TENNIS);
     let end = frame_offset(&full, 0);
     let mut state = 0x2545_F491_u32;
     for _ in 0..300 {
@@ -235,7 +235,7 @@ fn corrupted_bytes_never_panic() {
 
 #[test]
 fn import_path_checks_the_extension() {
-    let e = import_path(std::path::Path::new("/tmp/whatever/trial.mat")).unwrap_err();
+    let e = import_path(std::path::Path::new("whatever/trial.mat")).unwrap_err();
     assert!(
         matches!(e, ImportError::UnsupportedExtension { .. }),
         "{e:?}"
@@ -247,7 +247,7 @@ fn import_path_checks_the_extension() {
     );
     assert!(msg.contains(".c3d and .trc"), "{msg}");
 
-    let e = import_path(std::path::Path::new("/tmp/whatever/trial")).unwrap_err();
+    let e = import_path(std::path::Path::new("whatever/trial")).unwrap_err();
     assert!(e.to_string().contains("(none)"), "{e}");
 
     let e = import_path(std::path::Path::new("/nonexistent/dir/x.c3d")).unwrap_err();
@@ -264,7 +264,7 @@ fn import_path_extension_is_case_insensitive() {
     let dir = std::env::temp_dir().join(format!("armcomfort-reader-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("SERVE.C3D");
-    std::fs::write(&path, read_shared(TENNIS)).unwrap();
+    std::fs::write(&path, read_data(TENNIS)).unwrap();
     let rec = import_path(&path);
     let _ = std::fs::remove_dir_all(&dir);
     let rec = rec.unwrap();

@@ -1,4 +1,4 @@
-//! The two shared C3D recordings against what ezc3d 1.7 reads (reference_ezc3d.json).
+//! The two test C3D recordings (`tests/data`) against what ezc3d 1.7 reads (reference_ezc3d.json).
 
 mod common;
 

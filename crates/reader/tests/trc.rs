@@ -3,7 +3,7 @@
 mod common;
 
 use armcomfort_reader::{ImportError, Recording, import_path, read_c3d, read_trc, write_trc};
-use common::{BOX, TENNIS, read_shared};
+use common::{BOX, TENNIS, read_data};
 
 const HEAD: &str = "PathFileType\t4\t(X/Y/Z)\ttest.trc\n\
     DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n\
@@ -37,7 +37,7 @@ fn assert_same(a: &Recording, b: &Recording, tol: f64) {
 
 #[test]
 fn round_trip_box_transfer() {
-    let rec = read_c3d(&read_shared(BOX), BOX).unwrap();
+    let rec = read_c3d(&read_data(BOX), BOX).unwrap();
     let text = write_trc(&rec);
     assert!(
         text.starts_with("PathFileType\t4\t(X/Y/Z)\tpyomeca_markers_analogs_box_transfer.trc\n")
@@ -65,7 +65,7 @@ fn round_trip_box_transfer() {
 
 #[test]
 fn round_trip_tennis_in_metres() {
-    let rec = read_c3d(&read_shared(TENNIS), TENNIS).unwrap();
+    let rec = read_c3d(&read_data(TENNIS), TENNIS).unwrap();
     let back = read_trc(write_trc(&rec).as_bytes(), "serve.trc").unwrap();
     assert_eq!(back.file_units, "m");
     assert_same(&rec, &back, 1e-7);

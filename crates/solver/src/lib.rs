@@ -1,5 +1,5 @@
 //! armcomfort's solver: the 8-DOF arm model, kinematics, inverse dynamics, strength, comfort
-//! and the comfort-driven IK of Yang et al. (2005), as `../shared/SPEC.md` describes it.
+//! and the comfort-driven IK of Yang et al. (2005), as `docs/SPEC.md` describes it.
 //! No I/O: numbers in, numbers out.
 //!
 //! Where SPEC.md's equations live:

@@ -1,4 +1,4 @@
-//! Test helpers: where the shared recordings live, and a tiny C3D writer for synthetic files.
+//! Test helpers: where the test recordings live, and a tiny C3D writer for synthetic files.
 #![allow(dead_code)]
 
 use std::path::PathBuf;
@@ -6,19 +6,19 @@ use std::path::PathBuf;
 pub const BOX: &str = "pyomeca_markers_analogs_box_transfer.c3d";
 pub const TENNIS: &str = "ktk_kinematics_tennis_serve.c3d";
 
-/// `shared/data` is a sibling of the repository checkout. Missing => fail loudly, never skip.
+/// The recordings kept in the repository (`tests/data`). Missing => fail loudly, never skip.
 pub fn data_dir() -> PathBuf {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data");
     assert!(
         dir.is_dir(),
-        "shared test data not found: looked in {} (expected shared/ next to the repository \
-         checkout, holding {BOX} and {TENNIS})",
+        "test data not found: looked in {} (the repository's tests/data, holding {BOX} and \
+         {TENNIS})",
         dir.display()
     );
     dir
 }
 
-pub fn read_shared(name: &str) -> Vec<u8> {
+pub fn read_data(name: &str) -> Vec<u8> {
     let path = data_dir().join(name);
     std::fs::read(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
 }
@@ -283,7 +283,7 @@ pub fn write_c3d(s: &C3dSpec) -> Vec<u8> {
     out
 }
 
-/// Byte offset of the point data of frame `f` in a shared file (reads the header).
+/// Byte offset of the point data of frame `f` in a test file (reads the header).
 pub fn frame_offset(bytes: &[u8], f: usize) -> usize {
     let w = |at: usize| u16::from_le_bytes([bytes[at], bytes[at + 1]]) as usize;
     let points = w(2);
