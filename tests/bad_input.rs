@@ -318,12 +318,29 @@ fn a_gap_in_the_hand_marker_is_filled_when_short_and_held_when_long() {
         .collect();
     const HELD: u32 = 16;
     const FILLED: u32 = 32;
+    const HAND_PREDICTED: u32 = 512;
     assert!(
         (300..305).all(|k| flags[k] & FILLED != 0 && flags[k] & HELD == 0),
         "short gap filled"
     );
-    assert!((400..460).all(|k| flags[k] & HELD != 0), "long gap held");
-    assert!(flags[470] & HELD == 0, "resumes");
+    // Tracking (the default): the elbow and wrist still drive the arm while the hand is gone,
+    // and the frames say the hand was the objective's.
+    assert!(
+        (400..460).all(|k| flags[k] & HELD == 0 && flags[k] & HAND_PREDICTED != 0),
+        "long gap solved from the other landmarks"
+    );
+    assert!(flags[470] & HAND_PREDICTED == 0, "resumes");
+    // The hand-only task has nothing to track there: it holds.
+    let out_hand = d.path().join("h.mcap");
+    let r = convert(&p, &out_hand, &["--track", "hand"]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    let held: Vec<u32> = read_mcap(&out_hand).channels["/arm/comfort"]
+        .decoded()
+        .iter()
+        .map(|m| f64_of(&field(m, "flags")) as u32)
+        .collect();
+    assert!((400..460).all(|k| held[k] & HELD != 0), "long gap held");
+    assert!(held[470] & HELD == 0, "resumes");
     for m in f.channels["/arm/joint_angles"].decoded() {
         for v in joints(&m, "angle")
             .values()

@@ -16,7 +16,44 @@ const JOINTS: [&str; 8] = [
     "wrist_rotation",
 ];
 
-fn check(sample_name: &str, frames: usize) {
+/// The markers of each landmark in a sample's preset (a landmark is their mean), and the
+/// largest RMS tracking error (m) allowed per landmark: today's figures with a margin.
+struct Expect {
+    markers: [&'static [&'static str]; 4],
+    rms_bound: [f64; 4],
+}
+
+const BOX: Expect = Expect {
+    markers: [
+        &["ACRO_tip"],
+        &["EPICl", "EPICm"],
+        &["STYLr", "STYLu"],
+        &["INDEX", "LASTC"],
+    ],
+    // Today: shoulder 9.9, elbow 5.6, wrist 4.4, hand 1.4 mm.
+    rms_bound: [0.015, 0.008, 0.006, 0.002],
+};
+
+const TENNIS: Expect = Expect {
+    markers: [&["RSHO"], &["RELB"], &["RWRA", "RWRB"], &["RFIN"]],
+    // A fast serve seen through a 6 Hz filter. Today: shoulder 69.1, elbow 17.0, wrist 11.1,
+    // hand 5.4 mm.
+    rms_bound: [0.09, 0.025, 0.015, 0.008],
+};
+
+/// A landmark from the raw input markers (the mean of its markers), if all are present.
+fn raw_landmark(m: &prost_reflect::DynamicMessage, markers: &[&str]) -> Option<[f64; 3]> {
+    let p = points(m);
+    let mut sum = [0.0; 3];
+    for name in markers {
+        let (_, v) = p.iter().find(|(k, _)| k.rsplit(':').next() == Some(name))?;
+        let v = (*v)?;
+        (0..3).for_each(|k| sum[k] += v[k] / markers.len() as f64);
+    }
+    Some(sum)
+}
+
+fn check(sample_name: &str, frames: usize, expect: &Expect) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.mcap");
     let r = run(&[
@@ -74,6 +111,7 @@ fn check(sample_name: &str, frames: usize) {
         "/arm/comfort",
         "/arm/landmarks",
         "/arm/measured_landmarks",
+        "/arm/marker_errors",
     ] {
         let c = &f.channels[topic];
         let times: Vec<u64> = c.messages.iter().map(|m| m.log_time).collect();
@@ -115,6 +153,10 @@ fn check(sample_name: &str, frames: usize) {
                         .to_string();
                     assert!((dcl[&lim] - worst).abs() < 1e-12, "limiting joint {lim}");
                 }
+                "/arm/marker_errors" => {
+                    let (rms, max) = (f64_of(&field(m, "rms")), f64_of(&field(m, "max")));
+                    assert!(rms.is_finite() && max >= rms && rms >= 0.0, "{rms} {max}");
+                }
                 _ => {
                     let p = points(m);
                     for l in ["shoulder", "elbow", "wrist", "hand"] {
@@ -127,9 +169,67 @@ fn check(sample_name: &str, frames: usize) {
         }
     }
 
-    // The predicted hand tracks the measured hand (the landmark the solver was given).
-    let pred = f.channels["/arm/landmarks"].decoded();
-    let meas = f.channels["/arm/measured_landmarks"].decoded();
+    // The recorded arm: /arm/marker_errors gives each landmark's distance from the written
+    // landmark to the raw input markers, which this recomputes from /markers; every landmark
+    // is tracked to within today's figures.
+    let names = ["shoulder", "elbow", "wrist", "hand"];
+    let written = f.channels["/arm/landmarks"].decoded();
+    let raw = input.channels["/markers"].decoded();
+    let errors = f.channels["/arm/marker_errors"].decoded();
+    let mut sum = [0.0; 4];
+    let mut counted = [0usize; 4];
+    let mut compared = 0;
+    for ((w, r), e) in written.iter().zip(&raw).zip(&errors) {
+        let w = points(w);
+        let list = match &*field(e, "landmarks") {
+            prost_reflect::Value::List(l) => l.clone(),
+            _ => panic!("landmarks"),
+        };
+        assert_eq!(list.len(), 4);
+        for (k, name) in names.iter().enumerate() {
+            let l = list[k].as_message().unwrap();
+            assert_eq!(field(l, "name").as_str(), Some(*name));
+            let measured = field(l, "measured").as_bool().unwrap();
+            let err = f64_of(&field(l, "error"));
+            if measured {
+                sum[k] += err * err;
+                counted[k] += 1;
+            }
+            if let (Some(x), Some(p)) = (raw_landmark(r, expect.markers[k]), w[*name]) {
+                let d = (0..3).map(|i| (x[i] - p[i]).powi(2)).sum::<f64>().sqrt();
+                assert!(measured, "{sample_name}: {name} present but not measured");
+                assert!((d - err).abs() < 1e-9, "{sample_name} {name}: {err} vs {d}");
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 3 * frames, "{sample_name}: compared {compared}");
+    for k in 0..4 {
+        let rms = (sum[k] / counted[k] as f64).sqrt();
+        assert!(
+            rms < expect.rms_bound[k],
+            "{sample_name}: {} RMS {:.2} mm",
+            names[k],
+            rms * 1e3
+        );
+    }
+    assert!(r.stdout.contains("marker errors"), "{}", r.stdout);
+
+    // The paper's prediction, `--track hand`: only the hand drives the solver, and it is met.
+    let out = dir.path().join("hand.mcap");
+    let r = run(&[
+        "convert",
+        sample(sample_name).to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--track",
+        "hand",
+        "--no-viz",
+    ]);
+    assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+    let h = read_mcap(&out);
+    let pred = h.channels["/arm/landmarks"].decoded();
+    let meas = h.channels["/arm/measured_landmarks"].decoded();
     let (mut ss, mut n) = (0.0, 0);
     for (a, b) in pred.iter().zip(&meas) {
         if let (Some(p), Some(m)) = (points(a)["hand"], points(b)["hand"]) {
@@ -147,6 +247,23 @@ fn check(sample_name: &str, frames: usize) {
         "{sample_name}: predicted hand RMS {:.3} mm from the measured hand",
         rms * 1e3
     );
+    // ...and the elbow and wrist are flagged as the objective's every frame after the first.
+    const ELBOW_PREDICTED: u32 = 128;
+    const WRIST_PREDICTED: u32 = 256;
+    for (k, m) in h.channels["/arm/comfort"]
+        .decoded()
+        .iter()
+        .enumerate()
+        .skip(1)
+    {
+        let flags = f64_of(&field(m, "flags")) as u32;
+        assert_eq!(
+            flags & (ELBOW_PREDICTED | WRIST_PREDICTED),
+            ELBOW_PREDICTED | WRIST_PREDICTED,
+            "{sample_name} frame {k}"
+        );
+    }
+    assert_eq!(h.metadata["armcomfort"]["track"], "hand");
 
     // The metadata record says how the file was made.
     let meta = &f.metadata["armcomfort"];
@@ -160,21 +277,28 @@ fn check(sample_name: &str, frames: usize) {
         "strength_source",
         "input_file",
         "landmark_map",
+        "track",
+        "marker_errors",
     ] {
         assert!(meta.contains_key(key), "metadata lacks {key}: {meta:?}");
     }
     assert_eq!(meta["input_file"], sample_name);
+    assert_eq!(meta["track"], "all");
+    assert!(
+        meta["marker_errors"].contains("\"landmark\":\"elbow\""),
+        "{meta:?}"
+    );
     assert_eq!(meta["strength_profile"], "gymnast-quadratic");
 }
 
 #[test]
 fn box_transfer_converts_and_every_channel_decodes_from_the_stored_schemas() {
-    check("box_transfer.mcap", 580);
+    check("box_transfer.mcap", 580, &BOX);
 }
 
 #[test]
 fn tennis_serve_converts_and_every_channel_decodes_from_the_stored_schemas() {
-    check("tennis_serve.mcap", 1092);
+    check("tennis_serve.mcap", 1092, &TENNIS);
 }
 
 #[test]

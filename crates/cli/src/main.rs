@@ -7,7 +7,7 @@ use armcomfort_pipeline::import::{ImportOptions, import_file};
 use armcomfort_pipeline::inspect::inspect;
 use armcomfort_pipeline::landmarks::{LandmarkMap, Preset};
 use armcomfort_pipeline::setup::SetupOptions;
-use armcomfort_solver::{ModelSpec, Objective, Settings, Side, StrengthProfile, Subject};
+use armcomfort_solver::{ModelSpec, Objective, Settings, Side, StrengthProfile, Subject, Track};
 use armcomfort_writer::{Compression, WriteOptions};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -142,6 +142,14 @@ enum ObjectiveArg {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum TrackArg {
+    /// Every mapped landmark drives the solver (the recorded arm).
+    All,
+    /// Only the hand drives it after the first frame; the objective predicts the rest.
+    Hand,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum SideArg {
     Right,
     Left,
@@ -214,6 +222,17 @@ struct ConvertArgs {
     output: PathBuf,
     #[arg(long, value_enum, default_value = "comfort")]
     objective: ObjectiveArg,
+    /// What drives the solver: `all` writes the recorded arm (every mapped landmark is
+    /// tracked; the objective fills only what they leave free, such as an occluded elbow);
+    /// `hand` is the paper's prediction from the hand alone, for what-ifs.
+    #[arg(long, value_enum, default_value = "all")]
+    track: TrackArg,
+    /// Tracking weights of `--track all`, e.g. shoulder=0.3,elbow=1,wrist=1,hand=2,orientation=0.05
+    /// (position weights are dimensionless, the hand orientation's is in m/rad; a weight of 0
+    /// leaves that landmark to the objective, and shoulder=0 pins the chain's base to the
+    /// shoulder marker; unnamed ones keep their defaults).
+    #[arg(long)]
+    weights: Option<String>,
     #[command(flatten)]
     setup: SetupArgs,
     /// Skip corrupted chunks with a warning instead of failing.
@@ -329,6 +348,16 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
     }
     if let Some(x) = a.setup.iterations {
         settings.iterations = x;
+    }
+    settings.track = match a.track {
+        TrackArg::All => Track::All,
+        TrackArg::Hand => Track::Hand,
+    };
+    if let Some(w) = &a.weights {
+        settings.weights = settings
+            .weights
+            .with(w)
+            .map_err(|e| anyhow::anyhow!("--weights: {e}"))?;
     }
     let (subject, subject_source) = match &a.setup.subject {
         Some(p) => (
@@ -455,7 +484,11 @@ fn print_summary(s: &ConvertSummary) {
     let lengths: Vec<String> = s.lengths.iter().map(|l| l.describe()).collect();
     println!("  segments: {}", lengths.join(", "));
     println!("  landmarks: {}", s.map);
-    println!("  task: {}", s.task);
+    println!("  task: {} (--track {})", s.task, s.track);
+    println!(
+        "  marker errors (RMS/max against the measured landmarks): {}",
+        s.marker_error_line()
+    );
     match peak_memory_mb() {
         Some(mb) => println!("  time taken {:.2} s, peak memory {mb:.1} MB", s.elapsed_s),
         None => println!("  time taken {:.2} s", s.elapsed_s),
@@ -717,6 +750,8 @@ fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
         inputs: a.inputs.clone(),
         output: PathBuf::new(),
         objective: ObjectiveArg::Comfort,
+        track: TrackArg::Hand,
+        weights: None,
         setup: a.setup.clone(),
         skip_corrupt_chunks: false,
         compression: CompressionArg::Lz4,

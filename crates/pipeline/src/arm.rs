@@ -7,10 +7,12 @@ use crate::gaps::{GapFiller, max_gap_frames};
 use crate::hand_frame::HandFrameTracker;
 use crate::landmarks::{LandmarkFrame, ResolvedMap};
 use armcomfort_solver::comfort::{Comfort, comfort};
+use armcomfort_solver::ik::LIMIT_MARGIN;
 use armcomfort_solver::kinematics::{Data, forward_kinematics};
 use armcomfort_solver::rnea::gravity_torques;
 use armcomfort_solver::{
-    FrameInput, FrameState, MAX_AXES, MAX_LANDMARKS, Model, Settings, SolveError, Solver, flags,
+    FrameInput, FrameState, MAX_AXES, MAX_DOF, MAX_LANDMARKS, Model, Settings, SolveError, Solver,
+    flags,
 };
 use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
@@ -25,6 +27,14 @@ const HAND: usize = 3;
 const POINT_LANDMARKS: usize = 8;
 const AXES: [&str; 2] = ["elbow_axis", "wrist_axis"];
 const HAND_FRAME: usize = POINT_LANDMARKS + AXES.len();
+/// The `*_PREDICTED` bit of shoulder, elbow, wrist and hand (the shoulder is always the base).
+const LANDMARK_PREDICTED: [u32; 4] = [
+    0,
+    flags::ELBOW_PREDICTED,
+    flags::WRIST_PREDICTED,
+    flags::HAND_PREDICTED,
+];
+const PREDICTED: u32 = flags::ELBOW_PREDICTED | flags::WRIST_PREDICTED | flags::HAND_PREDICTED;
 
 /// How the pipeline is set up for one recording.
 #[derive(Clone, Debug)]
@@ -51,6 +61,11 @@ pub struct ArmOutput {
     pub state: FrameState,
     /// The filtered measured landmarks of this frame (shoulder, elbow, wrist, hand).
     pub measured: [Option<[f64; 3]>; 4],
+    /// Distance (m) from each solved landmark (shoulder, elbow, wrist, hand) to the measured
+    /// one before filtering (after gap filling); `None` where not measured.
+    pub marker_errors: [Option<f64>; 4],
+    /// Whether each landmark drove the solver in this frame (else the objective placed it).
+    pub tracked: [bool; 4],
     /// World-from-base rotation the frame was solved in.
     pub base_rotation: Matrix3<f64>,
 }
@@ -69,12 +84,46 @@ pub struct ArmTotals {
     pub peak_time_ns: u64,
     pub beyond_capacity: u64,
     pub at_limit: u64,
+    /// Per landmark (shoulder, elbow, wrist, hand): tracking errors against the measured
+    /// landmark, over the frames where it was measured.
+    pub marker_errors: [ErrorStats; 4],
+    /// Frames where each landmark was placed by the objective rather than tracked.
+    pub predicted: [u64; 4],
+    /// Per joint: frames with the joint held at the lower and at the upper end of its range.
+    pub at_lower: [u64; MAX_DOF],
+    pub at_upper: [u64; MAX_DOF],
+}
+
+/// Running RMS and maximum of one landmark's error.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ErrorStats {
+    pub frames: u64,
+    pub sum_squared: f64,
+    pub max: f64,
+}
+
+impl ErrorStats {
+    pub fn add(&mut self, e: f64) {
+        self.frames += 1;
+        self.sum_squared += e * e;
+        self.max = self.max.max(e);
+    }
+    /// RMS (m); 0 without frames.
+    pub fn rms(&self) -> f64 {
+        if self.frames == 0 {
+            0.0
+        } else {
+            (self.sum_squared / self.frames as f64).sqrt()
+        }
+    }
 }
 
 struct Pending {
     log_time_ns: u64,
     filled: bool,
     measured: [Option<[f64; 3]>; 4],
+    /// The landmarks before the filter (after gap filling).
+    raw: [Option<[f64; 3]>; 4],
     base_rotation: Matrix3<f64>,
 }
 
@@ -204,6 +253,7 @@ impl ArmPipeline {
             log_time_ns,
             filled: false,
             measured: [None; 4],
+            raw: [None; 4],
             base_rotation: Matrix3::identity(),
         });
         let filled = self
@@ -259,11 +309,12 @@ impl ArmPipeline {
         filled: bool,
         emit: &mut dyn FnMut(&ArmOutput) -> Result<(), String>,
     ) -> Result<(), String> {
-        if let Some(p) = self.pending.get_mut(self.pending_offset(index)) {
-            p.filled = filled;
-        }
         self.resolved.compute(&self.full, &mut self.frame);
         let f = &self.frame;
+        if let Some(p) = self.pending.get_mut(self.pending_offset(index)) {
+            p.filled = filled;
+            p.raw = [f.shoulder, f.elbow, f.wrist, f.hand];
+        }
         let lm = [f.shoulder, f.elbow, f.wrist, f.hand, f.c7, f.t8, f.ij, f.px];
         self.lm_buf[..POINT_LANDMARKS].copy_from_slice(&lm);
         self.lm_buf[POINT_LANDMARKS..HAND_FRAME].copy_from_slice(&[f.elbow_axis, f.wrist_axis]);
@@ -338,6 +389,7 @@ impl ArmPipeline {
         for (k, li) in self.landmark_index.iter().enumerate() {
             if let Some(li) = *li
                 && li < MAX_LANDMARKS
+                && shoulder.is_some()
             {
                 input.landmarks[li] = v(self.filt[k]);
             }
@@ -371,7 +423,8 @@ impl ArmPipeline {
         emit: &mut dyn FnMut(&ArmOutput) -> Result<(), String>,
     ) -> Result<(), String> {
         if self.leading > 0 {
-            let held = self.held_copy(&state);
+            let mut held = self.held_copy(&state);
+            held.flags |= state.flags & PREDICTED;
             for _ in 0..self.leading {
                 self.emit_one(held, emit)?;
             }
@@ -421,10 +474,28 @@ impl ArmPipeline {
         t.frames += 1;
         if state.flags & flags::HELD != 0 {
             t.held += 1;
-        } else {
+        } else if state.flags & flags::HAND_PREDICTED == 0 {
             t.tracked += 1;
             t.hand_error_sum += state.hand_error;
             t.hand_error_max = t.hand_error_max.max(state.hand_error);
+        }
+        let mut marker_errors = [None; 4];
+        let mut tracked = [false; 4];
+        for (k, li) in self.landmark_index.iter().enumerate() {
+            let Some(li) = li.filter(|li| *li < MAX_LANDMARKS) else {
+                continue;
+            };
+            if let Some(x) = p.raw[k] {
+                let e = (state.landmarks[li] - Vector3::from(x)).norm();
+                marker_errors[k] = Some(e);
+                t.marker_errors[k].add(e);
+            }
+            // The shoulder is the chain's base: tracked whenever the frame is solved.
+            let bit = LANDMARK_PREDICTED[k];
+            tracked[k] = state.flags & flags::HELD == 0 && state.flags & bit == 0;
+            if bit != 0 && state.flags & bit != 0 {
+                t.predicted[k] += 1;
+            }
         }
         if state.comfort.dcl_star > t.peak_dcl || t.frames == 1 {
             t.peak_dcl = state.comfort.dcl_star;
@@ -437,10 +508,24 @@ impl ArmPipeline {
         if state.flags & flags::AT_JOINT_LIMIT != 0 {
             t.at_limit += 1;
         }
+        if state.flags & flags::HELD == 0 {
+            // The solver stops joints LIMIT_MARGIN inside their ranges.
+            let slack = LIMIT_MARGIN + 1e-6;
+            for (j, joint) in self.solver.model().joints.iter().enumerate() {
+                let margin = slack.min(0.25 * (joint.upper - joint.lower) + 1e-6);
+                if state.q[j] <= joint.lower + margin {
+                    t.at_lower[j] += 1;
+                } else if state.q[j] >= joint.upper - margin {
+                    t.at_upper[j] += 1;
+                }
+            }
+        }
         emit(&ArmOutput {
             log_time_ns: p.log_time_ns,
             state,
             measured: p.measured,
+            marker_errors,
+            tracked,
             base_rotation: p.base_rotation,
         })
     }
@@ -480,7 +565,10 @@ mod tests {
                 flags::OUT_OF_REACH,
                 flags::HELD,
                 FILLED,
-                flags::REFITTED
+                flags::REFITTED,
+                flags::ELBOW_PREDICTED,
+                flags::WRIST_PREDICTED,
+                flags::HAND_PREDICTED,
             ],
             [
                 s::BEYOND_CAPACITY,
@@ -489,7 +577,10 @@ mod tests {
                 s::OUT_OF_REACH,
                 s::HELD,
                 s::FILLED,
-                s::REFITTED
+                s::REFITTED,
+                s::ELBOW_PREDICTED,
+                s::WRIST_PREDICTED,
+                s::HAND_PREDICTED,
             ]
         );
     }

@@ -89,6 +89,50 @@ pub struct ConvertSummary {
     pub map: String,
     /// The IK task: "hand position (3-D)" or "hand pose (6-D, orientation from ...)".
     pub task: String,
+    /// What drove the solver: "all" (every measured landmark) or "hand" (the prediction).
+    pub track: String,
+    /// Per landmark: tracking error against the measured landmark, as OpenSim's IK reports.
+    pub marker_errors: Vec<MarkerErrorSummary>,
+    /// Per joint: (name, frames at the lower end of its range, frames at the upper end).
+    pub joint_limits: Vec<(String, u64, u64)>,
+}
+
+/// One landmark's tracking error over a conversion.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MarkerErrorSummary {
+    pub landmark: String,
+    /// Frames where the landmark was measured.
+    pub frames: u64,
+    pub rms_m: f64,
+    pub max_m: f64,
+    /// Frames where the objective placed it (not measured, or `--track hand`).
+    pub predicted_frames: u64,
+}
+
+impl ConvertSummary {
+    /// The tracking errors as one line, e.g. "shoulder 0.3/1.2 mm, elbow 3.1/9.0 mm, ...".
+    pub fn marker_error_line(&self) -> String {
+        self.marker_errors
+            .iter()
+            .map(|m| {
+                let mut s = if m.frames > 0 {
+                    format!(
+                        "{} {:.1}/{:.1} mm",
+                        m.landmark,
+                        m.rms_m * 1e3,
+                        m.max_m * 1e3
+                    )
+                } else {
+                    format!("{} not measured", m.landmark)
+                };
+                if m.predicted_frames > 0 {
+                    s.push_str(&format!(" ({} frames predicted)", m.predicted_frames));
+                }
+                s
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
 /// The measured landmarks the solver was given (after gap filling and filtering).
@@ -382,6 +426,7 @@ pub fn convert(
                         topics::COMFORT,
                         topics::LANDMARKS,
                         MEASURED_TOPIC,
+                        topics::MARKER_ERRORS,
                     ]
                     .contains(&c.topic.as_str());
                     own_topics_skipped |= ours;
@@ -488,9 +533,30 @@ pub fn convert(
     summary.beyond_capacity_frames = t.beyond_capacity;
     summary.lengths = prepared.lengths.clone();
     summary.task = pipeline.task().to_string();
+    summary.track = prepared.setup.settings.track.as_str().to_string();
+    summary.marker_errors = marker_error_summary(&landmark_names, &pipeline.totals);
+    summary.joint_limits = joint_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| (n.clone(), t.at_lower[j], t.at_upper[j]))
+        .collect();
     summary.elapsed_s = started.elapsed().as_secs_f64();
     progress(done, done);
     Ok(summary)
+}
+
+fn marker_error_summary(names: &[String], t: &crate::arm::ArmTotals) -> Vec<MarkerErrorSummary> {
+    names
+        .iter()
+        .enumerate()
+        .map(|(k, n)| MarkerErrorSummary {
+            landmark: n.clone(),
+            frames: t.marker_errors[k].frames,
+            rms_m: t.marker_errors[k].rms(),
+            max_m: t.marker_errors[k].max,
+            predicted_frames: t.predicted[k],
+        })
+        .collect()
 }
 
 /// Work for the writer thread.
@@ -623,6 +689,12 @@ fn write_output(
                     landmarks: &landmarks,
                     frame_id: &frame_id,
                 })?;
+                w.write_marker_errors(
+                    o.log_time_ns,
+                    &landmark_names,
+                    &o.marker_errors,
+                    &o.tracked,
+                )?;
                 while markers.front().is_some_and(|m| m.0 < o.log_time_ns) {
                     markers.pop_front();
                 }
@@ -770,6 +842,22 @@ fn metadata(
     meta.insert(
         "initial_fit_rms_m".into(),
         format!("{:.6}", pipeline.solver().initial_fit_rms()),
+    );
+    meta.insert("track".into(), p.setup.settings.track.as_str().into());
+    let names = ["shoulder", "elbow", "wrist", "hand"].map(String::from);
+    meta.insert(
+        "marker_errors".into(),
+        json(serde_json::Value::Array(
+            marker_error_summary(&names, &pipeline.totals)
+                .iter()
+                .map(|m| {
+                    serde_json::json!({
+                        "landmark": m.landmark, "frames": m.frames, "rms_m": m.rms_m,
+                        "max_m": m.max_m, "predicted_frames": m.predicted_frames,
+                    })
+                })
+                .collect(),
+        )),
     );
     meta
 }

@@ -339,6 +339,8 @@ pub fn evaluate_file(
     let (elbow, wrist) = (1, 2);
     for &objective in objectives {
         let mut o = opts.clone();
+        // The paper's claim is a prediction from the hand alone.
+        o.setup.settings.track = armcomfort_solver::Track::Hand;
         o.setup.settings.objective = objective;
         o.setup.settings.alpha =
             alpha.unwrap_or_else(|| armcomfort_solver::Settings::for_objective(objective).alpha);
@@ -391,7 +393,7 @@ pub fn evaluate_file(
     Ok(FileEvaluation {
         file: file_name(input),
         frames: measured.len(),
-        task: task.to_string(),
+        task: format!("--track hand (predicted from the hand alone), {task}"),
         segments,
         methods,
     })

@@ -17,6 +17,7 @@
 
 pub mod arm;
 pub mod convert;
+pub mod corpus;
 pub mod error;
 pub mod evaluate;
 pub mod filter;

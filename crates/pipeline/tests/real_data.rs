@@ -17,7 +17,9 @@ const BOX: &str = "pyomeca_markers_analogs_box_transfer.c3d";
 const TENNIS: &str = "ktk_kinematics_tennis_serve.c3d";
 
 fn load(name: &str) -> Recording {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data")
+        .join(name);
     import_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 

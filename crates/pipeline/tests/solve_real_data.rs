@@ -4,7 +4,7 @@ use armcomfort_pipeline::arm::{ArmOutput, ArmPipeline};
 use armcomfort_pipeline::landmarks::{LandmarkFrame, Preset, resolve};
 use armcomfort_pipeline::setup::{SetupOptions, prepare};
 use armcomfort_pipeline::stats::RecordingStats;
-use armcomfort_solver::{Objective, Settings, Side, StrengthProfile, Subject, flags};
+use armcomfort_solver::{Objective, Settings, Side, StrengthProfile, Subject, Track, flags};
 use std::path::PathBuf;
 
 fn data(file: &str) -> PathBuf {
@@ -16,6 +16,7 @@ fn data(file: &str) -> PathBuf {
 fn run(
     file: &str,
     objective: Objective,
+    track: Track,
 ) -> (Vec<ArmOutput>, usize, armcomfort_pipeline::setup::Prepared) {
     let rec = armcomfort_reader::import_path(&data(file)).unwrap();
     let preset = Preset::detect(&rec.labels).unwrap();
@@ -32,7 +33,10 @@ fn run(
         subject: Subject::default(),
         profile: StrengthProfile::default_profile().unwrap(),
         spec: None,
-        settings: Settings::for_objective(objective),
+        settings: Settings {
+            track,
+            ..Settings::for_objective(objective)
+        },
         max_gap_s: 0.1,
         cutoff_hz: Some(6.0),
         up,
@@ -60,13 +64,61 @@ fn run(
 }
 
 #[test]
-fn defaults_track_the_hand_of_both_recordings_within_a_millimetre() {
+fn tracking_follows_every_landmark_and_leaves_little_to_the_objective() {
+    // Position-only tracking (no hand orientation here): every landmark within today's RMS
+    // figures plus a margin, and with every landmark present the objectives write nearly the
+    // same arm.
+    for (file, bound) in [
+        // Today: elbow 5.6, wrist 4.8, hand 1.4 mm (box); 17.0, 11.1, 5.4 mm (tennis).
+        (
+            "pyomeca_markers_analogs_box_transfer.c3d",
+            [0.008, 0.006, 0.002],
+        ),
+        ("ktk_kinematics_tennis_serve.c3d", [0.025, 0.015, 0.008]),
+    ] {
+        let mut elbows = Vec::new();
+        for obj in [Objective::Comfort, Objective::MinNorm] {
+            let (out, frames, _) = run(file, obj, Track::All);
+            assert_eq!(out.len(), frames);
+            let mut ss = [0.0; 3];
+            let mut n = [0usize; 3];
+            for o in &out {
+                for k in 0..3 {
+                    if let Some(e) = o.marker_errors[k + 1] {
+                        ss[k] += e * e;
+                        n[k] += 1;
+                    }
+                }
+            }
+            let rms = [0, 1, 2].map(|k| (ss[k] / n[k] as f64).sqrt());
+            println!("{file} {obj:?}: elbow, wrist, hand RMS {rms:?}");
+            for k in 0..3 {
+                assert!(
+                    rms[k] < bound[k],
+                    "{file} {obj:?}: landmark {k} RMS {}",
+                    rms[k]
+                );
+            }
+            elbows.push(out.iter().map(|o| o.state.landmarks[1]).collect::<Vec<_>>());
+        }
+        let worst = elbows[0]
+            .iter()
+            .zip(&elbows[1])
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        println!("{file}: comfort and min-norm elbows differ by up to {worst} m");
+        assert!(worst < 0.01, "{file}: objectives differ by {worst} m");
+    }
+}
+
+#[test]
+fn the_hand_only_task_tracks_the_hand_of_both_recordings_within_a_millimetre() {
     for file in [
         "pyomeca_markers_analogs_box_transfer.c3d",
         "ktk_kinematics_tennis_serve.c3d",
     ] {
         for obj in [Objective::Comfort, Objective::MinTorque, Objective::MinNorm] {
-            let (out, frames, prepared) = run(file, obj);
+            let (out, frames, prepared) = run(file, obj, Track::Hand);
             assert_eq!(out.len(), frames, "{file}: one output per frame");
             let mut ss = 0.0;
             let mut n = 0;

@@ -132,7 +132,7 @@ fn sample(with_measured: bool, with_angles: bool) -> Vec<u8> {
     let fl = [
         0,
         flags::FILLED | flags::HELD,
-        flags::BEYOND_CAPACITY | 1 << 9,
+        flags::BEYOND_CAPACITY | 1 << 12,
     ];
     for k in 0..3 {
         let t = T0 + k as u64 * STEP;
@@ -232,7 +232,7 @@ fn counts_flagged_frames_per_bit_including_unknown_bits() {
     assert_eq!(count("held"), Some(1));
     assert_eq!(count("filled"), Some(1));
     assert_eq!(count("near_singular"), Some(0));
-    assert_eq!(count("bit_9"), Some(1));
+    assert_eq!(count("bit_12"), Some(1));
     assert_eq!(d.flags.len(), FLAG_NAMES.len() + 1);
 }
 
@@ -386,7 +386,7 @@ fn html_and_svg_have_one_panel_per_quantity_with_summaries_of_the_plotted_values
         assert_eq!(dcl["limiting_frames"]["shoulder_flexion"], 1);
         let flags = panels.iter().find(|p| p["plot"] == "flags").unwrap();
         assert_eq!(flags["flag_frames"]["beyond_capacity"], 1);
-        assert_eq!(flags["flag_frames"]["bit_9"], 1);
+        assert_eq!(flags["flag_frames"]["bit_12"], 1);
         assert!(flags["flag_frames"].get("near_singular").is_none());
     }
 }

@@ -37,6 +37,7 @@ pub mod names {
     pub const JOINT_ANGLES: &str = "armcomfort.JointAngles";
     pub const JOINT_TORQUES: &str = "armcomfort.JointTorques";
     pub const COMFORT: &str = "armcomfort.Comfort";
+    pub const MARKER_ERRORS: &str = "armcomfort.MarkerErrors";
 }
 
 /// Topic names of the channels `armcomfort convert` writes (and `armcomfort report` reads).
@@ -47,6 +48,8 @@ pub mod topics {
     pub const LANDMARKS: &str = "/arm/landmarks";
     /// The measured landmarks the solver was given (after gap filling and filtering).
     pub const MEASURED_LANDMARKS: &str = "/arm/measured_landmarks";
+    /// Distance from each solved landmark to the measured one, per frame.
+    pub const MARKER_ERRORS: &str = "/arm/marker_errors";
     pub const MARKERS: &str = "/markers";
 }
 
@@ -66,9 +69,23 @@ pub mod flags {
     pub const FILLED: u32 = 32;
     /// The solver refitted a stuck posture: q jumps here; rates around it are one-sided.
     pub const REFITTED: u32 = 64;
+    /// The elbow landmark did not drive this frame: the objective placed the elbow.
+    pub const ELBOW_PREDICTED: u32 = 128;
+    /// The wrist landmark did not drive this frame: the objective placed the wrist.
+    pub const WRIST_PREDICTED: u32 = 256;
+    /// The hand landmark was missing: the other landmarks and the objective placed it.
+    pub const HAND_PREDICTED: u32 = 512;
     /// Every defined bit.
-    pub const ALL: u32 =
-        BEYOND_CAPACITY | NEAR_SINGULAR | AT_JOINT_LIMIT | OUT_OF_REACH | HELD | FILLED | REFITTED;
+    pub const ALL: u32 = BEYOND_CAPACITY
+        | NEAR_SINGULAR
+        | AT_JOINT_LIMIT
+        | OUT_OF_REACH
+        | HELD
+        | FILLED
+        | REFITTED
+        | ELBOW_PREDICTED
+        | WRIST_PREDICTED
+        | HAND_PREDICTED;
 }
 
 /// Converts nanoseconds since the Unix epoch to a protobuf timestamp.

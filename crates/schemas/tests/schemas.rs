@@ -163,8 +163,11 @@ fn flag_bits_are_distinct() {
         flags::HELD,
         flags::FILLED,
         flags::REFITTED,
+        flags::ELBOW_PREDICTED,
+        flags::WRIST_PREDICTED,
+        flags::HAND_PREDICTED,
     ];
-    assert_eq!(all, [1, 2, 4, 8, 16, 32, 64]);
+    assert_eq!(all, [1, 2, 4, 8, 16, 32, 64, 128, 256, 512]);
     assert_eq!(all.iter().fold(0, |a, b| a | b), flags::ALL);
 }
 

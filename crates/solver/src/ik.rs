@@ -24,6 +24,7 @@ use crate::objective::{Aggregate, Objective, gradient_at};
 use crate::priority::{Damping, resolve_prioritized};
 use crate::rnea::rnea;
 use crate::spatial::rotation_log;
+use crate::tracking::{NormalEquations, Track, TrackWeights};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -46,6 +47,13 @@ pub mod flags {
     /// The local updates were stuck and the posture was refitted: q jumps here, and the rates
     /// on either side are one-sided differences.
     pub const REFITTED: u32 = 64;
+    /// The elbow landmark did not drive this frame (missing, or `Track::Hand`): the objective
+    /// placed the elbow.
+    pub const ELBOW_PREDICTED: u32 = 128;
+    /// The wrist landmark did not drive this frame: the objective placed the wrist.
+    pub const WRIST_PREDICTED: u32 = 256;
+    /// The hand landmark was missing: the other landmarks and the objective placed the hand.
+    pub const HAND_PREDICTED: u32 = 512;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -92,7 +100,8 @@ pub struct Settings {
     pub max_task_step: f64,
     /// Largest orientation correction per update (rad) of the task-priority 6-D task.
     pub max_orientation_step: f64,
-    /// Calibrate skin-marker offsets of the landmarks at the first frame (SPEC section 6).
+    /// Calibrate skin-marker offsets of the landmarks at the first frame (SPEC section 6); under
+    /// `Track::All` only the hand's (see `initialise`).
     pub calibrate_offsets: bool,
     /// Hold the current joint accelerations in the objective's gradient (SPEC section 6,
     /// correction 3, "at fixed qd, qdd"). Off by default: the estimate includes the
@@ -100,6 +109,14 @@ pub struct Settings {
     /// unstable at every gain large enough to lower dcl* (measured on a synthetic reach:
     /// mean dcl* 0.0957 with it at alpha 5 against 0.0934 for min-norm). Velocities are kept.
     pub objective_accelerations: bool,
+    /// What drives the solver after the first frame: every measured landmark (`All`, marker
+    /// tracking) or the hand alone (`Hand`, the paper's prediction). See `tracking.rs`.
+    pub track: Track,
+    /// Landmark weights of `Track::All`.
+    pub weights: TrackWeights,
+    /// Damping lambda (m) of the tracking least squares: directions the landmarks move by
+    /// much less than lambda per radian are left to the objective (`tracking.rs`).
+    pub tracking_damping: f64,
 }
 
 impl Default for Settings {
@@ -126,6 +143,9 @@ impl Default for Settings {
             max_orientation_step: 0.05,
             calibrate_offsets: true,
             objective_accelerations: false,
+            track: Track::All,
+            weights: TrackWeights::default(),
+            tracking_damping: 0.005,
         }
     }
 }
@@ -200,7 +220,8 @@ pub struct FrameState {
     pub hand_error: f64,
     /// Angle between the hand frame and its target (rad; 0 without an orientation task).
     pub orientation_error: f64,
-    /// Smallest singular value of the task Jacobian (m).
+    /// Smallest singular value of the task Jacobian (m): of the hand point's, or of the most
+    /// distal tracked landmark's when the hand is missing.
     pub sigma_min: f64,
     pub flags: u32,
     /// Predicted landmarks in the world frame, by model landmark index.
@@ -209,12 +230,45 @@ pub struct FrameState {
 
 /// Tracking errors after a frame's updates.
 #[derive(Clone, Copy, Debug)]
-struct Track {
+struct Errors {
     position: f64,
     orientation: f64,
     sigma_min: f64,
     flags: u32,
+    /// Weighted RMS of the tracked landmarks' errors (m); 0 on the hand-only task.
+    cost: f64,
 }
+
+/// The landmarks that drive one frame under `Track::All`, in the base frame.
+#[derive(Clone, Copy, Debug)]
+struct Targets {
+    landmark: [usize; TRACKED],
+    position: [Vector3<f64>; TRACKED],
+    weight: [f64; TRACKED],
+    len: usize,
+    /// How many of them are not the hand.
+    others: usize,
+    /// The hand target, whether or not it is weighted.
+    hand: Option<Vector3<f64>>,
+    /// `flags::*_PREDICTED` bits of the tracked landmarks missing here.
+    predicted: u32,
+    /// The shoulder marker's weight on the floating base; 0 = the base is pinned to it.
+    shoulder: f64,
+}
+
+impl Targets {
+    /// Whether a landmark other than the hand drives the frame (else the hand-only task does).
+    fn drives_more_than_hand(&self) -> bool {
+        self.others > 0
+    }
+}
+
+/// Elbow, wrist, hand.
+const TRACKED: usize = 3;
+
+/// Weighted RMS landmark error (m) above which a tracked frame is refitted (skin-marker
+/// noise and segment-length spread keep it at a few mm on the UE_ADL trials).
+pub const TRACK_RECOVER_RMS: f64 = 0.02;
 
 #[derive(Clone, Copy, Debug)]
 struct Solved {
@@ -229,6 +283,7 @@ struct Solved {
     sigma_min: f64,
     base_position: Vector3<f64>,
     base_rotation: Matrix3<f64>,
+    base_offset: Vector3<f64>,
 }
 
 /// Streaming comfort IK with inverse dynamics.
@@ -256,6 +311,13 @@ pub struct Solver {
     limits: [(f64, f64); MAX_DOF],
     /// First joint that does not move the elbow landmark (see `Settings::orientation_distal`).
     distal_from: usize,
+    /// Elbow, wrist and hand: model landmark index, tracking weight, `*_PREDICTED` bit.
+    tracked: [Option<(usize, f64, u32)>; TRACKED],
+    /// The `*_PREDICTED` bits of every landmark in `tracked`.
+    predicted_all: u32,
+    /// Where the chain's base sits from the shoulder marker (base frame): 0 unless the
+    /// tracking lets the base float (`TrackWeights::shoulder`).
+    base_offset: Vector3<f64>,
 }
 
 /// Joints stop this far (rad) inside their ranges: a straight elbow at exactly 0 is an exact
@@ -281,9 +343,20 @@ impl Solver {
             .landmark("elbow")
             .and_then(|l| model.landmarks[l].joint)
             .map_or(0, |j| j + 1);
+        let w = settings.weights;
+        let tracked = [
+            (model.landmark("elbow"), w.elbow, flags::ELBOW_PREDICTED),
+            (model.landmark("wrist"), w.wrist, flags::WRIST_PREDICTED),
+            (Some(model.hand), w.hand, flags::HAND_PREDICTED),
+        ]
+        .map(|(l, w, bit)| l.filter(|l| *l < MAX_LANDMARKS).map(|l| (l, w, bit)));
+        let predicted_all = tracked.iter().flatten().fold(0, |b, t| b | t.2);
         Solver {
             limits,
             distal_from,
+            tracked,
+            predicted_all,
+            base_offset: Vector3::zeros(),
             model,
             settings,
             data,
@@ -331,90 +404,58 @@ impl Solver {
         let rot_t = input.base_rotation.transpose();
         let to_base = |x: &Vector3<f64>| rot_t * (x - input.base_position);
         let g_base = rot_t * self.gravity;
-        let n = self.model.dof();
         let mut held = false;
-        let mut track = Track {
+        let mut track = Errors {
             position: 0.0,
             orientation: 0.0,
             sigma_min: f64::INFINITY,
             flags: 0,
+            cost: 0.0,
         };
         match (self.last_time, input.hand) {
             (None, None) => return Err(SolveError::NoInitialTarget { time: input.time }),
             (None, Some(hand)) => {
                 self.initialise(input, &to_base(&hand), &rot_t);
                 self.segment += 1;
-                track = self.refine(&to_base(&hand), self.orientation_target(input, &rot_t), 50);
+                let orient = self.orientation_target(input, &rot_t);
+                let targets = self.targets(input, &rot_t);
+                track = if self.settings.track == Track::All && targets.drives_more_than_hand() {
+                    self.refine_tracking(&targets, orient, 50)
+                } else {
+                    self.refine(&to_base(&hand), orient, 50)
+                };
+                // The first frame's fit used every landmark there was.
+                track.flags |= targets.predicted;
             }
-            (Some(prev), Some(hand)) => {
-                let dt = input.time - prev;
-                let resumed = self.buf.back().is_some_and(|s| s.held);
+            (Some(prev), hand) => {
                 if input.hand_orientation.is_some() && self.orientation_offset.is_none() {
                     return Err(SolveError::OrientationNotCalibrated { time: input.time });
                 }
-                let target = to_base(&hand);
+                let dt = input.time - prev;
+                let resumed = self.buf.back().is_some_and(|s| s.held);
                 let orient = self.orientation_target(input, &rot_t);
-                if resumed {
-                    self.segment += 1;
-                    track = self.refine(&target, orient, 50);
+                let targets = self.targets(input, &rot_t);
+                let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
+                if tracking {
+                    track = self.track_frame(&targets, orient, dt, &g_base, resumed);
+                    track.flags |= targets.predicted;
+                } else if let Some(hand) = hand {
+                    let target = to_base(&hand) - self.base_offset;
+                    track = self.hand_frame(&target, orient, dt, &g_base, resumed);
+                    // Whatever else was measured, only the hand drove this frame.
+                    track.flags |= self.predicted_all & !flags::HAND_PREDICTED;
                 } else {
-                    // Velocity step with the null-space term, then refinements.
-                    let mut qd0 = [0.0; MAX_DOF];
-                    if self.settings.objective != Objective::MinNorm && self.settings.alpha != 0.0 {
-                        let (qd_est, mut qdd_est) = self.current_rates();
-                        if !self.settings.objective_accelerations {
-                            qdd_est = [0.0; MAX_DOF];
-                        }
-                        let mut grad = [0.0; MAX_DOF];
-                        let q = self.q;
-                        self.ensure_fk();
-                        gradient_at(
-                            &self.model,
-                            &mut self.data,
-                            self.settings.objective,
-                            self.settings.aggregate,
-                            &q[..n],
-                            &qd_est[..n],
-                            &qdd_est[..n],
-                            &g_base,
-                            &mut grad,
-                        );
-                        // Correction 4: descent on H needs -alpha. The speed cap keeps the
-                        // descent a posture drift, not a motion of its own.
-                        let mut speed = 0.0_f64;
-                        for i in 0..n {
-                            qd0[i] = -self.settings.alpha * grad[i];
-                            speed = speed.max(qd0[i].abs());
-                        }
-                        let k = if speed > self.settings.max_null_speed {
-                            self.settings.max_null_speed / speed
-                        } else {
-                            1.0
-                        };
-                        for v in qd0.iter_mut().take(n) {
-                            *v *= k * dt;
-                        }
-                    }
-                    let before = self.q;
-                    let (_, s, f) = self.update(&target, orient, Some(&qd0));
-                    track = self.refine(&target, orient, self.settings.iterations);
-                    track.sigma_min = track.sigma_min.min(s);
-                    track.flags |= f;
-                    if track.position > self.settings.recover_threshold {
-                        track = self.recover(&target, orient, &before, track);
-                        if track.flags & flags::REFITTED != 0 {
-                            // The posture jumped: derivatives must not straddle the jump.
-                            self.segment += 1;
-                        }
-                    }
+                    held = true;
+                    track.flags |= flags::HELD;
                 }
-                if target.norm() > self.reach() {
+                let offset = self.base_offset;
+                if !held
+                    && targets
+                        .hand
+                        .is_some_and(|h| (h - offset).norm() > self.reach())
+                {
                     track.flags |= flags::OUT_OF_REACH;
                 }
-            }
-            (Some(_), None) => {
-                held = true;
-                track.flags |= flags::HELD;
             }
         }
         let solved = Solved {
@@ -429,6 +470,7 @@ impl Solver {
             sigma_min: track.sigma_min,
             base_position: input.base_position,
             base_rotation: input.base_rotation,
+            base_offset: self.base_offset,
         };
         self.buf.push_back(solved);
         self.count += 1;
@@ -470,6 +512,376 @@ impl Solver {
             out.push(s);
         }
         Ok(out)
+    }
+
+    /// The landmarks that drive this frame under `Track::All` (base frame), and the
+    /// `*_PREDICTED` bits of the tracked landmarks it lacks.
+    fn targets(&self, input: &FrameInput, rot_t: &Matrix3<f64>) -> Targets {
+        let mut t = Targets {
+            landmark: [0; TRACKED],
+            position: [Vector3::zeros(); TRACKED],
+            weight: [0.0; TRACKED],
+            len: 0,
+            others: 0,
+            hand: None,
+            predicted: 0,
+            shoulder: self.settings.weights.shoulder,
+        };
+        // `tracked` is elbow, wrist, hand: k < TRACKED - 1 is not the hand.
+        for (k, slot) in self.tracked.iter().enumerate() {
+            let Some((l, w, bit)) = *slot else { continue };
+            let x = if l == self.model.hand {
+                input.hand
+            } else {
+                input.landmarks[l]
+            };
+            match x {
+                Some(x) => {
+                    let xb = rot_t * (x - input.base_position);
+                    if l == self.model.hand {
+                        t.hand = Some(xb);
+                    }
+                    if w > 0.0 {
+                        t.landmark[t.len] = l;
+                        t.position[t.len] = xb;
+                        t.weight[t.len] = w;
+                        t.len += 1;
+                        t.others += usize::from(k + 1 < TRACKED);
+                    } else {
+                        t.predicted |= bit;
+                    }
+                }
+                None => t.predicted |= bit,
+            }
+        }
+        t
+    }
+
+    /// One frame of the hand-only task (the paper's prediction): velocity step with the
+    /// null-space term, refinements, and a refit when the local updates are stuck.
+    fn hand_frame(
+        &mut self,
+        target: &Vector3<f64>,
+        orient: Option<Matrix3<f64>>,
+        dt: f64,
+        g_base: &Vector3<f64>,
+        resumed: bool,
+    ) -> Errors {
+        if resumed {
+            self.segment += 1;
+            return self.refine(target, orient, 50);
+        }
+        let qd0 = self.null_step(dt, g_base);
+        let before = self.q;
+        let (_, s, f) = self.update(target, orient, Some(&qd0));
+        let mut track = self.refine(target, orient, self.settings.iterations);
+        track.sigma_min = track.sigma_min.min(s);
+        track.flags |= f;
+        if track.position > self.settings.recover_threshold {
+            track = self.recover(target, orient, &before, track);
+            if track.flags & flags::REFITTED != 0 {
+                // The posture jumped: derivatives must not straddle the jump.
+                self.segment += 1;
+            }
+        }
+        track
+    }
+
+    /// One frame of marker tracking (`tracking.rs`): the weighted step with the objective's
+    /// descent in what the landmarks leave free, refinements, and a refit when far off.
+    fn track_frame(
+        &mut self,
+        targets: &Targets,
+        orient: Option<Matrix3<f64>>,
+        dt: f64,
+        g_base: &Vector3<f64>,
+        resumed: bool,
+    ) -> Errors {
+        if resumed {
+            self.segment += 1;
+            return self.refine_tracking(targets, orient, 50);
+        }
+        let qd0 = self.null_step(dt, g_base);
+        let before = self.q;
+        let (s, f, _) = self.update_tracking(targets, orient, Some(&qd0));
+        let mut track = self.refine_tracking(targets, orient, self.settings.iterations);
+        track.sigma_min = track.sigma_min.min(s);
+        track.flags |= f;
+        if track.cost > TRACK_RECOVER_RMS {
+            track = self.recover_tracking(targets, orient, &before, track);
+            if track.flags & flags::REFITTED != 0 {
+                self.segment += 1;
+            }
+        }
+        track
+    }
+
+    /// The objective's descent `-alpha grad H dt` (SPEC section 6, correction 4), speed-capped.
+    fn null_step(&mut self, dt: f64, g_base: &Vector3<f64>) -> [f64; MAX_DOF] {
+        let n = self.model.dof();
+        let mut qd0 = [0.0; MAX_DOF];
+        if self.settings.objective == Objective::MinNorm || self.settings.alpha == 0.0 {
+            return qd0;
+        }
+        let (qd_est, mut qdd_est) = self.current_rates();
+        if !self.settings.objective_accelerations {
+            qdd_est = [0.0; MAX_DOF];
+        }
+        let mut grad = [0.0; MAX_DOF];
+        let q = self.q;
+        self.ensure_fk();
+        gradient_at(
+            &self.model,
+            &mut self.data,
+            self.settings.objective,
+            self.settings.aggregate,
+            &q[..n],
+            &qd_est[..n],
+            &qdd_est[..n],
+            g_base,
+            &mut grad,
+        );
+        // Correction 4: descent on H needs -alpha. The speed cap keeps the descent a posture
+        // drift, not a motion of its own.
+        let mut speed = 0.0_f64;
+        for i in 0..n {
+            qd0[i] = -self.settings.alpha * grad[i];
+            speed = speed.max(qd0[i].abs());
+        }
+        let k = if speed > self.settings.max_null_speed {
+            self.settings.max_null_speed / speed
+        } else {
+            1.0
+        };
+        for v in qd0.iter_mut().take(n) {
+            *v *= k * dt;
+        }
+        qd0
+    }
+
+    /// Errors of the tracked landmarks at the current posture.
+    fn error_tracking(&mut self, t: &Targets, orient: Option<&Matrix3<f64>>) -> Errors {
+        self.ensure_fk();
+        let (mut sum, mut wsum, mut hand) = (0.0, 0.0, 0.0);
+        if t.shoulder > 0.0 {
+            // The shoulder marker is the base frame's origin.
+            let w2 = t.shoulder * t.shoulder;
+            sum += w2 * (self.base_offset + self.shoulder_point()).norm_squared();
+            wsum += w2;
+        }
+        for k in 0..t.len {
+            let l = t.landmark[k];
+            let p = self.base_offset
+                + point_position(&self.data, self.model.landmarks[l].joint, &self.points[l]);
+            let e2 = (t.position[k] - p).norm_squared();
+            let w2 = t.weight[k] * t.weight[k];
+            sum += w2 * e2;
+            wsum += w2;
+            if l == self.model.hand {
+                hand = e2.sqrt();
+            }
+        }
+        let orientation = orient.map_or(0.0, |rt| {
+            rotation_log(&(rt * hand_rotation(&self.model, &self.data).transpose())).norm()
+        });
+        Errors {
+            position: hand,
+            orientation,
+            sigma_min: f64::INFINITY,
+            flags: 0,
+            cost: if wsum > 0.0 { (sum / wsum).sqrt() } else { 0.0 },
+        }
+    }
+
+    /// Gauss-Newton refinements of the tracking least squares; stop when the step vanishes.
+    fn refine_tracking(
+        &mut self,
+        t: &Targets,
+        orient: Option<Matrix3<f64>>,
+        iterations: usize,
+    ) -> Errors {
+        let mut e = self.error_tracking(t, orient.as_ref());
+        for _ in 0..iterations {
+            let (s, f, step) = self.update_tracking(t, orient, None);
+            let now = self.error_tracking(t, orient.as_ref());
+            e = Errors {
+                sigma_min: e.sigma_min.min(s),
+                flags: e.flags | f,
+                ..now
+            };
+            if step < 1e-9 {
+                break;
+            }
+        }
+        e
+    }
+
+    /// A tracked frame far from its landmarks (a branch the local updates cannot leave):
+    /// refit the posture to every landmark from several seeds; keep it if it fits better.
+    fn recover_tracking(
+        &mut self,
+        t: &Targets,
+        orient: Option<Matrix3<f64>>,
+        before: &[f64; MAX_DOF],
+        stuck: Errors,
+    ) -> Errors {
+        let n = self.model.dof();
+        let mut fit_targets = [FitTarget {
+            landmark: 0,
+            position: Vector3::zeros(),
+            weight: 0.0,
+            local: None,
+        }; TRACKED];
+        for k in 0..t.len {
+            fit_targets[k] = FitTarget {
+                landmark: t.landmark[k],
+                position: t.position[k] - self.base_offset,
+                weight: t.weight[k],
+                local: Some(self.points[t.landmark[k]]),
+            };
+        }
+        let opts = FitOptions {
+            orientation_weight: self.settings.weights.orientation,
+            reference: Some(*before),
+            iterations: 40,
+            ..FitOptions::default()
+        };
+        let fit = fit_posture(
+            &self.model,
+            &fit_targets[..t.len],
+            &[],
+            orient.as_ref(),
+            &opts,
+        );
+        let stuck_q = self.q;
+        self.q = fit.q;
+        for (q, (lo, hi)) in self.q.iter_mut().zip(self.limits.iter()).take(n) {
+            *q = q.clamp(*lo, *hi);
+        }
+        let e = self.refine_tracking(t, orient, 20);
+        if e.cost < stuck.cost {
+            Errors {
+                flags: stuck.flags | e.flags | flags::REFITTED,
+                sigma_min: stuck.sigma_min.min(e.sigma_min),
+                ..e
+            }
+        } else {
+            self.q = stuck_q;
+            stuck
+        }
+    }
+
+    /// One update of the weighted tracking task with the null-space step `null` (times dt).
+    /// Returns (sigma_min of the most distal tracked point, flags, largest |dq|).
+    fn update_tracking(
+        &mut self,
+        t: &Targets,
+        orient: Option<Matrix3<f64>>,
+        null: Option<&[f64; MAX_DOF]>,
+    ) -> (f64, u32, f64) {
+        let n = self.model.dof();
+        let s = self.settings;
+        let mut locked = [false; MAX_DOF];
+        let mut flags = 0;
+        let mut sigma = f64::INFINITY;
+        let mut largest = 0.0;
+        let hand_joint = self.model.landmarks[self.model.hand].joint;
+        let free_base = t.shoulder > 0.0;
+        for pass in 0..=n {
+            self.ensure_fk();
+            let mut ne = NormalEquations::new(n);
+            let mut cols = [Vector3::zeros(); MAX_DOF];
+            if free_base {
+                let e = -(self.base_offset + self.shoulder_point());
+                ne.add(None, true, &e, t.shoulder, &locked);
+            }
+            for k in 0..t.len {
+                let l = t.landmark[k];
+                let joint = self.model.landmarks[l].joint;
+                let p = point_position(&self.data, joint, &self.points[l]);
+                let mut e = t.position[k] - self.base_offset - p;
+                let norm = e.norm();
+                if norm > s.max_task_step {
+                    e *= s.max_task_step / norm;
+                }
+                point_jacobian(&self.data, joint, &p, &mut cols);
+                if k + 1 == t.len && pass == 0 {
+                    let mut g = Matrix3::zeros();
+                    for (c, col) in cols.iter().enumerate().take(n) {
+                        if !locked[c] {
+                            g += col * col.transpose();
+                        }
+                    }
+                    sigma = smallest_eigenvalue(&g).max(0.0).sqrt();
+                }
+                ne.add(Some(&cols), free_base, &e, t.weight[k], &locked);
+            }
+            if let Some(rt) = orient
+                && s.weights.orientation > 0.0
+            {
+                let cur = hand_rotation(&self.model, &self.data);
+                let mut e = rotation_log(&(rt * cur.transpose()));
+                let angle = e.norm();
+                if angle > s.max_orientation_step {
+                    e *= s.max_orientation_step / angle;
+                }
+                angular_jacobian(&self.data, hand_joint, &mut cols);
+                ne.add(Some(&cols), false, &e, s.weights.orientation, &locked);
+            }
+            let Some((mut dq, mut db)) = ne.solve(s.tracking_damping, null, &locked, free_base)
+            else {
+                break;
+            };
+            if sigma < s.singular_threshold {
+                flags |= flags::NEAR_SINGULAR;
+            }
+            let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
+            if big > s.max_step {
+                let k = s.max_step / big;
+                dq[..n].iter_mut().for_each(|d| *d *= k);
+                db *= k;
+            }
+            if db.norm() > s.max_task_step {
+                db *= s.max_task_step / db.norm();
+            }
+            // Correction 6, as in `update_task`.
+            let mut newly = false;
+            for j in 0..n {
+                if locked[j] {
+                    continue;
+                }
+                let qn = self.q[j] + dq[j];
+                let (lo, hi) = self.limits[j];
+                if qn < lo || qn > hi {
+                    locked[j] = true;
+                    newly = true;
+                    largest = f64::max(largest, (qn.clamp(lo, hi) - self.q[j]).abs());
+                    self.q[j] = qn.clamp(lo, hi);
+                    flags |= flags::AT_JOINT_LIMIT;
+                }
+            }
+            if !newly || pass == n {
+                for j in 0..n {
+                    if !locked[j] {
+                        self.q[j] += dq[j];
+                        largest = f64::max(largest, dq[j].abs());
+                    }
+                }
+                self.base_offset += db;
+                largest = f64::max(largest, db.amax());
+                break;
+            }
+        }
+        (sigma, flags, largest)
+    }
+
+    /// The shoulder landmark's point in the base frame (its calibrated point; the origin when
+    /// the model has no shoulder landmark).
+    fn shoulder_point(&self) -> Vector3<f64> {
+        self.model
+            .landmark("shoulder")
+            .filter(|l| *l < MAX_LANDMARKS && self.model.landmarks[*l].joint.is_none())
+            .map_or_else(Vector3::zeros, |l| self.points[l])
     }
 
     fn reach(&self) -> f64 {
@@ -552,6 +964,13 @@ impl Solver {
                 if t.landmark >= MAX_LANDMARKS {
                     continue;
                 }
+                // Tracking keeps the elbow and wrist markers as the joint centres' proxies (the
+                // segment lengths are their median distances): an offset fixed at one frame
+                // carries that frame's skin-marker error into every other (UE_ADL corpus,
+                // subjects 1-6: elbow RMS 6.9 mm calibrated against 5.2 mm).
+                if self.settings.track == Track::All && t.landmark != model.hand {
+                    continue;
+                }
                 let local = match lm.joint {
                     Some(j) => self.data.rot[j].transpose() * (t.position - self.data.origin[j]),
                     None => t.position,
@@ -604,8 +1023,8 @@ impl Solver {
         target: &Vector3<f64>,
         orient: Option<Matrix3<f64>>,
         before: &[f64; MAX_DOF],
-        stuck: Track,
-    ) -> Track {
+        stuck: Errors,
+    ) -> Errors {
         let model = &self.model;
         let n = model.dof();
         forward_kinematics(model, &mut self.data, &before[..n]);
@@ -642,7 +1061,7 @@ impl Solver {
         }
         let t = self.refine(target, orient, 20);
         if t.position < stuck.position {
-            Track {
+            Errors {
                 flags: stuck.flags | t.flags,
                 sigma_min: stuck.sigma_min.min(t.sigma_min),
                 ..t
@@ -659,7 +1078,7 @@ impl Solver {
         target: &Vector3<f64>,
         orient: Option<Matrix3<f64>>,
         iterations: usize,
-    ) -> Track {
+    ) -> Errors {
         let mut t = self.error_now(target, orient.as_ref());
         for _ in 0..iterations {
             if t.position
@@ -670,7 +1089,7 @@ impl Solver {
             }
             let (_, s, f) = self.update(target, orient, None);
             let e = self.error_now(target, orient.as_ref());
-            t = Track {
+            t = Errors {
                 sigma_min: t.sigma_min.min(s),
                 flags: t.flags | f,
                 ..e
@@ -688,18 +1107,19 @@ impl Solver {
         }
     }
 
-    fn error_now(&mut self, target: &Vector3<f64>, orient: Option<&Matrix3<f64>>) -> Track {
+    fn error_now(&mut self, target: &Vector3<f64>, orient: Option<&Matrix3<f64>>) -> Errors {
         self.ensure_fk();
         let h = self.model.hand;
         let p = point_position(&self.data, self.model.landmarks[h].joint, &self.points[h]);
         let orientation = orient.map_or(0.0, |rt| {
             rotation_log(&(rt * hand_rotation(&self.model, &self.data).transpose())).norm()
         });
-        Track {
+        Errors {
             position: (target - p).norm(),
             orientation,
             sigma_min: f64::INFINITY,
             flags: 0,
+            cost: 0.0,
         }
     }
 
@@ -898,7 +1318,8 @@ impl Solver {
         let mut landmarks = [Vector3::zeros(); MAX_LANDMARKS];
         for (l, lm) in self.model.landmarks.iter().enumerate().take(MAX_LANDMARKS) {
             landmarks[l] = c.base_position
-                + c.base_rotation * point_position(&self.out_data, lm.joint, &self.points[l]);
+                + c.base_rotation
+                    * (c.base_offset + point_position(&self.out_data, lm.joint, &self.points[l]));
         }
         let mut tau = [0.0; MAX_DOF];
         tau[..n].copy_from_slice(rnea(

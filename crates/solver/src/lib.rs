@@ -32,6 +32,7 @@ pub mod spatial;
 pub mod strength;
 pub mod strength_fit;
 pub mod subject;
+pub mod tracking;
 
 pub use comfort::Comfort;
 pub use error::{ModelError, SolveError};
@@ -41,3 +42,4 @@ pub use model::{MAX_AXES, MAX_DOF, Model, ModelSpec, Side};
 pub use objective::{Aggregate, Objective};
 pub use strength::StrengthProfile;
 pub use subject::{Sex, Subject};
+pub use tracking::{Track, TrackWeights};

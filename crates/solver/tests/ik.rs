@@ -455,7 +455,12 @@ fn the_epicondyle_axis_pins_the_humeral_rotation_of_a_straight_arm() {
             // Any length: the solver normalises the measured direction.
             f.axes[ea] = Some(axis_world * 0.07);
         }
-        let mut solver = Solver::new(m.clone(), Settings::default());
+        // The first-frame fit alone (tracking would refine the posture against the points).
+        let settings = Settings {
+            track: armcomfort_solver::Track::Hand,
+            ..Settings::default()
+        };
+        let mut solver = Solver::new(m.clone(), settings);
         solver.push(&f).unwrap();
         solver.finish().unwrap().q[2]
     };

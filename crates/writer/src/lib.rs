@@ -22,7 +22,7 @@ use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
 
 use armcomfort_schemas::{
-    Comfort, JointAngles, JointTorques, MarkerFrame, marker_frame_json_schema,
+    Comfort, JointAngles, JointTorques, MarkerErrors, MarkerFrame, marker_frame_json_schema,
     marker_frame_to_json, names, schema_data, timestamp_from_nanos,
 };
 use tempfile::NamedTempFile;
@@ -210,12 +210,14 @@ pub struct OutputWriter {
     arm: Option<ArmChannels>,
     markers: Option<ChannelId>,
     markers_json: Option<ChannelId>,
+    marker_errors_channel: Option<ChannelId>,
     // Reused across frames so steady-state writing does not allocate.
     buf: Vec<u8>,
     angles: JointAngles,
     torques: JointTorques,
     comfort: Comfort,
     landmarks: MarkerFrame,
+    marker_errors: MarkerErrors,
 }
 
 /// Checks that `final_path` can be created as an output: its directory
@@ -364,11 +366,13 @@ impl OutputWriter {
             arm: None,
             markers: None,
             markers_json: None,
+            marker_errors_channel: None,
             buf: Vec::new(),
             angles: JointAngles::default(),
             torques: JointTorques::default(),
             comfort: Comfort::default(),
             landmarks: MarkerFrame::default(),
+            marker_errors: MarkerErrors::default(),
         })
     }
 
@@ -589,6 +593,66 @@ impl OutputWriter {
             names::MARKER_FRAME,
         )?;
         Ok(())
+    }
+
+    /// Writes one message on `/arm/marker_errors` (created on first use): for each landmark
+    /// of `names`, the distance (m) from the solved to the measured point (`None` = not
+    /// measured) and whether it drove the solver, with their RMS and largest error.
+    pub fn write_marker_errors(
+        &mut self,
+        log_time_ns: u64,
+        names: &[String],
+        errors: &[Option<f64>],
+        tracked: &[bool],
+    ) -> Result<(), WriteError> {
+        for (field, len) in [("errors", errors.len()), ("tracked", tracked.len())] {
+            if len != names.len() {
+                return Err(WriteError::FrameShape {
+                    field,
+                    expected: names.len(),
+                    actual: len,
+                });
+            }
+        }
+        let ch = match self.marker_errors_channel {
+            Some(ch) => ch,
+            None => {
+                let ch = self.own_channel(topics::MARKER_ERRORS, names::MARKER_ERRORS)?;
+                self.marker_errors_channel = Some(ch);
+                ch
+            }
+        };
+        let m = &mut self.marker_errors;
+        m.timestamp = Some(timestamp_from_nanos(log_time_ns));
+        resize_default(&mut m.landmarks, names.len());
+        let (mut sum, mut count, mut max) = (0.0, 0usize, 0.0_f64);
+        for (k, l) in m.landmarks.iter_mut().enumerate() {
+            set_str(&mut l.name, &names[k]);
+            let e = errors[k].filter(|e| e.is_finite());
+            l.error = e.unwrap_or(0.0);
+            l.measured = e.is_some();
+            l.tracked = tracked[k];
+            if let Some(e) = e {
+                sum += e * e;
+                count += 1;
+                max = max.max(e);
+            }
+        }
+        m.rms = if count > 0 {
+            (sum / count as f64).sqrt()
+        } else {
+            0.0
+        };
+        m.max = max;
+        encode_emit(
+            &mut self.mcap,
+            &mut self.sequences,
+            &mut self.buf,
+            ch,
+            log_time_ns,
+            &self.marker_errors,
+            names::MARKER_ERRORS,
+        )
     }
 
     /// Writes a marker frame on `/markers` (protobuf), as the import command

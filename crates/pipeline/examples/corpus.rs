@@ -1,0 +1,185 @@
+//! Tracking errors over a corpus of UE_ADL trials: every trial imported and converted as a user
+//! would (`armcomfort import`, then `convert` with the corpus map and default settings), each
+//! landmark's RMS error against the measured one, per task, as mean +- SD over trials.
+//!
+//!     cargo run --release -p armcomfort-pipeline --example corpus -- [DIR] [--track hand]
+//!         [--weights elbow=1,wrist=1,hand=2,orientation=0.05] [--damping-track 0.005]
+//!         [--wide-ranges]
+//!
+//! `--wide-ranges` opens every joint range to +-179 deg and reports, per joint, how often and
+//! how far the tracked posture goes outside the model's own (AAOS) range.
+//!
+//! DIR defaults to ../shared/data/ue_adl_dev (the development corpus beside the repository);
+//! the eight trials in tests/data/ue_adl work too.
+
+use armcomfort_pipeline::convert::ConvertOptions;
+use armcomfort_pipeline::corpus::{TrackingResult, convert_trial, tracking_table, trials};
+use armcomfort_reader::MessageReader;
+use armcomfort_reader::mcap_input::InputMessage;
+use armcomfort_schemas::{JointAngles, topics};
+use armcomfort_solver::{ModelSpec, Side, Track};
+use prost::Message;
+use std::path::PathBuf;
+
+/// One joint under `--wide-ranges`: the model's own range (rad), the frames below and above
+/// it, and how far past it they were (deg).
+struct Outside {
+    joint: String,
+    range: [f64; 2],
+    below: u64,
+    above: u64,
+    past_deg: Vec<f64>,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut dir = PathBuf::from("../shared/data/ue_adl_dev");
+    let mut opts = ConvertOptions::defaults()?;
+    let mut wide = false;
+    let mut per_trial = false;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--track" => {
+                opts.setup.settings.track = args.next().ok_or("--track needs a value")?.parse()?
+            }
+            "--weights" => {
+                let spec = args.next().ok_or("--weights needs a value")?;
+                opts.setup.settings.weights = opts.setup.settings.weights.with(&spec)?;
+            }
+            "--iterations" => {
+                opts.setup.settings.iterations = args.next().ok_or("value")?.parse()?
+            }
+            "--damping-track" => {
+                opts.setup.settings.tracking_damping = args.next().ok_or("value")?.parse()?
+            }
+            "--wide-ranges" => wide = true,
+            "--per-trial" => per_trial = true,
+            "--no-calibration" => opts.setup.settings.calibrate_offsets = false,
+            _ => dir = PathBuf::from(a),
+        }
+    }
+    let work = tempfile::tempdir()?;
+    let list = trials(&dir)?;
+    let mut results = Vec::new();
+    let mut limits: Vec<(String, u64, u64)> = Vec::new();
+    let mut frames = 0u64;
+    let mut outside: Vec<Outside> = Vec::new();
+    for t in &list {
+        let mut o = opts.clone();
+        let spec = match t.side {
+            Side::Right => ModelSpec::right_arm()?,
+            Side::Left => ModelSpec::left_arm()?,
+        };
+        if outside.is_empty() {
+            for j in &spec.joints {
+                let r = [j.range_deg[0].to_radians(), j.range_deg[1].to_radians()];
+                outside.push(Outside {
+                    joint: j.name.clone(),
+                    range: r,
+                    below: 0,
+                    above: 0,
+                    past_deg: Vec::new(),
+                });
+            }
+        }
+        if wide {
+            let mut spec = spec;
+            for j in &mut spec.joints {
+                j.range_deg = [-179.0, 179.0];
+            }
+            o.setup.spec = Some(spec);
+        }
+        let s = convert_trial(t, &o, work.path())?;
+        if wide {
+            let out = work.path().join(format!("{}.armcomfort.mcap", t.name));
+            let mut reader = MessageReader::open(&out)?;
+            let mut msg = InputMessage::default();
+            while reader.read_into(&mut msg)? {
+                if msg.channel.topic != topics::JOINT_ANGLES {
+                    continue;
+                }
+                let a = JointAngles::decode(msg.data.as_slice())?;
+                for (k, j) in a.joints.iter().enumerate().take(outside.len()) {
+                    let o = &mut outside[k];
+                    if j.angle < o.range[0] {
+                        o.below += 1;
+                        o.past_deg.push((o.range[0] - j.angle).to_degrees());
+                    } else if j.angle > o.range[1] {
+                        o.above += 1;
+                        o.past_deg.push((j.angle - o.range[1]).to_degrees());
+                    }
+                }
+            }
+        }
+        let r = TrackingResult::from_summary(t, &s);
+        if per_trial {
+            println!(
+                "{} elbow {:.1} wrist {:.1} hand {:.1} mm; {}",
+                t.name,
+                r.rms[0] * 1e3,
+                r.rms[1] * 1e3,
+                r.rms[2] * 1e3,
+                s.marker_error_line()
+            );
+        }
+        results.push(r);
+        frames += s.frames;
+        for (k, (n, lo, hi)) in s.joint_limits.iter().enumerate() {
+            if limits.len() <= k {
+                limits.push((n.clone(), 0, 0));
+            }
+            limits[k].1 += lo;
+            limits[k].2 += hi;
+        }
+    }
+    let track = match opts.setup.settings.track {
+        Track::All => "all",
+        Track::Hand => "hand",
+    };
+    println!(
+        "{} trials of {}, --track {track}, weights {:?}\n",
+        list.len(),
+        dir.display(),
+        opts.setup.settings.weights
+    );
+    print!("{}", tracking_table(&results));
+    if wide {
+        println!(
+            "\nwith every range opened: frames outside the model's range (of {frames}), and by how far"
+        );
+        for Outside {
+            joint: n,
+            range: r,
+            below: lo,
+            above: hi,
+            past_deg: mut ex,
+        } in outside
+        {
+            ex.sort_by(f64::total_cmp);
+            let q = |p: f64| {
+                ex.get(((ex.len() as f64 - 1.0) * p) as usize)
+                    .copied()
+                    .unwrap_or(0.0)
+            };
+            println!(
+                "  {n} [{:.0}, {:.0}] deg: below {lo} ({:.1} %), above {hi} ({:.1} %); past the range by median {:.1}, 95th percentile {:.1}, max {:.1} deg",
+                r[0].to_degrees(),
+                r[1].to_degrees(),
+                100.0 * lo as f64 / frames as f64,
+                100.0 * hi as f64 / frames as f64,
+                q(0.5),
+                q(0.95),
+                q(1.0)
+            );
+        }
+    }
+    println!("\nframes at a joint range's end (of {frames}):");
+    for (n, lo, hi) in limits {
+        println!(
+            "  {n}: lower {lo} ({:.1} %), upper {hi} ({:.1} %)",
+            100.0 * lo as f64 / frames as f64,
+            100.0 * hi as f64 / frames as f64
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,451 @@
+//! Marker tracking: every measured landmark drives the solver, as in OpenSim's inverse
+//! kinematics (weighted least squares of the marker errors, solved frame by frame; Lu &
+//! O'Connor 1999, J Biomech 32:129-134), with the objective's descent in whatever the landmarks
+//! leave free (the swivel while the elbow is occluded, every direction but the hand's with a
+//! hand-only map).
+//!
+//! One update solves the damped normal equations of the stacked, weighted task
+//!
+//! ```text
+//! min  sum_l w_l^2 |x_l - p_l(q) - J_l dq|^2 + w_o^2 |e_o - J_w dq|^2 + lambda^2 |dq - z|^2
+//! M = J^T W J + lambda^2 I,   dq = M^-1 J^T W e + lambda^2 M^-1 z
+//! ```
+//!
+//! `lambda^2 M^-1 = I - M^-1 J^T W J` is the damped form of the null-space projector
+//! `I - J+ J`: it passes the null-space step `z` untouched along directions the landmarks do not
+//! see (singular value 0) and scales it by `lambda^2 / (sigma^2 + lambda^2)` along the others,
+//! so the objective never fights a landmark it can see and no rank has to be guessed. Working
+//! in joint space (8 x 8) keeps the cost fixed whatever the number of landmark rows.
+
+use crate::model::MAX_DOF;
+use nalgebra::{SMatrix, SVector, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// What drives the solver after the first frame's fit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Track {
+    /// Every measured landmark (elbow, wrist, hand, and the hand's orientation when it is
+    /// tracked), weighted by [`TrackWeights`]; the objective resolves what they leave free.
+    #[default]
+    All,
+    /// Only the hand (position, and orientation when tracked): the paper's prediction, where
+    /// the objective places the elbow and wrist.
+    Hand,
+}
+
+impl Track {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Track::All => "all",
+            Track::Hand => "hand",
+        }
+    }
+}
+
+impl std::str::FromStr for Track {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Track, String> {
+        match s {
+            "all" => Ok(Track::All),
+            "hand" => Ok(Track::Hand),
+            _ => Err(format!("unknown tracking mode {s:?}; use all or hand")),
+        }
+    }
+}
+
+/// Weights of the tracked landmarks in [`Track::All`]: dimensionless on their position errors
+/// (m), and m/rad on the hand's orientation error. A weight of 0 leaves that landmark to the
+/// objective. Only ratios matter, apart from the damping (`Settings::tracking_damping`, m).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackWeights {
+    /// The shoulder marker's pull on the chain's base (the glenohumeral centre), which then
+    /// floats to fit the other landmarks as well: a shoulder marker on the skin over the
+    /// acromion or the greater tuberosity moves against the humerus by centimetres (the
+    /// UE_ADL trials' shoulder-to-epicondyle distance varies by up to 31 mm SD within a trial),
+    /// so a base pinned to it cannot also pass through the elbow. 0 pins the base to the
+    /// shoulder marker, as `Track::Hand` always does.
+    pub shoulder: f64,
+    pub elbow: f64,
+    pub wrist: f64,
+    pub hand: f64,
+    pub orientation: f64,
+}
+
+impl Default for TrackWeights {
+    fn default() -> Self {
+        // Chosen on the UE_ADL corpus, subjects 1-6 (`examples/corpus.rs`; README).
+        TrackWeights {
+            shoulder: 0.1,
+            elbow: 1.0,
+            wrist: 1.0,
+            hand: 2.0,
+            orientation: 0.02,
+        }
+    }
+}
+
+impl TrackWeights {
+    /// These weights with some replaced, from `name=value` items separated by commas
+    /// (`shoulder`, `elbow`, `wrist`, `hand`, `orientation`), e.g. `elbow=1,hand=2`; checked.
+    pub fn with(self, text: &str) -> Result<TrackWeights, String> {
+        let mut w = self;
+        for item in text.split(',').filter(|i| !i.trim().is_empty()) {
+            let Some((key, value)) = item.split_once('=') else {
+                return Err(format!(
+                    "{item:?} is not name=value (names: shoulder, elbow, wrist, hand, orientation)"
+                ));
+            };
+            let v: f64 = value
+                .trim()
+                .parse()
+                .map_err(|_| format!("{value:?} is not a number"))?;
+            match key.trim() {
+                "shoulder" => w.shoulder = v,
+                "elbow" => w.elbow = v,
+                "wrist" => w.wrist = v,
+                "hand" => w.hand = v,
+                "orientation" => w.orientation = v,
+                k => {
+                    return Err(format!(
+                        "unknown landmark {k:?}; use shoulder, elbow, wrist, hand, orientation"
+                    ));
+                }
+            }
+        }
+        w.check()?;
+        Ok(w)
+    }
+
+    /// Checks that every weight is finite and not negative.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, w) in [
+            ("shoulder", self.shoulder),
+            ("elbow", self.elbow),
+            ("wrist", self.wrist),
+            ("hand", self.hand),
+            ("orientation", self.orientation),
+        ] {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(format!(
+                    "tracking weight {name}={w} must be a finite number >= 0"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Unknowns of the tracking least squares: the joints, then the base's translation.
+const NX: usize = MAX_DOF + 3;
+
+/// The normal equations `J^T W J dx = J^T W e` of a stacked task, accumulated one 3-row block
+/// at a time (a landmark's position, or the hand's orientation), over the joints and, when the
+/// base floats, its translation (base frame; every point moves with it). Joints locked at a
+/// limit are left out.
+#[derive(Clone, Copy, Debug)]
+pub struct NormalEquations {
+    a: SMatrix<f64, NX, NX>,
+    b: SVector<f64, NX>,
+    n: usize,
+}
+
+impl NormalEquations {
+    pub fn new(n: usize) -> NormalEquations {
+        NormalEquations {
+            a: SMatrix::zeros(),
+            b: SVector::zeros(),
+            n: n.min(MAX_DOF),
+        }
+    }
+
+    /// Adds the block `w (e - J dq - T db)`: J given by its joint columns (`None` = a point
+    /// fixed in the base), T = I when `moves_with_base` (a point) and 0 otherwise (an
+    /// orientation). Columns of `locked` joints are ignored.
+    pub fn add(
+        &mut self,
+        cols: Option<&[Vector3<f64>; MAX_DOF]>,
+        moves_with_base: bool,
+        e: &Vector3<f64>,
+        w: f64,
+        locked: &[bool; MAX_DOF],
+    ) {
+        let w2 = w * w;
+        if w2 == 0.0 {
+            return;
+        }
+        // The block's columns over all unknowns; unused ones stay zero.
+        let mut c = [Vector3::zeros(); NX];
+        let mut used = [false; NX];
+        if let Some(cols) = cols {
+            for j in 0..self.n {
+                if !locked[j] {
+                    c[j] = cols[j];
+                    used[j] = true;
+                }
+            }
+        }
+        if moves_with_base {
+            for k in 0..3 {
+                c[MAX_DOF + k][k] = 1.0;
+                used[MAX_DOF + k] = true;
+            }
+        }
+        for i in 0..NX {
+            if !used[i] {
+                continue;
+            }
+            self.b[i] += w2 * c[i].dot(e);
+            for j in i..NX {
+                if used[j] {
+                    let v = w2 * c[i].dot(&c[j]);
+                    self.a[(i, j)] += v;
+                    if i != j {
+                        self.a[(j, i)] += v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The damped step `M^-1 J^T W e + lambda^2 M^-1 z`, `M = J^T W J + lambda^2 I` (see the
+    /// module docs): the joints' step and, when `free_base`, the base's translation (the
+    /// null-space step `z` is the joints' only). Locked joints do not move. `None` if `lambda`
+    /// is not positive or the factorisation fails.
+    pub fn solve(
+        &self,
+        lambda: f64,
+        z: Option<&[f64; MAX_DOF]>,
+        locked: &[bool; MAX_DOF],
+        free_base: bool,
+    ) -> Option<([f64; MAX_DOF], Vector3<f64>)> {
+        if !(lambda > 0.0 && lambda.is_finite()) {
+            return None;
+        }
+        let l2 = lambda * lambda;
+        let mut m = self.a;
+        let mut rhs = self.b;
+        for i in 0..NX {
+            let fixed = if i < MAX_DOF {
+                i >= self.n || locked[i]
+            } else {
+                !free_base
+            };
+            if fixed {
+                // Decoupled and fixed: a unit row with a zero right-hand side.
+                for j in 0..NX {
+                    m[(i, j)] = 0.0;
+                    m[(j, i)] = 0.0;
+                }
+                m[(i, i)] = 1.0;
+                rhs[i] = 0.0;
+            } else {
+                m[(i, i)] += l2;
+                if let Some(z) = z.filter(|_| i < MAX_DOF) {
+                    rhs[i] += l2 * z[i];
+                }
+            }
+        }
+        let chol = m.cholesky()?;
+        let x = chol.solve(&rhs);
+        let mut dq = [0.0; MAX_DOF];
+        dq[..self.n].copy_from_slice(&x.as_slice()[..self.n]);
+        Some((dq, Vector3::new(x[MAX_DOF], x[MAX_DOF + 1], x[MAX_DOF + 2])))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+
+    fn columns(seed: u64, n: usize, blocks: usize) -> Vec<[Vector3<f64>; MAX_DOF]> {
+        let mut s = seed;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s % 2001) as f64 / 1000.0 - 1.0
+        };
+        (0..blocks)
+            .map(|_| {
+                let mut c = [Vector3::zeros(); MAX_DOF];
+                for col in c.iter_mut().take(n) {
+                    *col = Vector3::new(next(), next(), next());
+                }
+                c
+            })
+            .collect()
+    }
+
+    /// The stacked, weighted Jacobian as a dense matrix, for an independent SVD.
+    fn dense(blocks: &[[Vector3<f64>; MAX_DOF]], w: &[f64], n: usize) -> DMatrix<f64> {
+        let mut j = DMatrix::zeros(3 * blocks.len(), n);
+        for (b, cols) in blocks.iter().enumerate() {
+            for c in 0..n {
+                for r in 0..3 {
+                    j[(3 * b + r, c)] = w[b] * cols[c][r];
+                }
+            }
+        }
+        j
+    }
+
+    #[test]
+    fn overdetermined_task_gives_the_weighted_least_squares_step() {
+        // Four landmark blocks (12 rows) on 8 joints: the step is the weighted LS solution
+        // (J^T W J)^-1 J^T W e, checked against nalgebra's SVD pseudo-inverse.
+        let n = 8;
+        let blocks = columns(5, n, 4);
+        let w = [1.0, 2.0, 0.5, 1.5];
+        let es = [
+            Vector3::new(0.01, -0.02, 0.005),
+            Vector3::new(-0.004, 0.01, 0.02),
+            Vector3::new(0.0, 0.003, -0.01),
+            Vector3::new(0.02, 0.0, 0.001),
+        ];
+        let mut ne = NormalEquations::new(n);
+        let locked = [false; MAX_DOF];
+        for (k, cols) in blocks.iter().enumerate() {
+            ne.add(Some(cols), false, &es[k], w[k], &locked);
+        }
+        let (dq, _) = ne.solve(1e-7, None, &locked, false).unwrap();
+        let j = dense(&blocks, &w, n);
+        let mut e = nalgebra::DVector::zeros(12);
+        for k in 0..4 {
+            for r in 0..3 {
+                e[3 * k + r] = w[k] * es[k][r];
+            }
+        }
+        let want = j.clone().pseudo_inverse(1e-12).unwrap() * e;
+        for c in 0..n {
+            assert!(
+                (dq[c] - want[c]).abs() < 1e-9,
+                "{c}: {} vs {}",
+                dq[c],
+                want[c]
+            );
+        }
+    }
+
+    #[test]
+    fn null_space_step_passes_where_the_landmarks_are_blind_and_not_elsewhere() {
+        // Two blocks (6 rows) on 8 joints: a 2-D null space. The damped projector lambda^2 M^-1
+        // equals I - J+ J up to (lambda / sigma)^2 on the seen directions.
+        let n = 8;
+        let blocks = columns(9, n, 2);
+        let w = [1.0, 1.0];
+        let mut ne = NormalEquations::new(n);
+        let locked = [false; MAX_DOF];
+        for cols in &blocks {
+            ne.add(Some(cols), false, &Vector3::zeros(), 1.0, &locked);
+        }
+        let z: [f64; MAX_DOF] = std::array::from_fn(|i| 0.05 * i as f64 - 0.2);
+        let lambda = 1e-3;
+        let (dq, _) = ne.solve(lambda, Some(&z), &locked, false).unwrap();
+        let j = dense(&blocks, &w, n);
+        let svd = j.clone().svd(false, false);
+        let smin = svd
+            .singular_values
+            .iter()
+            .copied()
+            .filter(|s| *s > 1e-9)
+            .fold(f64::INFINITY, f64::min);
+        let zv = nalgebra::DVector::from_column_slice(&z[..n]);
+        let proj = &zv - j.clone().pseudo_inverse(1e-12).unwrap() * (&j * &zv);
+        let tol = (lambda / smin).powi(2) * zv.norm() * 2.0 + 1e-12;
+        for c in 0..n {
+            assert!(
+                (dq[c] - proj[c]).abs() < tol,
+                "{c}: {} vs {}",
+                dq[c],
+                proj[c]
+            );
+        }
+        // It moves no landmark (to the same order) and is not the zero step.
+        let moved = &j * nalgebra::DVector::from_column_slice(&dq[..n]);
+        assert!(moved.norm() < tol * 10.0, "{}", moved.norm());
+        assert!(proj.norm() > 0.05);
+    }
+
+    #[test]
+    fn locked_joints_do_not_move_and_the_rest_still_solve_the_task() {
+        let n = 8;
+        let blocks = columns(21, n, 1);
+        let e = Vector3::new(0.01, 0.02, -0.01);
+        let mut locked = [false; MAX_DOF];
+        locked[1] = true;
+        locked[4] = true;
+        let mut ne = NormalEquations::new(n);
+        ne.add(Some(&blocks[0]), false, &e, 1.0, &locked);
+        let z = [0.3; MAX_DOF];
+        let (dq, _) = ne.solve(1e-6, Some(&z), &locked, false).unwrap();
+        assert_eq!((dq[1], dq[4]), (0.0, 0.0));
+        let got: Vector3<f64> = (0..n).map(|c| blocks[0][c] * dq[c]).sum();
+        assert!((got - e).norm() < 1e-8, "{got} vs {e}");
+    }
+
+    #[test]
+    fn a_floating_base_takes_the_common_translation_of_every_point() {
+        // Three points that all need the same shift d, and a base point (the shoulder) that
+        // needs it too: the base translation takes it all and the joints stay.
+        let n = 8;
+        let blocks = columns(33, n, 3);
+        let d = Vector3::new(0.004, -0.01, 0.006);
+        let locked = [false; MAX_DOF];
+        let mut ne = NormalEquations::new(n);
+        for cols in &blocks {
+            ne.add(Some(cols), true, &d, 1.0, &locked);
+        }
+        ne.add(None, true, &d, 0.5, &locked);
+        let (dq, db) = ne.solve(1e-7, None, &locked, true).unwrap();
+        assert!((db - d).norm() < 1e-9, "{db}");
+        assert!(dq.iter().all(|x| x.abs() < 1e-9), "{dq:?}");
+        // With the base fixed, the joints do what they can and the base does not move.
+        let (dq, db) = ne.solve(1e-7, None, &locked, false).unwrap();
+        assert_eq!(db, Vector3::zeros());
+        assert!(dq.iter().any(|x| x.abs() > 1e-4));
+    }
+
+    #[test]
+    fn zero_or_invalid_damping_is_refused() {
+        let ne = NormalEquations::new(8);
+        let locked = [false; MAX_DOF];
+        assert!(ne.solve(0.0, None, &locked, true).is_none());
+        assert!(ne.solve(f64::NAN, None, &locked, true).is_none());
+    }
+
+    #[test]
+    fn weights_are_replaced_by_name_and_checked() {
+        let w = TrackWeights::default()
+            .with(" elbow=3, orientation=0.5,")
+            .unwrap();
+        assert_eq!((w.elbow, w.orientation), (3.0, 0.5));
+        assert_eq!(w.hand, TrackWeights::default().hand);
+        assert!(
+            TrackWeights::default()
+                .with("knee=1")
+                .unwrap_err()
+                .contains("knee")
+        );
+        assert!(TrackWeights::default().with("elbow").is_err());
+        assert!(TrackWeights::default().with("elbow=x").is_err());
+        assert!(TrackWeights::default().with("hand=-2").is_err());
+    }
+
+    #[test]
+    fn weights_must_be_finite_and_not_negative() {
+        assert!(TrackWeights::default().check().is_ok());
+        let bad = TrackWeights {
+            wrist: -1.0,
+            ..TrackWeights::default()
+        };
+        assert!(bad.check().unwrap_err().contains("wrist=-1"));
+        let bad = TrackWeights {
+            hand: f64::INFINITY,
+            ..TrackWeights::default()
+        };
+        assert!(bad.check().is_err());
+    }
+}
