@@ -4,7 +4,11 @@
 //!
 //!     cargo run --release -p armcomfort-pipeline --example corpus -- [DIR] [--track hand]
 //!         [--weights elbow=1,wrist=1,hand=2,orientation=0.05] [--damping-track 0.005]
-//!         [--wide-ranges]
+//!         [--wide-ranges] [--per-trial] [--no-calibration]
+//!     ... --example corpus -- [DIR] --evaluate
+//!
+//! `--evaluate` gives the prediction table instead (`armcomfort evaluate` on every trial, from
+//! the hand alone, for comfort, min-torque, min-norm and the first-frame floor).
 //!
 //! `--wide-ranges` opens every joint range to +-179 deg and reports, per joint, how often and
 //! how far the tracked posture goes outside the model's own (AAOS) range.
@@ -13,11 +17,14 @@
 //! the eight trials in tests/data/ue_adl work too.
 
 use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::corpus::{TrackingResult, convert_trial, tracking_table, trials};
+use armcomfort_pipeline::corpus::{
+    TrackingResult, convert_trial, evaluate_trial, prediction_table, tracking_table, trials,
+};
+use armcomfort_pipeline::evaluate::headline;
 use armcomfort_reader::MessageReader;
 use armcomfort_reader::mcap_input::InputMessage;
 use armcomfort_schemas::{JointAngles, topics};
-use armcomfort_solver::{ModelSpec, Side, Track};
+use armcomfort_solver::{ModelSpec, Objective, Side, Track};
 use prost::Message;
 use std::path::PathBuf;
 
@@ -31,11 +38,24 @@ struct Outside {
     past_deg: Vec<f64>,
 }
 
+/// The default arm of `side` with every joint range opened to +-179 deg.
+fn wide_spec(side: Side) -> Result<ModelSpec, Box<dyn std::error::Error>> {
+    let mut spec = match side {
+        Side::Right => ModelSpec::right_arm()?,
+        Side::Left => ModelSpec::left_arm()?,
+    };
+    for j in &mut spec.joints {
+        j.range_deg = [-179.0, 179.0];
+    }
+    Ok(spec)
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut dir = PathBuf::from("../shared/data/ue_adl_dev");
     let mut opts = ConvertOptions::defaults()?;
     let mut wide = false;
     let mut per_trial = false;
+    let mut evaluate = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -53,13 +73,49 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 opts.setup.settings.tracking_damping = args.next().ok_or("value")?.parse()?
             }
             "--wide-ranges" => wide = true,
+            "--set" => {
+                // Any solver setting by its serde name, e.g. --set orientation_distal=false.
+                let kv = args.next().ok_or("--set needs key=value")?;
+                let (k, v) = kv.split_once('=').ok_or("--set needs key=value")?;
+                let mut json = serde_json::to_value(opts.setup.settings)?;
+                json[k] = serde_json::from_str(v)?;
+                opts.setup.settings = serde_json::from_value(json)?;
+            }
             "--per-trial" => per_trial = true,
+            "--evaluate" => evaluate = true,
             "--no-calibration" => opts.setup.settings.calibrate_offsets = false,
             _ => dir = PathBuf::from(a),
         }
     }
     let work = tempfile::tempdir()?;
     let list = trials(&dir)?;
+    if evaluate {
+        let objectives = [Objective::Comfort, Objective::MinTorque, Objective::MinNorm];
+        let mut evals = Vec::new();
+        for t in &list {
+            let mut o = opts.clone();
+            if wide {
+                o.setup.spec = Some(wide_spec(t.side)?);
+            }
+            let e = evaluate_trial(t, &o, &objectives, work.path())?;
+            if per_trial {
+                let m: Vec<String> = e
+                    .methods
+                    .iter()
+                    .map(|m| format!("{} {:.1}", m.method, headline(m).2 * 1e3))
+                    .collect();
+                println!("{}: MRE {}", t.name, m.join(", "));
+            }
+            evals.push((t.clone(), e));
+        }
+        println!(
+            "{} trials of {}, --track hand (predicted from the hand alone)\n",
+            list.len(),
+            dir.display()
+        );
+        print!("{}", prediction_table(&evals));
+        return Ok(());
+    }
     let mut results = Vec::new();
     let mut limits: Vec<(String, u64, u64)> = Vec::new();
     let mut frames = 0u64;
@@ -83,11 +139,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         if wide {
-            let mut spec = spec;
-            for j in &mut spec.joints {
-                j.range_deg = [-179.0, 179.0];
-            }
-            o.setup.spec = Some(spec);
+            o.setup.spec = Some(wide_spec(t.side)?);
         }
         let s = convert_trial(t, &o, work.path())?;
         if wide {

@@ -1,7 +1,9 @@
 //! The measurement behind the solver's defaults (alpha, damping, iterations, the axis weight of
 //! the first-frame fit, the 6-D task): each setting varied alone around the defaults, on both
 //! shipped sample logs, scored as `armcomfort evaluate` scores them (mean over the two files).
-//! README.md ("How the defaults were chosen") quotes its output.
+//! README.md ("How the defaults were chosen") quotes its output. The orientation's joints
+//! (`orientation_distal`) and the tracking weights are chosen on the UE_ADL corpus instead
+//! (`examples/corpus.rs`), since two recordings are too few to choose a default by.
 //!
 //!     cargo run --release -p armcomfort-pipeline --example sweep_defaults
 
@@ -119,8 +121,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     row(
         Objective::Comfort,
         "6-D orientation by",
-        "every joint".into(),
-        &|o| o.setup.settings.orientation_distal = false,
+        "forearm and wrist".into(),
+        &|o| o.setup.settings.orientation_distal = true,
     )?;
     Ok(())
 }

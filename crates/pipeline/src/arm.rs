@@ -12,7 +12,7 @@ use armcomfort_solver::kinematics::{Data, forward_kinematics};
 use armcomfort_solver::rnea::gravity_torques;
 use armcomfort_solver::{
     FrameInput, FrameState, MAX_AXES, MAX_DOF, MAX_LANDMARKS, Model, Settings, SolveError, Solver,
-    flags,
+    Track, flags,
 };
 use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
@@ -216,15 +216,38 @@ impl ArmPipeline {
     /// The IK task this run tracks (after the first frame: the 6-D task needs the hand frame
     /// there to calibrate it).
     pub fn task(&self) -> &'static str {
-        match (self.hand_orientation, self.orientation_started) {
-            (true, Some(true)) | (true, None) => {
+        let s = self.solver.settings();
+        let oriented = match (self.hand_orientation, self.orientation_started) {
+            (true, Some(true)) | (true, None) => true,
+            (true, Some(false)) => {
+                return match s.track {
+                    Track::All => {
+                        "every landmark's position, weighted (the hand_frame markers were \
+                         missing at the first frame)"
+                    }
+                    Track::Hand => {
+                        "hand position (3-D): the hand_frame markers were missing at the first \
+                         frame"
+                    }
+                };
+            }
+            (false, _) => false,
+        };
+        match (s.track, oriented, s.orientation_distal) {
+            (Track::All, true, _) => {
+                "every landmark's position and the hand's orientation from the hand_frame \
+                 markers, weighted"
+            }
+            (Track::All, false, _) => "every landmark's position, weighted",
+            (Track::Hand, true, false) => {
+                "hand pose (6-D: position first, then the orientation the hand_frame markers \
+                 give, by every joint)"
+            }
+            (Track::Hand, true, true) => {
                 "hand pose (6-D: position first, then the orientation the hand_frame markers \
                  give, by forearm and wrist)"
             }
-            (true, Some(false)) => {
-                "hand position (3-D): the hand_frame markers were missing at the first frame"
-            }
-            (false, _) => "hand position (3-D)",
+            (Track::Hand, false, _) => "hand position (3-D)",
         }
     }
 

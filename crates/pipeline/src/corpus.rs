@@ -5,6 +5,7 @@
 
 use crate::convert::{ConvertOptions, ConvertSummary, convert};
 use crate::error::PipelineError;
+use crate::evaluate::{FileEvaluation, MethodResult, evaluate_file, headline};
 use crate::import::{ImportOptions, import_file};
 use crate::landmarks::LandmarkMap;
 use armcomfort_solver::Side;
@@ -223,6 +224,70 @@ pub fn tracking_table(results: &[TrackingResult]) -> String {
     row(
         "subjects 7-8 (check)",
         results.iter().filter(|r| r.trial.subject >= 7).collect(),
+    );
+    s
+}
+
+/// Evaluates one trial as `armcomfort evaluate` does (`--track hand`: the prediction from the
+/// hand alone), for `objectives` and the first-frame floor.
+pub fn evaluate_trial(
+    trial: &Trial,
+    base: &ConvertOptions,
+    objectives: &[armcomfort_solver::Objective],
+    work: &Path,
+) -> Result<FileEvaluation, PipelineError> {
+    let mcap = import_trial(trial, work)?;
+    evaluate_file(&mcap, &trial_options(trial, base), objectives, None)
+}
+
+/// The prediction table in Markdown: per task, every task, and subjects 1-6 / 7-8 apart, for
+/// each method the mean +- SD over trials of the MRE (mm; elbow and wrist, X, Y, Z pooled, as
+/// the paper's headline), and the elbow's and the wrist's own MRE.
+pub fn prediction_table(results: &[(Trial, FileEvaluation)]) -> String {
+    let methods: Vec<String> = results
+        .first()
+        .map(|(_, e)| e.methods.iter().map(|m| m.method.clone()).collect())
+        .unwrap_or_default();
+    let mut s = String::from("| trials | n |");
+    for m in &methods {
+        s.push_str(&format!(" {m}: MRE (elbow / wrist), mm |"));
+    }
+    s.push_str("\n|---|---|");
+    s.push_str(&"---|".repeat(methods.len()));
+    s.push('\n');
+    let mut row = |label: &str, rs: Vec<&(Trial, FileEvaluation)>| {
+        if rs.is_empty() {
+            return;
+        }
+        s.push_str(&format!("| {label} | {} |", rs.len()));
+        for m in &methods {
+            let pick = |f: &dyn Fn(&MethodResult) -> f64| -> Vec<f64> {
+                rs.iter()
+                    .filter_map(|(_, e)| e.methods.iter().find(|x| &x.method == m))
+                    .map(|x| f(x) * 1e3)
+                    .collect()
+            };
+            let (all, all_sd) = mean_sd(&pick(&|x| headline(x).2));
+            let (el, _) = mean_sd(&pick(&|x| x.elbow.mre_mean_m));
+            let (wr, _) = mean_sd(&pick(&|x| x.wrist.mre_mean_m));
+            s.push_str(&format!(" {all:.1} ± {all_sd:.1} ({el:.1} / {wr:.1}) |"));
+        }
+        s.push('\n');
+    };
+    for (code, name) in TASKS {
+        row(
+            &format!("{code} ({name})"),
+            results.iter().filter(|(t, _)| t.task == code).collect(),
+        );
+    }
+    row("**all**", results.iter().collect());
+    row(
+        "subjects 1-6",
+        results.iter().filter(|(t, _)| t.subject <= 6).collect(),
+    );
+    row(
+        "subjects 7-8 (check)",
+        results.iter().filter(|(t, _)| t.subject >= 7).collect(),
     );
     s
 }

@@ -77,10 +77,12 @@ pub struct Settings {
     /// `priority.rs`) instead of one weighted least squares.
     pub task_priority: bool,
     /// The orientation level moves only the joints distal to the elbow (forearm and wrist),
-    /// leaving the elbow's swivel to the objective. With every joint, the wrist's ranges of
-    /// motion push the swivel wherever the measured hand rotation exceeds them: on the
-    /// box-transfer recording the elbow RMS error was 168 mm that way, 90 mm this way, and the
-    /// wrist 9.9 mm against 9.3 mm (`armcomfort evaluate`).
+    /// leaving the elbow's swivel to the objective. Off by default: on the UE_ADL corpus (320
+    /// trials, `--track hand`, `examples/corpus.rs --evaluate`) every joint predicts better, MRE
+    /// 22.0 mm against 32.5 mm for comfort (subjects 1-6: 22.3 / 33.9; the check subjects 7-8:
+    /// 21.3 / 28.3), ahead of the first-frame floor on every task; only the box-transfer
+    /// recording, where it was first chosen, prefers the forearm and wrist (elbow 90 against
+    /// 168 mm).
     pub orientation_distal: bool,
     /// Largest damping (rad) of the orientation level, and the smallest singular value of
     /// `J2 N1` below which it starts.
@@ -131,7 +133,7 @@ impl Default for Settings {
             tolerance: 1e-7,
             orientation_weight: 0.1,
             task_priority: true,
-            orientation_distal: true,
+            orientation_distal: false,
             orientation_damping: 0.1,
             orientation_threshold: 0.2,
             axis_weight: 0.2,
@@ -260,6 +262,13 @@ impl Targets {
     /// Whether a landmark other than the hand drives the frame (else the hand-only task does).
     fn drives_more_than_hand(&self) -> bool {
         self.others > 0
+    }
+
+    /// Whether the base floats this frame: only with the elbow and the wrist tracked, which
+    /// pin the humerus; without them the base would slide along what they no longer hold.
+    fn floats(&self) -> bool {
+        self.shoulder > 0.0
+            && self.predicted & (flags::ELBOW_PREDICTED | flags::WRIST_PREDICTED) == 0
     }
 }
 
@@ -663,7 +672,7 @@ impl Solver {
     fn error_tracking(&mut self, t: &Targets, orient: Option<&Matrix3<f64>>) -> Errors {
         self.ensure_fk();
         let (mut sum, mut wsum, mut hand) = (0.0, 0.0, 0.0);
-        if t.shoulder > 0.0 {
+        if t.floats() {
             // The shoulder marker is the base frame's origin.
             let w2 = t.shoulder * t.shoulder;
             sum += w2 * (self.base_offset + self.shoulder_point()).norm_squared();
@@ -786,7 +795,7 @@ impl Solver {
         let mut sigma = f64::INFINITY;
         let mut largest = 0.0;
         let hand_joint = self.model.landmarks[self.model.hand].joint;
-        let free_base = t.shoulder > 0.0;
+        let free_base = t.floats();
         for pass in 0..=n {
             self.ensure_fk();
             let mut ne = NormalEquations::new(n);

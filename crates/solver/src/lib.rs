@@ -11,7 +11,8 @@
 //!   `strength_fit.rs`; dcl, cl, dcl* (eqs. 1, 7): `comfort.rs`
 //! - section 6, objectives and their gradients: `objective.rs`; gradient projection with the
 //!   six corrections: `ik.rs`; the 6-D task by priority: `priority.rs`; the initial posture
-//!   fit: `fit.rs`
+//!   fit: `fit.rs`; marker tracking of every landmark (the default, beyond the paper's
+//!   hand-only task): `tracking.rs`
 //! - spatial algebra shared by the above: `spatial.rs`
 
 // Numeric kernels index several parallel per-joint arrays at once; index loops read clearer.

@@ -492,7 +492,12 @@ fn an_orientation_the_wrist_cannot_reach_costs_no_hand_position() {
         let turn = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 2.4 * min_jerk(f.time));
         f.hand_orientation = Some(r0 * turn.into_inner());
     }
-    let out = solve(&m, Objective::Comfort, &inputs);
+    // Orientation by the forearm and wrist only, so that the turn is out of their reach.
+    let settings = Settings {
+        orientation_distal: true,
+        ..Settings::for_objective(Objective::Comfort)
+    };
+    let out = Solver::new(m.clone(), settings).solve_all(&inputs).unwrap();
     let worst = out.iter().map(|s| s.hand_error).fold(0.0, f64::max);
     assert!(worst < 1e-4, "hand error up to {worst} m");
     let last = out.last().unwrap();

@@ -1,0 +1,78 @@
+//! README.md's tables of the eight shipped UE_ADL trials are what the corpus runner
+//! (`examples/corpus.rs`) prints for them: tracking with the defaults, and the prediction from
+//! the hand alone for every objective and the first-frame floor.
+
+use armcomfort_pipeline::convert::ConvertOptions;
+use armcomfort_pipeline::corpus::{
+    TrackingResult, convert_trial, evaluate_trial, prediction_table, tracking_table, trials,
+};
+use armcomfort_solver::Objective;
+use std::path::Path;
+
+fn readme_block(name: &str) -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md");
+    let readme = std::fs::read_to_string(path).unwrap();
+    let (begin, end) = (
+        format!("<!-- {name}:begin -->"),
+        format!("<!-- {name}:end -->"),
+    );
+    let i = readme
+        .find(&begin)
+        .unwrap_or_else(|| panic!("README has no {begin}"))
+        + begin.len();
+    let j = readme[i..]
+        .find(&end)
+        .unwrap_or_else(|| panic!("README has no {end}"))
+        + i;
+    readme[i..j].trim().to_string()
+}
+
+fn shipped() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/ue_adl")
+}
+
+#[test]
+fn the_readme_tracking_table_is_what_the_corpus_runner_prints() {
+    let work = tempfile::tempdir().unwrap();
+    let opts = ConvertOptions::defaults().unwrap();
+    let list = trials(&shipped()).unwrap();
+    assert_eq!(list.len(), 8);
+    let results: Vec<TrackingResult> = list
+        .iter()
+        .map(|t| TrackingResult::from_summary(t, &convert_trial(t, &opts, work.path()).unwrap()))
+        .collect();
+    // Every trial is tracked within the corpus's targets (elbow and wrist 5 mm, hand 2 mm)
+    // on the mean, as on the whole corpus.
+    let mean = |k: usize| results.iter().map(|r| r.rms[k]).sum::<f64>() / results.len() as f64;
+    assert!(
+        mean(0) < 0.005 && mean(1) < 0.005 && mean(2) < 0.002,
+        "{results:?}"
+    );
+    assert_eq!(
+        tracking_table(&results).trim(),
+        readme_block("tracking-sample"),
+        "README.md's tracking table is stale: paste the output of `cargo run --release -p \
+         armcomfort-pipeline --example corpus -- tests/data/ue_adl`"
+    );
+}
+
+#[test]
+fn the_readme_prediction_table_is_what_the_corpus_runner_prints() {
+    let work = tempfile::tempdir().unwrap();
+    let opts = ConvertOptions::defaults().unwrap();
+    let objectives = [Objective::Comfort, Objective::MinTorque, Objective::MinNorm];
+    let evals: Vec<_> = trials(&shipped())
+        .unwrap()
+        .into_iter()
+        .map(|t| {
+            let e = evaluate_trial(&t, &opts, &objectives, work.path()).unwrap();
+            (t, e)
+        })
+        .collect();
+    assert_eq!(
+        prediction_table(&evals).trim(),
+        readme_block("prediction-sample"),
+        "README.md's prediction table is stale: paste the output of `cargo run --release -p \
+         armcomfort-pipeline --example corpus -- tests/data/ue_adl --evaluate`"
+    );
+}

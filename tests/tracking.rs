@@ -1,0 +1,136 @@
+//! Tracking on real corpus trials (tests/data/ue_adl): a landmark hidden for a second is filled
+//! by the objective from the others, and the frames say so.
+use armcomfort_e2e::*;
+use std::path::Path;
+
+fn run(args: &[&str]) -> Run {
+    run_bin(env!("CARGO_BIN_EXE_armcomfort"), args)
+}
+
+const MAP: &str = "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,ij=STERNUM,\
+    elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,\
+    hand_frame=HAND_CLUSTER1+HAND_CLUSTER2+HAND_CLUSTER3+HAND_CLUSTER4";
+const ELBOW_PREDICTED: u32 = 128;
+
+/// The trial's text with markers `cols` (0-based marker indices) blanked in data rows
+/// `frames`, and the blanked positions (m) of the first of them.
+fn hide(text: &str, cols: &[usize], frames: std::ops::Range<usize>) -> (String, Vec<[f64; 3]>) {
+    let mut out = String::new();
+    let mut hidden = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let row = i.checked_sub(6);
+        if row.is_some_and(|r| frames.contains(&r)) {
+            let mut cells: Vec<&str> = line.split('\t').collect();
+            let at = |m: usize, k: usize| 2 + 3 * m + k;
+            let p: Vec<f64> = (0..3)
+                .map(|k| cells[at(cols[0], k)].parse::<f64>().unwrap() / 1000.0)
+                .collect();
+            hidden.push([p[0], p[1], p[2]]);
+            for &m in cols {
+                for k in 0..3 {
+                    cells[at(m, k)] = "";
+                }
+            }
+            out.push_str(&cells.join("\t"));
+        } else {
+            out.push_str(line);
+        }
+        out.push('\n');
+    }
+    (out, hidden)
+}
+
+fn convert(trc: &Path, dir: &Path, extra: &[&str]) -> McapFile {
+    let mcap = dir.join("in.mcap");
+    let r = run(&[
+        "import",
+        trc.to_str().unwrap(),
+        "-o",
+        mcap.to_str().unwrap(),
+        "--force",
+    ]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    let out = dir.join("out.mcap");
+    let mut args = vec![
+        "convert",
+        mcap.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--force",
+        "--no-viz",
+        "--map",
+        MAP,
+        "--forward",
+        "+Y",
+    ];
+    args.extend_from_slice(extra);
+    let r = run(&args);
+    assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+    read_mcap(&out)
+}
+
+fn elbow_errors(f: &McapFile, truth: &[[f64; 3]], from: usize) -> (f64, f64) {
+    let written = f.channels["/arm/landmarks"].decoded();
+    let (mut ss, mut max) = (0.0, 0.0_f64);
+    for (k, x) in truth.iter().enumerate() {
+        let p = points(&written[from + k])["elbow"].unwrap();
+        let d = (0..3).map(|i| (p[i] - x[i]).powi(2)).sum::<f64>().sqrt();
+        ss += d * d;
+        max = max.max(d);
+    }
+    ((ss / truth.len() as f64).sqrt(), max)
+}
+
+#[test]
+fn an_elbow_hidden_for_a_second_is_filled_from_the_other_landmarks() {
+    // Drinking (ADL005DR1, 100 Hz): both epicondyle markers hidden for frames 400-499, as the
+    // lifted cup would occlude them. The objective fills the swivel the shoulder, wrist and hand
+    // leave free.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(test_data("ue_adl/ADL005DR1.trc")).unwrap();
+    let (edited, truth) = hide(&text, &[1, 2], 400..500);
+    let trc = dir.path().join("ADL005DR1_hidden.trc");
+    std::fs::write(&trc, edited).unwrap();
+    let f = convert(&trc, dir.path(), &[]);
+
+    let flags: Vec<u32> = f.channels["/arm/comfort"]
+        .decoded()
+        .iter()
+        .map(|m| f64_of(&field(m, "flags")) as u32)
+        .collect();
+    for (k, fl) in flags.iter().enumerate() {
+        let hidden = (400..500).contains(&k);
+        assert_eq!(fl & ELBOW_PREDICTED != 0, hidden, "frame {k}: flags {fl}");
+    }
+    // Filled by comfort: 51.6 mm RMS, 76.2 mm at worst from the hidden epicondyle (today): the
+    // error is 9 mm at the gap's first frame (the wrist and hand no longer share the error with
+    // the elbow) and grows as the cup is lifted, while comfort lowers the elbow. min-norm, which
+    // only keeps the joints still, fills it to 33.2 / 46.9 mm.
+    let (rms, max) = elbow_errors(&f, &truth, 400);
+    println!(
+        "filled elbow (comfort): RMS {:.1} mm, max {:.1} mm",
+        rms * 1e3,
+        max * 1e3
+    );
+    assert!(rms < 0.06 && max < 0.09, "filled elbow {rms} / {max} m");
+    let n = convert(&trc, dir.path(), &["--objective", "min-norm"]);
+    let (rms_n, max_n) = elbow_errors(&n, &truth, 400);
+    println!(
+        "filled elbow (min-norm): RMS {:.1} mm, max {:.1} mm",
+        rms_n * 1e3,
+        max_n * 1e3
+    );
+    assert!(
+        rms_n < 0.04 && max_n < 0.055,
+        "min-norm filled elbow {rms_n} / {max_n} m"
+    );
+
+    // The same frames with the elbow visible are tracked much closer: the fill is a prediction.
+    let plain = dir.path().join("ADL005DR1.trc");
+    std::fs::write(&plain, &text).unwrap();
+    let g = convert(&plain, dir.path(), &[]);
+    let (tracked, _) = elbow_errors(&g, &truth, 400);
+    println!("tracked elbow there: RMS {:.1} mm", tracked * 1e3);
+    assert!(tracked < 0.006, "tracked elbow {tracked} m");
+    assert!(tracked < rms);
+}
