@@ -8,7 +8,13 @@ fn run(args: &[&str]) -> Run {
     run_bin(env!("CARGO_BIN_EXE_armcomfort"), args)
 }
 
-const METHODS: [&str; 4] = ["comfort", "min-torque", "min-norm", "first-frame floor"];
+const METHODS: [&str; 5] = [
+    "comfort",
+    "min-torque",
+    "min-norm",
+    "manipulability",
+    "first-frame floor",
+];
 
 fn evaluate_json(extra: &[&str]) -> Value {
     let (b, t) = (sample("box_transfer.mcap"), sample("tennis_serve.mcap"));

@@ -113,6 +113,13 @@ fn an_elbow_hidden_for_a_second_is_filled_from_the_other_landmarks() {
         max * 1e3
     );
     assert!(rms < 0.06 && max < 0.09, "filled elbow {rms} / {max} m");
+    let k = convert(&trc, dir.path(), &["--objective", "manipulability"]);
+    let (rms_k, max_k) = elbow_errors(&k, &truth, 400);
+    println!(
+        "filled elbow (manipulability): RMS {:.1} mm, max {:.1} mm",
+        rms_k * 1e3,
+        max_k * 1e3
+    );
     let n = convert(&trc, dir.path(), &["--objective", "min-norm"]);
     let (rms_n, max_n) = elbow_errors(&n, &truth, 400);
     println!(

@@ -47,10 +47,13 @@ enum Command {
 
 #[derive(Clone, Copy, ValueEnum, PartialEq)]
 enum EvalObjective {
+    /// Comfort, minimum torque and minimum norm (the paper's comparison), and manipulability.
     All,
     Comfort,
     MinTorque,
     MinNorm,
+    /// The hand kept mobile toward the head (Kim, Rosen et al. 2012), beyond the paper.
+    Manipulability,
 }
 
 #[derive(clap::Args)]
@@ -139,6 +142,8 @@ enum ObjectiveArg {
     Comfort,
     MinTorque,
     MinNorm,
+    /// The hand kept mobile toward the head (Kim, Rosen et al. 2012), beyond the paper.
+    Manipulability,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -338,6 +343,7 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
         ObjectiveArg::Comfort => Objective::Comfort,
         ObjectiveArg::MinTorque => Objective::MinTorque,
         ObjectiveArg::MinNorm => Objective::MinNorm,
+        ObjectiveArg::Manipulability => Objective::Manipulability,
     };
     let mut settings = Settings::for_objective(objective);
     if let Some(x) = a.setup.alpha {
@@ -763,10 +769,16 @@ fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
     };
     let opts = build_options(&convert_args)?;
     let objectives: Vec<Objective> = match a.objective {
-        EvalObjective::All => vec![Objective::Comfort, Objective::MinTorque, Objective::MinNorm],
+        EvalObjective::All => vec![
+            Objective::Comfort,
+            Objective::MinTorque,
+            Objective::MinNorm,
+            Objective::Manipulability,
+        ],
         EvalObjective::Comfort => vec![Objective::Comfort],
         EvalObjective::MinTorque => vec![Objective::MinTorque],
         EvalObjective::MinNorm => vec![Objective::MinNorm],
+        EvalObjective::Manipulability => vec![Objective::Manipulability],
     };
     use armcomfort_pipeline::evaluate::{
         evaluate_file, format_markdown, format_table, mean_over_files,

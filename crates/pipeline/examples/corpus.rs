@@ -7,6 +7,10 @@
 //!         [--wide-ranges] [--per-trial] [--no-calibration]
 //!     ... --example corpus -- [DIR] --evaluate
 //!
+//! `--fill` hides both epicondyle markers for the middle second of every trial and reports how
+//! far each objective puts the elbow from the hidden marker (the objective fills what the
+//! other landmarks leave free).
+//!
 //! `--evaluate` gives the prediction table instead (`armcomfort evaluate` on every trial, from
 //! the hand alone, for comfort, min-torque, min-norm and the first-frame floor).
 //!
@@ -17,16 +21,19 @@
 //! the eight trials in tests/data/ue_adl work too.
 
 use armcomfort_pipeline::convert::ConvertOptions;
+use armcomfort_pipeline::convert::convert;
 use armcomfort_pipeline::corpus::{
-    TrackingResult, convert_trial, evaluate_trial, prediction_table, tracking_table, trials,
+    TASKS, TrackingResult, Trial, convert_trial, evaluate_trial, mean_sd, prediction_table,
+    tracking_table, trial_options, trials,
 };
 use armcomfort_pipeline::evaluate::headline;
+use armcomfort_pipeline::import::{ImportOptions, write_recording};
 use armcomfort_reader::MessageReader;
 use armcomfort_reader::mcap_input::InputMessage;
-use armcomfort_schemas::{JointAngles, topics};
-use armcomfort_solver::{ModelSpec, Objective, Side, Track};
+use armcomfort_schemas::{JointAngles, MarkerFrame, topics};
+use armcomfort_solver::{ModelSpec, Objective, Settings, Side, Track};
 use prost::Message;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// One joint under `--wide-ranges`: the model's own range (rad), the frames below and above
 /// it, and how far past it they were (deg).
@@ -36,6 +43,109 @@ struct Outside {
     below: u64,
     above: u64,
     past_deg: Vec<f64>,
+}
+
+/// Elbow markers hidden for one second in the middle of each trial, filled by each objective:
+/// the RMS distance from the written elbow to the hidden lateral epicondyle.
+fn fill_study(
+    list: &[Trial],
+    opts: &ConvertOptions,
+    work: &Path,
+    wide: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let objectives = [
+        Objective::Comfort,
+        Objective::MinTorque,
+        Objective::MinNorm,
+        Objective::Manipulability,
+    ];
+    // Per objective, per task (TASKS order), the trials' fill RMS (mm).
+    let mut rms: Vec<Vec<Vec<f64>>> = vec![vec![Vec::new(); TASKS.len()]; objectives.len()];
+    for t in list {
+        let mut rec = armcomfort_reader::import_path(&t.path)?;
+        let idx = |name: &str| rec.labels.iter().position(|l| l == name);
+        let (Some(lat), Some(med)) = (idx("ELBOW_LAT"), idx("ELBOW_MED")) else {
+            continue;
+        };
+        let mid = rec.frames.len() / 2;
+        let hidden = mid.saturating_sub(50)..(mid + 50).min(rec.frames.len());
+        let mut truth = Vec::new();
+        for f in &mut rec.frames[hidden.clone()] {
+            truth.push(f.points[lat]);
+            f.points[lat] = None;
+            f.points[med] = None;
+        }
+        let mcap = work.join(format!("{}_hidden.mcap", t.name));
+        let io = ImportOptions {
+            write: armcomfort_writer::WriteOptions {
+                force: true,
+                ..Default::default()
+            },
+            ..ImportOptions::default()
+        };
+        write_recording(&rec, &t.path, &mcap, &io)?;
+        let task = TASKS.iter().position(|(c, _)| *c == t.task).unwrap_or(0);
+        for (k, &objective) in objectives.iter().enumerate() {
+            let mut o = trial_options(t, opts);
+            if wide {
+                o.setup.spec = Some(wide_spec(t.side)?);
+            }
+            o.setup.settings = Settings {
+                objective,
+                alpha: Settings::for_objective(objective).alpha,
+                ..o.setup.settings
+            };
+            let out = work.join(format!("{}_filled.mcap", t.name));
+            convert(&mcap, &out, &o, &|_, _| {})?;
+            let mut reader = MessageReader::open(&out)?;
+            let mut msg = InputMessage::default();
+            let (mut i, mut ss, mut n) = (0usize, 0.0, 0usize);
+            while reader.read_into(&mut msg)? {
+                if msg.channel.topic != topics::LANDMARKS {
+                    continue;
+                }
+                if hidden.contains(&i) {
+                    let m = MarkerFrame::decode(msg.data.as_slice())?;
+                    let e = m
+                        .names
+                        .iter()
+                        .position(|n| n == "elbow")
+                        .ok_or("no elbow")?;
+                    if let Some(x) = truth[i - hidden.start] {
+                        let p = &m.positions[3 * e..3 * e + 3];
+                        ss += (0..3).map(|a| (p[a] - x[a]).powi(2)).sum::<f64>();
+                        n += 1;
+                    }
+                }
+                i += 1;
+            }
+            if n > 0 {
+                rms[k][task].push((ss / n as f64).sqrt() * 1e3);
+            }
+        }
+    }
+    println!(
+        "{} trials, both epicondyle markers hidden for the middle second: filled elbow RMS (mm) from the hidden lateral epicondyle, mean ± SD over trials\n",
+        list.len()
+    );
+    print!("| task |");
+    for o in &objectives {
+        print!(" {} |", o.as_str());
+    }
+    println!("\n|---|{}", "---|".repeat(objectives.len()));
+    let row = |label: &str, pick: &dyn Fn(&Vec<Vec<f64>>) -> Vec<f64>| {
+        print!("| {label} |");
+        for r in &rms {
+            let (m, sd) = mean_sd(&pick(r));
+            print!(" {m:.1} ± {sd:.1} |");
+        }
+        println!();
+    };
+    for (i, (code, name)) in TASKS.iter().enumerate() {
+        row(&format!("{code} ({name})"), &|r| r[i].clone());
+    }
+    row("**all**", &|r| r.concat());
+    Ok(())
 }
 
 /// The default arm of `side` with every joint range opened to +-179 deg.
@@ -56,6 +166,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut wide = false;
     let mut per_trial = false;
     let mut evaluate = false;
+    let mut fill = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -83,14 +194,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             "--per-trial" => per_trial = true,
             "--evaluate" => evaluate = true,
+            "--fill" => fill = true,
             "--no-calibration" => opts.setup.settings.calibrate_offsets = false,
             _ => dir = PathBuf::from(a),
         }
     }
     let work = tempfile::tempdir()?;
     let list = trials(&dir)?;
+    if fill {
+        return fill_study(&list, &opts, work.path(), wide);
+    }
     if evaluate {
-        let objectives = [Objective::Comfort, Objective::MinTorque, Objective::MinNorm];
+        let objectives = [
+            Objective::Comfort,
+            Objective::MinTorque,
+            Objective::MinNorm,
+            Objective::Manipulability,
+        ];
         let mut evals = Vec::new();
         for t in &list {
             let mut o = opts.clone();
@@ -119,6 +239,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut results = Vec::new();
     let mut limits: Vec<(String, u64, u64)> = Vec::new();
     let mut frames = 0u64;
+    let mut peaks = Vec::new();
+    let mut beyond = 0u64;
     let mut outside: Vec<Outside> = Vec::new();
     for t in &list {
         let mut o = opts.clone();
@@ -176,6 +298,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         results.push(r);
         frames += s.frames;
+        peaks.push(s.peak_dcl);
+        beyond += s.beyond_capacity_frames;
         for (k, (n, lo, hi)) in s.joint_limits.iter().enumerate() {
             if limits.len() <= k {
                 limits.push((n.clone(), 0, 0));
@@ -195,6 +319,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         opts.setup.settings.weights
     );
     print!("{}", tracking_table(&results));
+    let (pm, psd) = mean_sd(&peaks);
+    println!(
+        "\npeak dcl* per trial: mean {pm:.2} ± {psd:.2}, largest {:.2}; {beyond} of {frames} frames beyond capacity",
+        peaks.iter().copied().fold(0.0, f64::max)
+    );
     if wide {
         println!(
             "\nwith every range opened: frames outside the model's range (of {frames}), and by how far"

@@ -397,6 +397,9 @@ impl ArmPipeline {
             hand_orientation: None,
             landmarks: [None; MAX_LANDMARKS],
             axes: [None; MAX_AXES],
+            // The sternal notch (ij) stands in for the head, which the marker sets lack
+            // (`manipulability.rs`).
+            head: v(self.filt[6]).filter(|_| shoulder.is_some()),
         };
         for (k, ai) in self.axis_index.iter().enumerate() {
             if let Some(ai) = *ai

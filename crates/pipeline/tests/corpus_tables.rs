@@ -60,7 +60,12 @@ fn the_readme_tracking_table_is_what_the_corpus_runner_prints() {
 fn the_readme_prediction_table_is_what_the_corpus_runner_prints() {
     let work = tempfile::tempdir().unwrap();
     let opts = ConvertOptions::defaults().unwrap();
-    let objectives = [Objective::Comfort, Objective::MinTorque, Objective::MinNorm];
+    let objectives = [
+        Objective::Comfort,
+        Objective::MinTorque,
+        Objective::MinNorm,
+        Objective::Manipulability,
+    ];
     let evals: Vec<_> = trials(&shipped())
         .unwrap()
         .into_iter()

@@ -19,6 +19,7 @@ use crate::fit::{FitDirection, FitOptions, FitTarget, fit_posture};
 use crate::kinematics::{
     Data, angular_jacobian, forward_kinematics, hand_rotation, point_jacobian, point_position,
 };
+use crate::manipulability;
 use crate::model::{MAX_AXES, MAX_DOF, Model};
 use crate::objective::{Aggregate, Objective, gradient_at};
 use crate::priority::{Damping, resolve_prioritized};
@@ -119,6 +120,20 @@ pub struct Settings {
     /// Damping lambda (m) of the tracking least squares: directions the landmarks move by
     /// much less than lambda per radian are left to the objective (`tracking.rs`).
     pub tracking_damping: f64,
+    /// Hold every joint inside its range while tracking (on by default). Off, the forearm and
+    /// wrist joints follow the markers past their ranges (as OpenSim's IK leaves coordinates
+    /// unclamped) and frames past a range carry `AT_JOINT_LIMIT`; the shoulder and elbow stay
+    /// clamped, since the shoulder's angle sequence winds up through its singularity overhead.
+    /// Measured (`examples/corpus.rs --set tracking_limits=false`): on the UE_ADL corpus the
+    /// clamped wrist (its deviation and axial rotation at their limits in 30-50 % of frames, an
+    /// artefact of the hand marker's offset from the model's hand axis) turns the swivel while
+    /// the elbow is occluded: an elbow hidden for a second is filled 75.8 mm RMS from the
+    /// hidden marker clamped, 20.9 mm unclamped, and peak dcl* is 0.24 on average (6.9 at
+    /// worst) against 0.09 (0.63). But on the sample logs the unclamped wrist reaches 52 deg of
+    /// deviation (box) and 198 deg of flexion (the serve, whose one hand marker gives no hand
+    /// orientation): anatomically impossible, so the default stays clamped until the hand
+    /// frame is calibrated anatomically.
+    pub tracking_limits: bool,
 }
 
 impl Default for Settings {
@@ -148,6 +163,7 @@ impl Default for Settings {
             track: Track::All,
             weights: TrackWeights::default(),
             tracking_damping: 0.005,
+            tracking_limits: true,
         }
     }
 }
@@ -163,6 +179,8 @@ impl Settings {
             Objective::Comfort => 30.0,
             Objective::MinTorque => 0.003,
             Objective::MinNorm => 0.0,
+            // Its gradient is O(10) per rad: at the speed cap whenever it is not small.
+            Objective::Manipulability => 1.0,
         };
         Settings {
             objective,
@@ -189,6 +207,9 @@ pub struct FrameInput {
     /// Measured directions by model axis index (world frame, any length), for the first
     /// frame's posture fit only.
     pub axes: [Option<Vector3<f64>>; MAX_AXES],
+    /// Where the head is (world frame), for `Objective::Manipulability`; without it that
+    /// objective leaves the null space alone.
+    pub head: Option<Vector3<f64>>,
 }
 
 impl FrameInput {
@@ -202,6 +223,7 @@ impl FrameInput {
             hand_orientation: None,
             landmarks: [None; MAX_LANDMARKS],
             axes: [None; MAX_AXES],
+            head: None,
         }
     }
 }
@@ -446,11 +468,13 @@ impl Solver {
                 let targets = self.targets(input, &rot_t);
                 let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
                 if tracking {
-                    track = self.track_frame(&targets, orient, dt, &g_base, resumed);
+                    let head = input.head.map(|h| to_base(&h) - self.base_offset);
+                    track = self.track_frame(&targets, orient, dt, &g_base, head, resumed);
                     track.flags |= targets.predicted;
                 } else if let Some(hand) = hand {
                     let target = to_base(&hand) - self.base_offset;
-                    track = self.hand_frame(&target, orient, dt, &g_base, resumed);
+                    let head = input.head.map(|h| to_base(&h) - self.base_offset);
+                    track = self.hand_frame(&target, orient, dt, &g_base, head, resumed);
                     // Whatever else was measured, only the hand drove this frame.
                     track.flags |= self.predicted_all & !flags::HAND_PREDICTED;
                 } else {
@@ -574,13 +598,14 @@ impl Solver {
         orient: Option<Matrix3<f64>>,
         dt: f64,
         g_base: &Vector3<f64>,
+        head: Option<Vector3<f64>>,
         resumed: bool,
     ) -> Errors {
         if resumed {
             self.segment += 1;
             return self.refine(target, orient, 50);
         }
-        let qd0 = self.null_step(dt, g_base);
+        let qd0 = self.null_step(dt, g_base, head);
         let before = self.q;
         let (_, s, f) = self.update(target, orient, Some(&qd0));
         let mut track = self.refine(target, orient, self.settings.iterations);
@@ -604,13 +629,14 @@ impl Solver {
         orient: Option<Matrix3<f64>>,
         dt: f64,
         g_base: &Vector3<f64>,
+        head: Option<Vector3<f64>>,
         resumed: bool,
     ) -> Errors {
         if resumed {
             self.segment += 1;
             return self.refine_tracking(targets, orient, 50);
         }
-        let qd0 = self.null_step(dt, g_base);
+        let qd0 = self.null_step(dt, g_base, head);
         let before = self.q;
         let (s, f, _) = self.update_tracking(targets, orient, Some(&qd0));
         let mut track = self.refine_tracking(targets, orient, self.settings.iterations);
@@ -626,18 +652,41 @@ impl Solver {
     }
 
     /// The objective's descent `-alpha grad H dt` (SPEC section 6, correction 4), speed-capped.
-    fn null_step(&mut self, dt: f64, g_base: &Vector3<f64>) -> [f64; MAX_DOF] {
+    fn null_step(
+        &mut self,
+        dt: f64,
+        g_base: &Vector3<f64>,
+        head: Option<Vector3<f64>>,
+    ) -> [f64; MAX_DOF] {
         let n = self.model.dof();
-        let mut qd0 = [0.0; MAX_DOF];
+        let qd0 = [0.0; MAX_DOF];
         if self.settings.objective == Objective::MinNorm || self.settings.alpha == 0.0 {
             return qd0;
+        }
+        let mut grad = [0.0; MAX_DOF];
+        let q = self.q;
+        if self.settings.objective == Objective::Manipulability {
+            // The finishing workspace serves as scratch: `finalize` runs its own kinematics.
+            let hand = self.points[self.model.hand];
+            let ok = head.and_then(|h| {
+                manipulability::gradient(
+                    &self.model,
+                    &mut self.out_data,
+                    &q[..n],
+                    &hand,
+                    &h,
+                    &mut grad,
+                )
+            });
+            if ok.is_none() {
+                return qd0;
+            }
+            return self.scale_null_step(&grad, dt);
         }
         let (qd_est, mut qdd_est) = self.current_rates();
         if !self.settings.objective_accelerations {
             qdd_est = [0.0; MAX_DOF];
         }
-        let mut grad = [0.0; MAX_DOF];
-        let q = self.q;
         self.ensure_fk();
         gradient_at(
             &self.model,
@@ -650,6 +699,13 @@ impl Solver {
             g_base,
             &mut grad,
         );
+        self.scale_null_step(&grad, dt)
+    }
+
+    /// `-alpha grad dt`, capped at `max_null_speed`.
+    fn scale_null_step(&self, grad: &[f64; MAX_DOF], dt: f64) -> [f64; MAX_DOF] {
+        let n = self.model.dof();
+        let mut qd0 = [0.0; MAX_DOF];
         // Correction 4: descent on H needs -alpha. The speed cap keeps the descent a posture
         // drift, not a motion of its own.
         let mut speed = 0.0_f64;
@@ -764,7 +820,12 @@ impl Solver {
         );
         let stuck_q = self.q;
         self.q = fit.q;
-        for (q, (lo, hi)) in self.q.iter_mut().zip(self.limits.iter()).take(n) {
+        let free_from = if self.settings.tracking_limits {
+            n
+        } else {
+            self.distal_from
+        };
+        for (q, (lo, hi)) in self.q.iter_mut().zip(self.limits.iter()).take(free_from) {
             *q = q.clamp(*lo, *hi);
         }
         let e = self.refine_tracking(t, orient, 20);
@@ -853,10 +914,10 @@ impl Solver {
             if db.norm() > s.max_task_step {
                 db *= s.max_task_step / db.norm();
             }
-            // Correction 6, as in `update_task`.
+            // Correction 6, as in `update_task`, when tracking respects the ranges.
             let mut newly = false;
             for j in 0..n {
-                if locked[j] {
+                if locked[j] || (!s.tracking_limits && j >= self.distal_from) {
                     continue;
                 }
                 let qn = self.q[j] + dq[j];
@@ -878,6 +939,14 @@ impl Solver {
                 }
                 self.base_offset += db;
                 largest = f64::max(largest, db.amax());
+                if !s.tracking_limits {
+                    let model = &self.model;
+                    if (self.distal_from..n).any(|j| {
+                        self.q[j] < model.joints[j].lower || self.q[j] > model.joints[j].upper
+                    }) {
+                        flags |= flags::AT_JOINT_LIMIT;
+                    }
+                }
                 break;
             }
         }

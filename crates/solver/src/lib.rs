@@ -12,7 +12,8 @@
 //! - section 6, objectives and their gradients: `objective.rs`; gradient projection with the
 //!   six corrections: `ik.rs`; the 6-D task by priority: `priority.rs`; the initial posture
 //!   fit: `fit.rs`; marker tracking of every landmark (the default, beyond the paper's
-//!   hand-only task): `tracking.rs`
+//!   hand-only task): `tracking.rs`; a swivel criterion beyond the paper, the hand's
+//!   manipulability toward the head (Kim, Rosen et al. 2012): `manipulability.rs`
 //! - spatial algebra shared by the above: `spatial.rs`
 
 // Numeric kernels index several parallel per-joint arrays at once; index loops read clearer.
@@ -24,6 +25,7 @@ pub mod fit;
 pub mod ik;
 pub mod kane;
 pub mod kinematics;
+pub mod manipulability;
 pub mod model;
 pub mod objective;
 pub mod priority;

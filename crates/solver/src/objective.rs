@@ -20,6 +20,10 @@ pub enum Objective {
     MinTorque,
     /// H = 0: the plain pseudo-inverse.
     MinNorm,
+    /// H = u^T (J J^T)^-1 u: the hand kept mobile toward the head (Kim, Rosen et al. 2012;
+    /// `manipulability.rs`). It needs the head's position, which `value` and `gradient_at` do
+    /// not have: they give 0 for it, and `Solver` evaluates it itself.
+    Manipulability,
 }
 
 impl Objective {
@@ -28,6 +32,7 @@ impl Objective {
             Objective::Comfort => "comfort",
             Objective::MinTorque => "min-torque",
             Objective::MinNorm => "min-norm",
+            Objective::Manipulability => "manipulability",
         }
     }
     pub fn parse(s: &str) -> Option<Objective> {
@@ -35,6 +40,7 @@ impl Objective {
             "comfort" => Some(Objective::Comfort),
             "min-torque" => Some(Objective::MinTorque),
             "min-norm" => Some(Objective::MinNorm),
+            "manipulability" => Some(Objective::Manipulability),
             _ => None,
         }
     }
@@ -62,7 +68,7 @@ pub fn value(
     qdd: &[f64],
     gravity: &Vector3<f64>,
 ) -> f64 {
-    if objective == Objective::MinNorm {
+    if matches!(objective, Objective::MinNorm | Objective::Manipulability) {
         return 0.0;
     }
     forward_kinematics(model, data, q);
@@ -117,7 +123,7 @@ pub fn gradient_at(
 ) -> f64 {
     let n = data.n;
     *grad = [0.0; MAX_DOF];
-    if objective == Objective::MinNorm {
+    if matches!(objective, Objective::MinNorm | Objective::Manipulability) {
         return 0.0;
     }
     let mut tau = [0.0; MAX_DOF];
