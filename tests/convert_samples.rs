@@ -30,7 +30,7 @@ const BOX: Expect = Expect {
         &["STYLr", "STYLu"],
         &["INDEX", "LASTC"],
     ],
-    // Today: shoulder 9.9, elbow 5.6, wrist 4.4, hand 1.4 mm.
+    // Today: shoulder 9.6, elbow 5.8, wrist 4.4, hand 1.4 mm.
     rms_bound: [0.015, 0.008, 0.006, 0.002],
 };
 

@@ -148,6 +148,48 @@ fn fill_study(
     Ok(())
 }
 
+/// Which joint attains dcl* in the paper's mode (`--track hand`, comfort), per task: the two
+/// joints that limit most often and their shares of the frames.
+fn limiting_study(
+    list: &[Trial],
+    opts: &ConvertOptions,
+    work: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut o = opts.clone();
+    o.setup.settings.track = Track::Hand;
+    let mut per_task: Vec<Vec<(String, u64)>> = vec![Vec::new(); TASKS.len()];
+    for t in list {
+        let s = convert_trial(t, &o, work)?;
+        let task = TASKS.iter().position(|(c, _)| *c == t.task).unwrap_or(0);
+        let acc = &mut per_task[task];
+        for (k, (name, frames)) in s.limiting_frames.iter().enumerate() {
+            if acc.len() <= k {
+                acc.push((name.clone(), 0));
+            }
+            acc[k].1 += frames;
+        }
+    }
+    println!("limiting joint of dcl* (comfort, --track hand): share of frames\n");
+    println!("| task | most often | then | then |\n|---|---|---|---|");
+    for (i, (code, name)) in TASKS.iter().enumerate() {
+        let mut v = per_task[i].clone();
+        let total: u64 = v.iter().map(|x| x.1).sum();
+        v.sort_by_key(|x| std::cmp::Reverse(x.1));
+        let cell = |k: usize| {
+            v.get(k).map_or(String::new(), |(n, f)| {
+                format!("{n} {:.0} %", 100.0 * *f as f64 / total.max(1) as f64)
+            })
+        };
+        println!(
+            "| {code} ({name}) | {} | {} | {} |",
+            cell(0),
+            cell(1),
+            cell(2)
+        );
+    }
+    Ok(())
+}
+
 /// The default arm of `side` with every joint range opened to +-179 deg.
 fn wide_spec(side: Side) -> Result<ModelSpec, Box<dyn std::error::Error>> {
     let mut spec = match side {
@@ -167,6 +209,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut per_trial = false;
     let mut evaluate = false;
     let mut fill = false;
+    let mut limiting = false;
+    let mut alpha: Option<f64> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -195,6 +239,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--per-trial" => per_trial = true,
             "--evaluate" => evaluate = true,
             "--fill" => fill = true,
+            "--limiting" => limiting = true,
+            "--alpha" => alpha = Some(args.next().ok_or("--alpha needs a value")?.parse()?),
             "--no-calibration" => opts.setup.settings.calibrate_offsets = false,
             _ => dir = PathBuf::from(a),
         }
@@ -203,6 +249,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let list = trials(&dir)?;
     if fill {
         return fill_study(&list, &opts, work.path(), wide);
+    }
+    if limiting {
+        return limiting_study(&list, &opts, work.path());
     }
     if evaluate {
         let objectives = [
@@ -217,7 +266,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if wide {
                 o.setup.spec = Some(wide_spec(t.side)?);
             }
-            let e = evaluate_trial(t, &o, &objectives, work.path())?;
+            let e = evaluate_trial(t, &o, &objectives, alpha, work.path())?;
             if per_trial {
                 let m: Vec<String> = e
                     .methods

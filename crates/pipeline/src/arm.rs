@@ -92,6 +92,8 @@ pub struct ArmTotals {
     /// Per joint: frames with the joint held at the lower and at the upper end of its range.
     pub at_lower: [u64; MAX_DOF],
     pub at_upper: [u64; MAX_DOF],
+    /// Per joint: frames where it attains dcl* (the limiting joint).
+    pub limiting: [u64; MAX_DOF],
 }
 
 /// Running RMS and maximum of one landmark's error.
@@ -535,6 +537,9 @@ impl ArmPipeline {
             t.at_limit += 1;
         }
         if state.flags & flags::HELD == 0 {
+            if let Some(l) = t.limiting.get_mut(state.comfort.limiting) {
+                *l += 1;
+            }
             // The solver stops joints LIMIT_MARGIN inside their ranges.
             let slack = LIMIT_MARGIN + 1e-6;
             for (j, joint) in self.solver.model().joints.iter().enumerate() {

@@ -95,6 +95,8 @@ pub struct ConvertSummary {
     pub marker_errors: Vec<MarkerErrorSummary>,
     /// Per joint: (name, frames at the lower end of its range, frames at the upper end).
     pub joint_limits: Vec<(String, u64, u64)>,
+    /// Per joint: (name, frames where it attains dcl*).
+    pub limiting_frames: Vec<(String, u64)>,
 }
 
 /// One landmark's tracking error over a conversion.
@@ -539,6 +541,11 @@ pub fn convert(
         .iter()
         .enumerate()
         .map(|(j, n)| (n.clone(), t.at_lower[j], t.at_upper[j]))
+        .collect();
+    summary.limiting_frames = joint_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| (n.clone(), t.limiting[j]))
         .collect();
     summary.elapsed_s = started.elapsed().as_secs_f64();
     progress(done, done);

@@ -229,15 +229,16 @@ pub fn tracking_table(results: &[TrackingResult]) -> String {
 }
 
 /// Evaluates one trial as `armcomfort evaluate` does (`--track hand`: the prediction from the
-/// hand alone), for `objectives` and the first-frame floor.
+/// hand alone), for `objectives` and the first-frame floor; `alpha` as `evaluate --alpha`.
 pub fn evaluate_trial(
     trial: &Trial,
     base: &ConvertOptions,
     objectives: &[armcomfort_solver::Objective],
+    alpha: Option<f64>,
     work: &Path,
 ) -> Result<FileEvaluation, PipelineError> {
     let mcap = import_trial(trial, work)?;
-    evaluate_file(&mcap, &trial_options(trial, base), objectives, None)
+    evaluate_file(&mcap, &trial_options(trial, base), objectives, alpha)
 }
 
 /// The prediction table in Markdown: per task, every task, and subjects 1-6 / 7-8 apart, for

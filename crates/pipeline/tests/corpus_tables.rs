@@ -70,7 +70,7 @@ fn the_readme_prediction_table_is_what_the_corpus_runner_prints() {
         .unwrap()
         .into_iter()
         .map(|t| {
-            let e = evaluate_trial(&t, &opts, &objectives, work.path()).unwrap();
+            let e = evaluate_trial(&t, &opts, &objectives, None, work.path()).unwrap();
             (t, e)
         })
         .collect();
