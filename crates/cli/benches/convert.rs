@@ -92,6 +92,8 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|");
     let only: Option<String> = std::env::var("BENCH_ONLY").ok();
+    // BENCH_TRACK=hand times the hand-only task instead of tracking every landmark.
+    let track: Option<String> = std::env::var("BENCH_TRACK").ok();
     for minutes in [10.0, 40.0] {
         let input = dir.path().join(format!("synthetic_{minutes}min.mcap"));
         write_recording(&input, minutes);
@@ -132,6 +134,7 @@ fn main() {
                     "60 Hz" => vec!["--viz-rate", "60"],
                     _ => vec![],
                 })
+                .args(track.iter().flat_map(|t| ["--track", t.as_str()]))
                 .output()
                 .expect("run");
             let secs = t0.elapsed().as_secs_f64();

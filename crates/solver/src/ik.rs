@@ -349,6 +349,8 @@ pub struct Solver {
     /// Where the chain's base sits from the shoulder marker (base frame): 0 unless the
     /// tracking lets the base float (`TrackWeights::shoulder`).
     base_offset: Vector3<f64>,
+    /// Running mean (over about ten frames) of the tracking cost, for the refit's trigger.
+    tracking_cost: Option<f64>,
 }
 
 /// Joints stop this far (rad) inside their ranges: a straight elbow at exactly 0 is an exact
@@ -388,6 +390,7 @@ impl Solver {
             tracked,
             predicted_all,
             base_offset: Vector3::zeros(),
+            tracking_cost: None,
             model,
             settings,
             data,
@@ -642,12 +645,19 @@ impl Solver {
         let mut track = self.refine_tracking(targets, orient, self.settings.iterations);
         track.sigma_min = track.sigma_min.min(s);
         track.flags |= f;
-        if track.cost > TRACK_RECOVER_RMS {
+        // A refit only where the fit got worse than usual: markers that never fit one rigid
+        // arm (a synthetic recording, a bad map) would otherwise refit every frame.
+        let usual = self.tracking_cost.unwrap_or(0.0);
+        if track.cost > TRACK_RECOVER_RMS && track.cost > 2.0 * usual {
             track = self.recover_tracking(targets, orient, &before, track);
             if track.flags & flags::REFITTED != 0 {
                 self.segment += 1;
             }
         }
+        self.tracking_cost = Some(
+            self.tracking_cost
+                .map_or(track.cost, |c| 0.9 * c + 0.1 * track.cost),
+        );
         track
     }
 
