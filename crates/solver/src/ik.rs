@@ -1104,8 +1104,8 @@ impl Solver {
     /// When the local updates are stuck (joints at their limits with the hand still off, as in
     /// a branch change of the shoulder angles overhead), refit the posture from several seeds
     /// to the hand target, keeping the elbow and wrist near where they were; keep the refit
-    /// only if it tracks better. The jump this makes in q is flagged by the joint-limit bit
-    /// the stuck frames already carry.
+    /// only if it tracks better. A kept refit is flagged `REFITTED`, and the caller starts a
+    /// new derivative segment there, since q jumps.
     fn recover(
         &mut self,
         target: &Vector3<f64>,
@@ -1150,7 +1150,7 @@ impl Solver {
         let t = self.refine(target, orient, 20);
         if t.position < stuck.position {
             Errors {
-                flags: stuck.flags | t.flags,
+                flags: stuck.flags | t.flags | flags::REFITTED,
                 sigma_min: stuck.sigma_min.min(t.sigma_min),
                 ..t
             }

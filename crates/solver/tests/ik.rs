@@ -507,3 +507,42 @@ fn an_orientation_the_wrist_cannot_reach_costs_no_hand_position() {
     );
     assert!(last.flags & flags::AT_JOINT_LIMIT != 0);
 }
+
+#[test]
+fn a_kept_refit_is_flagged_and_splits_the_derivative_segment() {
+    // No refinements and a refit threshold of zero: every frame's velocity step leaves some
+    // hand error, so every frame is refitted, the refit (which tracks better) is kept, and each
+    // frame becomes a derivative segment of its own: q jumps there, so no rate is taken across.
+    let m = round_right_arm();
+    let inputs = reach(&m, &uniform(100.0));
+    let settings = Settings {
+        iterations: 0,
+        recover_threshold: 0.0,
+        track: armcomfort_solver::Track::Hand,
+        ..Settings::for_objective(Objective::MinNorm)
+    };
+    let out = Solver::new(m.clone(), settings).solve_all(&inputs).unwrap();
+    let refitted: Vec<&FrameState> = out
+        .iter()
+        .filter(|s| s.flags & flags::REFITTED != 0)
+        .collect();
+    assert!(refitted.len() > out.len() / 2, "{} refits", refitted.len());
+    for s in &refitted {
+        // A refitted frame next to refitted frames has no neighbour in its segment.
+        let lonely = [s.index.wrapping_sub(1), s.index + 1]
+            .iter()
+            .all(|k| out.get(*k).is_none_or(|o| o.flags & flags::REFITTED != 0));
+        if lonely {
+            assert!(
+                s.qd.iter().all(|v| *v == 0.0),
+                "frame {}: qd {:?}",
+                s.index,
+                s.qd
+            );
+        }
+    }
+    // With the defaults the same reach is never refitted and has rates throughout.
+    let plain = solve(&m, Objective::MinNorm, &inputs);
+    assert!(plain.iter().all(|s| s.flags & flags::REFITTED == 0));
+    assert!(plain[50].qd.iter().any(|v| v.abs() > 1e-3));
+}
