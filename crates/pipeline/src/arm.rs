@@ -99,12 +99,16 @@ pub struct ArmTotals {
 /// Running RMS and maximum of one landmark's error.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ErrorStats {
+    /// Frames counted.
     pub frames: u64,
+    /// Sum of the squared errors (m^2).
     pub sum_squared: f64,
+    /// Largest error (m).
     pub max: f64,
 }
 
 impl ErrorStats {
+    /// Counts one frame's error (m).
     pub fn add(&mut self, e: f64) {
         self.frames += 1;
         self.sum_squared += e * e;

@@ -35,6 +35,7 @@ pub enum Track {
 }
 
 impl Track {
+    /// The CLI's and the metadata's name: "all" or "hand".
     pub fn as_str(self) -> &'static str {
         match self {
             Track::All => "all",
@@ -152,6 +153,7 @@ pub struct NormalEquations {
 }
 
 impl NormalEquations {
+    /// Empty equations over `n` joints (at most `MAX_DOF`) and the base's translation.
     pub fn new(n: usize) -> NormalEquations {
         NormalEquations {
             a: SMatrix::zeros(),
