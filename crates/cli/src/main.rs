@@ -199,8 +199,9 @@ struct SetupArgs {
     /// Keep the lab's axes for the chain instead of following a thorax frame.
     #[arg(long)]
     no_thorax: bool,
-    /// Track the hand position only (the 3-D task), even when 3+ hand_frame markers give the
-    /// hand's orientation (by default their orientation is tracked after the position).
+    /// Leave the hand's orientation out of the task even when 3+ hand_frame markers give it
+    /// (by default it is tracked: weighted with the landmarks under --track all, after the
+    /// hand's position under --track hand).
     #[arg(long)]
     no_hand_orientation: bool,
     /// The marker channel's topic, when the input has several.
@@ -232,7 +233,8 @@ struct ConvertArgs {
     /// `hand` is the paper's prediction from the hand alone, for what-ifs.
     #[arg(long, value_enum, default_value = "all")]
     track: TrackArg,
-    /// Tracking weights of `--track all`, e.g. shoulder=0.3,elbow=1,wrist=1,hand=2,orientation=0.05
+    /// Tracking weights of `--track all`; the defaults are
+    /// shoulder=0.1,elbow=1,wrist=1,hand=2,orientation=0.02
     /// (position weights are dimensionless, the hand orientation's is in m/rad; a weight of 0
     /// leaves that landmark to the objective, and shoulder=0 pins the chain's base to the
     /// shoulder marker; unnamed ones keep their defaults).
