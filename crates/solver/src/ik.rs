@@ -828,18 +828,38 @@ impl Solver {
             orient.as_ref(),
             &opts,
         );
-        let stuck_q = self.q;
-        self.q = fit.q;
-        let free_from = if self.settings.tracking_limits {
+        let clamped = if self.settings.tracking_limits {
             n
         } else {
             self.distal_from
         };
-        for (q, (lo, hi)) in self.q.iter_mut().zip(self.limits.iter()).take(free_from) {
+        self.keep_if_better(
+            &fit.q,
+            clamped,
+            stuck,
+            |s| s.refine_tracking(t, orient, 20),
+            |e| e.cost,
+        )
+    }
+
+    /// Tries the refitted posture `q` (its first `clamped` joints clamped to their ranges) and
+    /// refines it; keeps it, flagged `REFITTED`, only if `score` is lower than the stuck
+    /// frame's, else restores the stuck posture.
+    fn keep_if_better(
+        &mut self,
+        q: &[f64; MAX_DOF],
+        clamped: usize,
+        stuck: Errors,
+        refine: impl FnOnce(&mut Self) -> Errors,
+        score: impl Fn(&Errors) -> f64,
+    ) -> Errors {
+        let stuck_q = self.q;
+        self.q = *q;
+        for (q, (lo, hi)) in self.q.iter_mut().zip(self.limits.iter()).take(clamped) {
             *q = q.clamp(*lo, *hi);
         }
-        let e = self.refine_tracking(t, orient, 20);
-        if e.cost < stuck.cost {
+        let e = refine(self);
+        if score(&e) < score(&stuck) {
             Errors {
                 flags: stuck.flags | e.flags | flags::REFITTED,
                 sigma_min: stuck.sigma_min.min(e.sigma_min),
@@ -1142,22 +1162,13 @@ impl Solver {
             ..FitOptions::default()
         };
         let fit = fit_posture(model, &targets, &[], orient.as_ref(), &opts);
-        let stuck_q = self.q;
-        self.q = fit.q;
-        for (q, (lo, hi)) in self.q.iter_mut().zip(self.limits.iter()).take(n) {
-            *q = q.clamp(*lo, *hi);
-        }
-        let t = self.refine(target, orient, 20);
-        if t.position < stuck.position {
-            Errors {
-                flags: stuck.flags | t.flags | flags::REFITTED,
-                sigma_min: stuck.sigma_min.min(t.sigma_min),
-                ..t
-            }
-        } else {
-            self.q = stuck_q;
-            stuck
-        }
+        self.keep_if_better(
+            &fit.q,
+            n,
+            stuck,
+            |s| s.refine(target, orient, 20),
+            |e| e.position,
+        )
     }
 
     /// Newton refinements toward the target; returns the errors after them.
