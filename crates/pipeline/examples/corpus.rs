@@ -15,7 +15,13 @@
 //! the hand alone, for comfort, min-torque, min-norm and the first-frame floor).
 //!
 //! `--wide-ranges` opens every joint range to +-179 deg and reports, per joint, how often and
-//! how far the tracked posture goes outside the model's own (AAOS) range.
+//! how far the tracked posture goes outside the model's own (AAOS) range; `--open a,b` opens
+//! only the joints named.
+//!
+//! `--axial` measures, from the markers alone, how far the hand (its cluster) and the styloids
+//! turn about the forearm's axis.
+//!
+//! `--set key=value` sets any solver setting by its serde name (value as JSON).
 //!
 //! DIR defaults to ../shared/data/ue_adl_dev (the development corpus beside the repository);
 //! the eight trials in tests/data/ue_adl work too.
@@ -32,6 +38,7 @@ use armcomfort_reader::MessageReader;
 use armcomfort_reader::mcap_input::InputMessage;
 use armcomfort_schemas::{JointAngles, MarkerFrame, topics};
 use armcomfort_solver::{ModelSpec, Objective, Settings, Side, Track};
+use nalgebra::{Matrix3, Vector3};
 use prost::Message;
 use std::path::{Path, PathBuf};
 
@@ -191,16 +198,108 @@ fn limiting_study(
 }
 
 /// The default arm of `side` with every joint range opened to +-179 deg.
+/// The model of `side` with the ranges of the joints named in `OPEN` (every joint when it is
+/// empty) opened to +-179 deg.
 fn wide_spec(side: Side) -> Result<ModelSpec, Box<dyn std::error::Error>> {
     let mut spec = match side {
         Side::Right => ModelSpec::right_arm()?,
         Side::Left => ModelSpec::left_arm()?,
     };
+    let open = OPEN.get().map(Vec::as_slice).unwrap_or_default();
     for j in &mut spec.joints {
-        j.range_deg = [-179.0, 179.0];
+        if open.is_empty() || open.contains(&j.name) {
+            j.range_deg = [-179.0, 179.0];
+        }
     }
     Ok(spec)
 }
+
+/// The hand's and the styloids' rotations about the forearm's axis (deg), both measured from
+/// the epicondyle axis, per frame: the hand's as the styloid axis of the first frame carried
+/// by the hand cluster's rotation since then. `None` where a marker is missing.
+fn axial_angles(rec: &armcomfort_reader::Recording) -> Vec<Option<(f64, f64)>> {
+    let idx = |n: &str| rec.labels.iter().position(|l| l == n);
+    let names = [
+        "ELBOW_LAT",
+        "ELBOW_MED",
+        "WRIST_RAD",
+        "WRIST_ULN",
+        "HAND_CLUSTER1",
+        "HAND_CLUSTER2",
+        "HAND_CLUSTER3",
+    ];
+    let Some(ix) = names.iter().map(|n| idx(n)).collect::<Option<Vec<usize>>>() else {
+        return Vec::new();
+    };
+    let frame = |c: &[Vector3<f64>]| -> Option<Matrix3<f64>> {
+        let x = (c[1] - c[0]).try_normalize(1e-9)?;
+        let z = x.cross(&(c[2] - c[0])).try_normalize(1e-9)?;
+        Some(Matrix3::from_columns(&[x, z.cross(&x), z]))
+    };
+    let mut first: Option<(Matrix3<f64>, Vector3<f64>)> = None;
+    rec.frames
+        .iter()
+        .map(|f| {
+            let p: Vec<Vector3<f64>> = ix
+                .iter()
+                .map(|&i| f.points.get(i).copied().flatten().map(Vector3::from))
+                .collect::<Option<_>>()?;
+            let (lat, med, rad, uln) = (p[0], p[1], p[2], p[3]);
+            let z = ((lat + med) / 2.0 - (rad + uln) / 2.0).try_normalize(1e-9)?;
+            let flat = |v: Vector3<f64>| (v - z * z.dot(&v)).try_normalize(1e-9);
+            let e = flat(lat - med)?;
+            let n = z.cross(&e);
+            let angle = |v: Vector3<f64>| -> Option<f64> {
+                let s = flat(v)?;
+                Some(n.cross(&s).dot(&z).atan2(n.dot(&s)).to_degrees())
+            };
+            let r = frame(&p[4..7])?;
+            let (r0, u0) = *first.get_or_insert((r, rad - uln));
+            Some((angle(r * r0.transpose() * u0)?, angle(rad - uln)?))
+        })
+        .collect()
+}
+
+/// Per task: how far the hand turns about the forearm beyond the styloids (the largest
+/// |hand - styloid| change from the first frame, deg), mean +- SD over trials.
+fn axial_study(list: &[Trial]) -> Result<(), Box<dyn std::error::Error>> {
+    let mut per_task: Vec<Vec<(f64, f64, f64)>> = vec![Vec::new(); TASKS.len()];
+    for t in list {
+        let rec = armcomfort_reader::import_path(&t.path)?;
+        let a: Vec<(f64, f64)> = axial_angles(&rec).into_iter().flatten().collect();
+        let Some(&(h0, s0)) = a.first() else { continue };
+        // Angle differences wrapped into [-180, 180).
+        let wrap = |d: f64| (d + 180.0).rem_euclid(360.0) - 180.0;
+        let range = |f: &dyn Fn(&(f64, f64)) -> f64| a.iter().map(f).fold(0.0, f64::max);
+        let hand = range(&|x| wrap(x.0 - h0).abs());
+        let sty = range(&|x| wrap(x.1 - s0).abs());
+        let gap = range(&|x| wrap(wrap(x.0 - h0) - wrap(x.1 - s0)).abs());
+        if let Some(k) = TASKS.iter().position(|(code, _)| *code == t.task) {
+            per_task[k].push((hand, sty, gap));
+        }
+    }
+    println!(
+        "| task | n | hand's largest turn (deg) | styloids' (deg) | hand beyond the styloids (deg) |"
+    );
+    println!("|---|---|---|---|---|");
+    for ((code, name), v) in TASKS.iter().zip(&per_task) {
+        let col = |f: fn(&(f64, f64, f64)) -> f64| {
+            let (m, sd) = mean_sd(&v.iter().map(f).collect::<Vec<_>>());
+            format!("{m:.0} ± {sd:.0}")
+        };
+        println!(
+            "| {code} ({name}) | {} | {} | {} | {} |",
+            v.len(),
+            col(|x| x.0),
+            col(|x| x.1),
+            col(|x| x.2)
+        );
+    }
+    Ok(())
+}
+
+/// `--open`'s joints.
+static OPEN: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut dir = PathBuf::from("../shared/data/ue_adl_dev");
@@ -210,6 +309,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut evaluate = false;
     let mut fill = false;
     let mut limiting = false;
+    let mut axial = false;
     let mut alpha: Option<f64> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -228,6 +328,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 opts.setup.settings.tracking_damping = args.next().ok_or("value")?.parse()?
             }
             "--wide-ranges" => wide = true,
+            "--open" => {
+                // Only these joints' ranges opened, e.g. --open wrist_deviation,wrist_rotation.
+                let list = args.next().ok_or("--open needs joint names")?;
+                let names = list.split(',').map(str::to_owned).collect();
+                OPEN.set(names).map_err(|_| "--open given twice")?;
+                wide = true;
+            }
             "--set" => {
                 // Any solver setting by its serde name, e.g. --set orientation_distal=false.
                 let kv = args.next().ok_or("--set needs key=value")?;
@@ -240,6 +347,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--evaluate" => evaluate = true,
             "--fill" => fill = true,
             "--limiting" => limiting = true,
+            "--axial" => axial = true,
             "--alpha" => alpha = Some(args.next().ok_or("--alpha needs a value")?.parse()?),
             "--no-calibration" => opts.setup.settings.calibrate_offsets = false,
             _ => dir = PathBuf::from(a),
@@ -252,6 +360,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if limiting {
         return limiting_study(&list, &opts, work.path());
+    }
+    if axial {
+        return axial_study(&list);
     }
     if evaluate {
         let objectives = [

@@ -49,6 +49,8 @@ pub struct FitOptions {
     pub iterations: usize,
     /// The posture to pull toward and to start from first (default: the neutral posture).
     pub reference: Option<[f64; MAX_DOF]>,
+    /// Joints held at their seed's value (the reference's, or the neutral posture's).
+    pub hold: [bool; MAX_DOF],
 }
 
 impl Default for FitOptions {
@@ -58,6 +60,7 @@ impl Default for FitOptions {
             orientation_weight: 0.1,
             iterations: 60,
             reference: None,
+            hold: [false; MAX_DOF],
         }
     }
 }
@@ -161,7 +164,11 @@ pub fn fit_posture(
     let neutral = opts.reference.unwrap_or_else(|| neutral_posture(model));
     let mut seeds = vec![neutral];
     if opts.reference.is_some() {
-        seeds.push(neutral_posture(model));
+        let mut s = neutral_posture(model);
+        for i in (0..n).filter(|i| opts.hold[*i]) {
+            s[i] = neutral[i];
+        }
+        seeds.push(s);
     }
     for (name, values) in [
         ("shoulder_rotation", [-0.8_f64, 0.8]),
@@ -203,10 +210,18 @@ pub fn fit_posture(
         let mut cost = eval(&q[..n], &mut r, &mut jac);
         for _ in 0..opts.iterations {
             let jt = jac.transpose();
-            let g = &jt * &r;
+            let mut g = &jt * &r;
             let mut h = &jt * &jac;
             for i in 0..n {
                 h[(i, i)] += mu * (1.0 + h[(i, i)]);
+            }
+            for i in (0..n).filter(|i| opts.hold[*i]) {
+                for j in 0..n {
+                    h[(i, j)] = 0.0;
+                    h[(j, i)] = 0.0;
+                }
+                h[(i, i)] = 1.0;
+                g[i] = 0.0;
             }
             let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else {
                 mu *= 10.0;

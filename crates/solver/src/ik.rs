@@ -134,6 +134,11 @@ pub struct Settings {
     /// orientation): anatomically impossible, so the default stays clamped until the hand
     /// frame is calibrated anatomically.
     pub tracking_limits: bool,
+    /// Start the wrist's deviation and axial rotation at neutral in the first-frame fit and
+    /// let the hand marker's calibrated offset take up its direction: a marker on the hand's
+    /// dorsum over a metacarpal head is not on the model's hand axis, so fitting the wrist to
+    /// it puts the marker's placement into the wrist's angles (see the README's range study).
+    pub neutral_wrist_start: bool,
 }
 
 impl Default for Settings {
@@ -164,6 +169,7 @@ impl Default for Settings {
             weights: TrackWeights::default(),
             tracking_damping: 0.005,
             tracking_limits: true,
+            neutral_wrist_start: false,
         }
     }
 }
@@ -278,6 +284,8 @@ struct Targets {
     predicted: u32,
     /// The shoulder marker's weight on the floating base; 0 = the base is pinned to it.
     shoulder: f64,
+    /// Measured axis directions by model axis index (unit, base frame), when weighted.
+    axis: [Option<Vector3<f64>>; MAX_AXES],
 }
 
 impl Targets {
@@ -331,6 +339,14 @@ pub struct Solver {
     points: [Vector3<f64>; MAX_LANDMARKS],
     /// Fixed rotation from the model hand frame to the tracked hand frame.
     orientation_offset: Option<Matrix3<f64>>,
+    /// The measured axes' directions in their joint frames, by model axis index: the model's
+    /// own, then calibrated at the first frame (a real epicondyle axis is not square to the
+    /// shoulder-to-epicondyle line the model's humerus runs along).
+    axis_vectors: [Vector3<f64>; MAX_AXES],
+    /// Tracking weight of each model axis (`TrackWeights::axis`).
+    axis_weights: [f64; MAX_AXES],
+    /// Per model axis, the segment it twists about: (its frame's joint, its direction there).
+    axis_twist: [Option<(usize, Vector3<f64>)>; MAX_AXES],
     buf: VecDeque<Solved>,
     next_emit: usize,
     count: usize,
@@ -371,6 +387,26 @@ impl Solver {
             let m = LIMIT_MARGIN.min(0.25 * (j.upper - j.lower));
             *l = (j.lower + m, j.upper - m);
         }
+        let mut axis_vectors = [Vector3::zeros(); MAX_AXES];
+        for (v, a) in axis_vectors.iter_mut().zip(&model.axes) {
+            *v = a.vector.normalize();
+        }
+        let mut axis_weights = [0.0; MAX_AXES];
+        for (w, a) in axis_weights.iter_mut().zip(&model.axes) {
+            *w = settings.weights.axis(&a.name);
+        }
+        // The segment carrying an axis: the last one whose frame is at or before the axis's.
+        let mut axis_twist = [None; MAX_AXES];
+        for (t, a) in axis_twist.iter_mut().zip(&model.axes) {
+            *t = a.joint.and_then(|j| {
+                model
+                    .segments
+                    .iter()
+                    .filter(|s| s.joint <= j)
+                    .max_by_key(|s| s.joint)
+                    .map(|s| (s.joint, s.direction.normalize()))
+            });
+        }
         let out_data = data.clone();
         let distal_from = model
             .landmark("elbow")
@@ -399,6 +435,9 @@ impl Solver {
             gravity,
             points,
             orientation_offset: None,
+            axis_vectors,
+            axis_weights,
+            axis_twist,
             buf: VecDeque::with_capacity(8),
             next_emit: 0,
             count: 0,
@@ -562,7 +601,16 @@ impl Solver {
             hand: None,
             predicted: 0,
             shoulder: self.settings.weights.shoulder,
+            axis: [None; MAX_AXES],
         };
+        for ((slot, d), w) in t.axis.iter_mut().zip(&input.axes).zip(&self.axis_weights) {
+            if *w > 0.0 {
+                *slot = d
+                    .map(|d| rot_t * d)
+                    .filter(|d| d.norm() > 0.0 && d.iter().all(|c| c.is_finite()))
+                    .map(|d| d.normalize());
+            }
+        }
         // `tracked` is elbow, wrist, hand: k < TRACKED - 1 is not the hand.
         for (k, slot) in self.tracked.iter().enumerate() {
             let Some((l, w, bit)) = *slot else { continue };
@@ -756,6 +804,15 @@ impl Solver {
                 hand = e2.sqrt();
             }
         }
+        for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
+            if let Some(d) = d
+                && let Some((twist, _)) = self.axis_twist_error(k, axis.joint, d)
+            {
+                let wa2 = self.axis_weights[k].powi(2);
+                sum += wa2 * twist * twist;
+                wsum += wa2;
+            }
+        }
         let orientation = orient.map_or(0.0, |rt| {
             rotation_log(&(rt * hand_rotation(&self.model, &self.data).transpose())).norm()
         });
@@ -821,10 +878,28 @@ impl Solver {
             iterations: 40,
             ..FitOptions::default()
         };
+        let mut directions = [FitDirection {
+            joint: None,
+            vector: Vector3::zeros(),
+            direction: Vector3::zeros(),
+            weight: 0.0,
+        }; MAX_AXES];
+        let mut nd = 0;
+        for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
+            if let Some(d) = d {
+                directions[nd] = FitDirection {
+                    joint: axis.joint,
+                    vector: self.axis_vectors[k],
+                    direction: *d,
+                    weight: self.axis_weights[k],
+                };
+                nd += 1;
+            }
+        }
         let fit = fit_posture(
             &self.model,
             &fit_targets[..t.len],
-            &[],
+            &directions[..nd],
             orient.as_ref(),
             &opts,
         );
@@ -928,6 +1003,25 @@ impl Solver {
                 angular_jacobian(&self.data, hand_joint, &mut cols);
                 ne.add(Some(&cols), false, &e, s.weights.orientation, &locked);
             }
+            for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
+                let Some(d) = d else { continue };
+                let Some((twist, a)) = self.axis_twist_error(k, axis.joint, d) else {
+                    continue;
+                };
+                // One row: the twist about the segment's axis a, d(twist)/dq_c = a . omega_c,
+                // written as a 3-row block along a.
+                angular_jacobian(&self.data, axis.joint, &mut cols);
+                for c in cols.iter_mut().take(n) {
+                    *c = a * a.dot(c);
+                }
+                ne.add(
+                    Some(&cols),
+                    false,
+                    &(a * twist),
+                    self.axis_weights[k],
+                    &locked,
+                );
+            }
             let Some((mut dq, mut db)) = ne.solve(s.tracking_damping, null, &locked, free_base)
             else {
                 break;
@@ -981,6 +1075,27 @@ impl Solver {
             }
         }
         (sigma, flags, largest)
+    }
+
+    /// How far (rad) the model must turn about the carrying segment's axis (base frame, unit;
+    /// returned too) to bring axis `k` onto the measured direction `d`: the twist alone, since
+    /// a measured axis is never quite square to the segment the landmark points give.
+    /// `None` where the axis or `d` lies along the segment.
+    fn axis_twist_error(
+        &self,
+        k: usize,
+        joint: Option<usize>,
+        d: &Vector3<f64>,
+    ) -> Option<(f64, Vector3<f64>)> {
+        let (sj, dir) = self.axis_twist[k]?;
+        let a = self.data.rot[sj] * dir;
+        let v = joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]) * self.axis_vectors[k];
+        let vp = v - a * a.dot(&v);
+        let dp = d - a * a.dot(d);
+        if vp.norm() < 1e-6 || dp.norm() < 1e-6 {
+            return None;
+        }
+        Some((a.dot(&vp.cross(&dp)).atan2(vp.dot(&dp)), a))
     }
 
     /// The shoulder landmark's point in the base frame (its calibrated point; the origin when
@@ -1056,7 +1171,13 @@ impl Solver {
         // The tracked hand frame is the markers' own, not the model's: it only calibrates the
         // offset below and must not pull the first posture toward it.
         let orientation = input.hand_orientation.map(|r| rot_t * r);
-        let fit = fit_posture(model, &targets, &directions, None, &FitOptions::default());
+        let mut opts = FitOptions::default();
+        if self.settings.neutral_wrist_start && self.settings.calibrate_offsets {
+            for (h, j) in opts.hold.iter_mut().zip(&model.joints) {
+                *h = matches!(j.name.as_str(), "wrist_deviation" | "wrist_rotation");
+            }
+        }
+        let fit = fit_posture(model, &targets, &directions, None, &opts);
         self.initial_fit_rms = fit.rms;
         let mut q0 = fit.q;
         for (q, (lo, hi)) in q0.iter_mut().zip(self.limits.iter()).take(model.dof()) {
@@ -1084,6 +1205,19 @@ impl Solver {
                     None => t.position,
                 };
                 self.points[t.landmark] = local;
+            }
+        }
+        if self.settings.calibrate_offsets {
+            for d in &directions {
+                if let Some(k) = model
+                    .axes
+                    .iter()
+                    .position(|a| a.joint == d.joint && a.vector == d.vector)
+                    && k < MAX_AXES
+                {
+                    let rot = d.joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]);
+                    self.axis_vectors[k] = rot.transpose() * d.direction;
+                }
             }
         }
         if let Some(r) = orientation {

@@ -72,6 +72,13 @@ pub struct TrackWeights {
     pub wrist: f64,
     pub hand: f64,
     pub orientation: f64,
+    /// m per unit of direction error of the measured `elbow_axis` (the epicondyles): it holds
+    /// the humerus's axial rotation.
+    pub elbow_axis: f64,
+    /// m per unit of direction error of the measured `wrist_axis` (the styloids): it holds
+    /// the forearm's pronation, which the three landmark points leave to the hand's
+    /// orientation alone.
+    pub wrist_axis: f64,
 }
 
 impl Default for TrackWeights {
@@ -83,19 +90,32 @@ impl Default for TrackWeights {
             wrist: 1.0,
             hand: 2.0,
             orientation: 0.02,
+            elbow_axis: 0.0,
+            wrist_axis: 0.0,
         }
     }
 }
 
 impl TrackWeights {
+    /// The weight of the measured axis named `name` (a model axis), 0 for any other.
+    pub fn axis(&self, name: &str) -> f64 {
+        match name {
+            "elbow_axis" => self.elbow_axis,
+            "wrist_axis" => self.wrist_axis,
+            _ => 0.0,
+        }
+    }
+
     /// These weights with some replaced, from `name=value` items separated by commas
-    /// (`shoulder`, `elbow`, `wrist`, `hand`, `orientation`), e.g. `elbow=1,hand=2`; checked.
+    /// (`shoulder`, `elbow`, `wrist`, `hand`, `orientation`, `elbow_axis`,
+    /// `wrist_axis`), e.g. `elbow=1,hand=2`;
+    /// checked.
     pub fn with(self, text: &str) -> Result<TrackWeights, String> {
         let mut w = self;
         for item in text.split(',').filter(|i| !i.trim().is_empty()) {
             let Some((key, value)) = item.split_once('=') else {
                 return Err(format!(
-                    "{item:?} is not name=value (names: shoulder, elbow, wrist, hand, orientation)"
+                    "{item:?} is not name=value (names: shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis)"
                 ));
             };
             let v: f64 = value
@@ -108,9 +128,11 @@ impl TrackWeights {
                 "wrist" => w.wrist = v,
                 "hand" => w.hand = v,
                 "orientation" => w.orientation = v,
+                "elbow_axis" => w.elbow_axis = v,
+                "wrist_axis" => w.wrist_axis = v,
                 k => {
                     return Err(format!(
-                        "unknown landmark {k:?}; use shoulder, elbow, wrist, hand, orientation"
+                        "unknown landmark {k:?}; use shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis"
                     ));
                 }
             }
@@ -127,6 +149,8 @@ impl TrackWeights {
             ("wrist", self.wrist),
             ("hand", self.hand),
             ("orientation", self.orientation),
+            ("elbow_axis", self.elbow_axis),
+            ("wrist_axis", self.wrist_axis),
         ] {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(format!(

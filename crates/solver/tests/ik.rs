@@ -546,3 +546,103 @@ fn a_kept_refit_is_flagged_and_splits_the_derivative_segment() {
     assert!(plain.iter().all(|s| s.flags & flags::REFITTED == 0));
     assert!(plain[50].qd.iter().any(|v| v.abs() > 1e-3));
 }
+
+/// Elbow, wrist and hand points of a posture whose wrist is neutral, and its styloid axis: the
+/// points leave the forearm's pronation free (the hand point lies on the forearm's axis).
+fn pronating_forearm(
+    m: &Model,
+    pronation: f64,
+) -> ([Option<Vector3<f64>>; MAX_LANDMARKS], Vector3<f64>) {
+    let mut q = [0.0; MAX_DOF];
+    q[0] = 0.4;
+    q[1] = 0.3;
+    q[2] = 0.2;
+    q[3] = 1.2;
+    q[4] = pronation;
+    let mut d = Data::new(m);
+    forward_kinematics(m, &mut d, &q[..m.dof()]);
+    let wa = m.axis("wrist_axis").unwrap();
+    let axis = d.rot[m.axes[wa].joint.unwrap()] * m.axes[wa].vector;
+    (landmarks(m, &q), axis)
+}
+
+#[test]
+fn a_tracked_styloid_axis_carries_the_pronation_the_points_leave_free() {
+    let m = round_right_arm();
+    let wa = m.axis("wrist_axis").unwrap();
+    let pron = |wrist_axis: f64| {
+        let settings = Settings {
+            weights: armcomfort_solver::TrackWeights {
+                wrist_axis,
+                ..Default::default()
+            },
+            ..Settings::for_objective(Objective::MinNorm)
+        };
+        let mut solver = Solver::new(m.clone(), settings);
+        let mut last = None;
+        for k in 0..=100 {
+            // Pronation from 0.2 to 0.9 rad over a second.
+            let (lms, axis) = pronating_forearm(&m, 0.2 + 0.7 * k as f64 / 100.0);
+            let mut f = FrameInput::hand(k as f64 * 0.01, lms[m.hand].unwrap());
+            f.landmarks = lms;
+            f.axes[wa] = Some(axis);
+            if let Some(s) = solver.push(&f).unwrap() {
+                last = Some(s);
+            }
+        }
+        while let Some(s) = solver.finish() {
+            last = Some(s);
+        }
+        let s = last.unwrap();
+        assert!(s.hand_error < 1e-4, "hand error {}", s.hand_error);
+        s.q[4]
+    };
+    let (with, without) = (pron(0.05), pron(0.0));
+    assert!((with - 0.9).abs() < 0.01, "pronation with the axis {with}");
+    assert!(
+        (without - 0.2).abs() < 0.05,
+        "without, the points leave it where it was: {without}"
+    );
+}
+
+#[test]
+fn a_neutral_wrist_start_puts_the_hand_marker_offset_into_its_calibration() {
+    let m = round_right_arm();
+    let mut q = start_posture(&m);
+    q[6] = 0.3; // the hand marker reads as 17 deg of ulnar deviation
+    let lms = landmarks(&m, &q);
+    let mut f = FrameInput::hand(0.0, lms[m.hand].unwrap());
+    f.landmarks = lms;
+    let first = |neutral_wrist_start: bool| {
+        let settings = Settings {
+            neutral_wrist_start,
+            ..Settings::default()
+        };
+        let mut solver = Solver::new(m.clone(), settings);
+        solver.push(&f).unwrap();
+        solver.finish().unwrap()
+    };
+    let (neutral, fitted) = (first(true), first(false));
+    // Held in the fit (where the other joints take up some of the hand marker's direction);
+    // the first frame's tracking refinement then restores the elbow and wrist points, moving
+    // them by that compromise only (measured 0.07 rad).
+    assert!(
+        neutral.q[6].abs() < 0.1,
+        "deviation near neutral: {}",
+        neutral.q[6]
+    );
+    assert!(
+        neutral.q[7].abs() < 0.1,
+        "axial rotation near neutral: {}",
+        neutral.q[7]
+    );
+    assert!(
+        (fitted.q[6] - 0.3).abs() < 0.02,
+        "fitted deviation {}",
+        fitted.q[6]
+    );
+    // Either way the calibrated hand point ends where the marker is.
+    for s in [neutral, fitted] {
+        assert!(s.hand_error < 1e-4, "hand error {}", s.hand_error);
+    }
+}
