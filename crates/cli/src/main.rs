@@ -190,10 +190,12 @@ struct SetupArgs {
     /// Do not low-pass filter the markers.
     #[arg(long)]
     no_filter: bool,
-    /// The recording's up axis: +X, -X, +Y, -Y, +Z, -Z.
-    #[arg(long, default_value = "+Z", allow_hyphen_values = true)]
-    up: String,
-    /// The subject's forward direction (axis as for --up); default from the trunk markers.
+    /// The recording's up axis: +X, -X, +Y, -Y, +Z, -Z; default found from the trunk markers
+    /// (or the upper arm), and a warning when the markers contradict the one given.
+    #[arg(long, allow_hyphen_values = true)]
+    up: Option<String>,
+    /// The subject's forward direction (axis as for --up); default found from the trunk
+    /// markers, else the sternum and the shoulder, else where the hand works.
     #[arg(long, allow_hyphen_values = true)]
     forward: Option<String>,
     /// Keep the lab's axes for the chain instead of following a thorax frame.
@@ -446,7 +448,7 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
             } else {
                 Some(a.setup.cutoff)
             },
-            up: axis(&a.setup.up, "--up")?,
+            up: a.setup.up.as_deref().map(|u| axis(u, "--up")).transpose()?,
             forward: a
                 .setup
                 .forward
@@ -493,6 +495,7 @@ fn print_summary(s: &ConvertSummary) {
     let lengths: Vec<String> = s.lengths.iter().map(|l| l.describe()).collect();
     println!("  segments: {}", lengths.join(", "));
     println!("  landmarks: {}", s.map);
+    println!("  frame: {}", s.frame);
     println!("  task: {} (--track {})", s.task, s.track);
     println!(
         "  marker errors (RMS/max against the measured landmarks): {}",

@@ -298,6 +298,45 @@ fn axial_study(list: &[Trial]) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// Every trial converted without `--up` or `--forward`: how often the frame found from the
+/// markers is the corpus's own (z up, facing +Y), and how far the heading is from +Y.
+fn frame_study(
+    list: &[Trial],
+    opts: &ConvertOptions,
+    work: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    println!("| task | n | up found +Z | heading from +Y, mean (deg) | largest (deg) |");
+    println!("|---|---|---|---|---|");
+    let mut all = (0, 0, Vec::new());
+    for (code, name) in TASKS {
+        let mut n = 0;
+        let mut z = 0;
+        let mut off = Vec::new();
+        for t in list.iter().filter(|t| t.task == code) {
+            let mut o = trial_options(t, opts);
+            o.setup.up = None;
+            o.setup.forward = None;
+            let mcap = armcomfort_pipeline::corpus::import_trial(t, work)?;
+            let out = work.join(format!("{}_frame.mcap", t.name));
+            let s = convert(&mcap, &out, &o, &|_, _| {})?;
+            n += 1;
+            z += usize::from(s.up == [0.0, 0.0, 1.0]);
+            let f = Vector3::from(s.forward);
+            off.push(f.dot(&Vector3::y()).clamp(-1.0, 1.0).acos().to_degrees());
+        }
+        let (m, _) = mean_sd(&off);
+        let max = off.iter().copied().fold(0.0, f64::max);
+        println!("| {code} ({name}) | {n} | {z} | {m:.1} | {max:.1} |");
+        all.0 += n;
+        all.1 += z;
+        all.2.extend(off);
+    }
+    let (m, _) = mean_sd(&all.2);
+    let max = all.2.iter().copied().fold(0.0, f64::max);
+    println!("| **all** | {} | {} | {m:.1} | {max:.1} |", all.0, all.1);
+    Ok(())
+}
+
 /// `--open`'s joints.
 static OPEN: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
 
@@ -310,6 +349,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut fill = false;
     let mut limiting = false;
     let mut axial = false;
+    let mut frame = false;
     let mut alpha: Option<f64> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -348,6 +388,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--fill" => fill = true,
             "--limiting" => limiting = true,
             "--axial" => axial = true,
+            "--frame" => frame = true,
             "--alpha" => alpha = Some(args.next().ok_or("--alpha needs a value")?.parse()?),
             "--no-calibration" => opts.setup.settings.calibrate_offsets = false,
             _ => dir = PathBuf::from(a),
@@ -363,6 +404,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if axial {
         return axial_study(&list);
+    }
+    if frame {
+        return frame_study(&list, &opts, work.path());
     }
     if evaluate {
         let objectives = [

@@ -50,7 +50,7 @@ impl ConvertOptions {
                 settings: armcomfort_solver::Settings::default(),
                 max_gap_s: 0.1,
                 cutoff_hz: Some(6.0),
-                up: [0.0, 0.0, 1.0],
+                up: None,
                 forward: None,
                 thorax: true,
                 hand_orientation: true,
@@ -97,6 +97,11 @@ pub struct ConvertSummary {
     pub joint_limits: Vec<(String, u64, u64)>,
     /// Per joint: (name, frames where it attains dcl*).
     pub limiting_frames: Vec<(String, u64)>,
+    /// The recording's frame: up axis and heading, and what each came from.
+    pub frame: String,
+    /// The up axis and the forward direction used (unit, recording frame).
+    pub up: [f64; 3],
+    pub forward: [f64; 3],
 }
 
 /// One landmark's tracking error over a conversion.
@@ -267,6 +272,17 @@ pub(crate) fn open_reader(
     Ok(MessageReader::open_with_options(path, ro)?)
 }
 
+/// E.g. "up +Z (the trunk markers ...), forward -X (the trunk markers (back to front) ...)".
+pub fn frame_line(p: &crate::setup::Prepared) -> String {
+    format!(
+        "up {} ({}), forward {} ({})",
+        crate::frame::axis_name(p.up),
+        p.up_source,
+        crate::frame::axis_name(p.forward),
+        p.heading_source
+    )
+}
+
 /// The first pass: landmark map, rate, segment lengths, heading.
 pub(crate) fn first_pass(
     path: &Path,
@@ -330,7 +346,7 @@ pub(crate) fn first_pass(
         if let (Some((r, remap, _)), Some(f)) = (resolved.as_mut(), frame.as_mut()) {
             let pts = remap.apply(&d.positions);
             r.compute(pts, f);
-            stats.add(msg.log_time as f64 * 1e-9, f, opts.setup.up);
+            stats.add(msg.log_time as f64 * 1e-9, f);
         }
     }
     let Some((r, remap, label)) = resolved else {
@@ -404,7 +420,7 @@ pub fn convert(
     );
     let viz_setup = VizSetup {
         model: model.clone(),
-        up: opts.setup.up,
+        up: prepared.up,
         marker_names: names.clone(),
         rate_hz: opts.viz_rate_hz,
     };
@@ -534,6 +550,8 @@ pub fn convert(
     summary.held_frames = t.held;
     summary.beyond_capacity_frames = t.beyond_capacity;
     summary.lengths = prepared.lengths.clone();
+    summary.frame = frame_line(&prepared);
+    (summary.up, summary.forward) = (prepared.up, prepared.forward);
     summary.task = pipeline.task().to_string();
     summary.track = prepared.setup.settings.track.as_str().to_string();
     summary.marker_errors = marker_error_summary(&landmark_names, &pipeline.totals);
@@ -841,7 +859,9 @@ fn metadata(
         },
     );
     meta.insert("forward".into(), format!("{:?}", p.forward));
-    meta.insert("up".into(), format!("{:?}", opts.setup.up));
+    meta.insert("up".into(), format!("{:?}", p.up));
+    meta.insert("up_source".into(), p.up_source.clone());
+    meta.insert("heading_source".into(), p.heading_source.clone());
     meta.insert(
         "dynamics".into(),
         "fixed base at the shoulder; gravity rotated into the base frame".into(),

@@ -106,7 +106,7 @@ pub fn trial_options(trial: &Trial, base: &ConvertOptions) -> ConvertOptions {
     o.map = Some(ue_adl_map());
     o.setup.side = trial.side;
     // The corpus's lab axes (its README): z up, the subjects face +Y.
-    o.setup.up = [0.0, 0.0, 1.0];
+    o.setup.up = Some([0.0, 0.0, 1.0]);
     o.setup.forward = Some([0.0, 1.0, 0.0]);
     o.write.force = true;
     o.viz_rate_hz = None;

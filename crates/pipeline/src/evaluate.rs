@@ -367,7 +367,7 @@ pub fn evaluate_file(
         measured_frames.get_or_insert(measured);
     }
     let measured = measured_frames.unwrap_or_default();
-    let floor = floor_prediction(&measured, opts.setup.up);
+    let floor = floor_prediction(&measured, prepared.up);
     let keep = |k: usize| -> (Vec<Option<[f64; 3]>>, Vec<[f64; 3]>) {
         measured
             .iter()

@@ -21,6 +21,7 @@ pub mod corpus;
 pub mod error;
 pub mod evaluate;
 pub mod filter;
+pub mod frame;
 pub mod gaps;
 pub mod hand_frame;
 pub mod import;

@@ -16,9 +16,9 @@ pub struct SetupOptions {
     pub settings: Settings,
     pub max_gap_s: f64,
     pub cutoff_hz: Option<f64>,
-    /// The recording's up axis (unit).
-    pub up: [f64; 3],
-    /// The subject's forward direction when given; otherwise from the trunk markers.
+    /// The recording's up axis when given; otherwise found from the markers (`frame.rs`).
+    pub up: Option<[f64; 3]>,
+    /// The subject's forward direction when given; otherwise found from the markers.
     pub forward: Option<[f64; 3]>,
     /// Follow a per-frame thorax frame when the four trunk landmarks are mapped.
     pub thorax: bool,
@@ -61,8 +61,11 @@ pub struct Prepared {
     pub setup: ArmSetup,
     pub subject: Subject,
     pub lengths: Vec<SegmentLength>,
+    /// The recording's up axis (unit) and forward direction, and what they came from.
+    pub up: [f64; 3],
+    pub up_source: String,
     pub forward: [f64; 3],
-    pub heading_source: &'static str,
+    pub heading_source: String,
     pub warnings: Vec<String>,
 }
 
@@ -134,17 +137,11 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
             l.length = s.length;
         }
     }
-    let (forward, heading_source) = match (opts.forward, stats.forward()) {
-        (Some(f), _) => (f, "given (--forward)"),
-        (None, Some(f)) => (f, "trunk markers (back to front, horizontal mean)"),
-        (None, None) => {
-            warnings.push("no trunk markers: taking the lab's +X as the subject's forward direction; pass --forward if it is not".into());
-            ([1.0, 0.0, 0.0], "lab +X (no trunk markers)")
-        }
-    };
-    let base_rotation = base_axes(forward, opts.up)?;
+    let frame = crate::frame::choose(&stats.cues, opts.side, opts.up, opts.forward)?;
+    warnings.extend(frame.warnings.iter().cloned());
+    let base_rotation = base_axes(frame.forward, frame.up)?;
     let mut settings = opts.settings;
-    let up = unit(opts.up).ok_or("the up axis is not a direction")?;
+    let up = unit(frame.up).ok_or("the up axis is not a direction")?;
     settings.gravity = (up * -9.81).into();
     Ok(Prepared {
         setup: ArmSetup {
@@ -154,13 +151,15 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
             max_gap_s: opts.max_gap_s,
             cutoff_hz: opts.cutoff_hz,
             base_rotation,
-            thorax: opts.thorax && stats.forward().is_some() && opts.forward.is_none(),
+            thorax: opts.thorax && stats.cues.has_trunk_heading() && opts.forward.is_none(),
             hand_orientation: opts.hand_orientation,
         },
         subject,
         lengths,
-        forward,
-        heading_source,
+        up: frame.up,
+        up_source: frame.up_source,
+        forward: frame.forward,
+        heading_source: frame.heading_source,
         warnings,
     })
 }

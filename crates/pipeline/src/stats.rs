@@ -69,9 +69,8 @@ pub struct RecordingStats {
     pub upper_arm: DistanceHistogram,
     pub forearm: DistanceHistogram,
     pub hand: DistanceHistogram,
-    /// Sum of unit horizontal front-minus-back trunk vectors (not yet projected).
-    forward_sum: [f64; 3],
-    forward_frames: u64,
+    /// What the markers say of the up axis and the heading (`frame.rs`).
+    pub cues: crate::frame::FrameCues,
     /// The first `MAX_INTERVALS` frame intervals (bounded memory; rates are steady in practice).
     intervals: Vec<f64>,
     last_time: Option<f64>,
@@ -84,34 +83,8 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
-fn mean2(a: Option<[f64; 3]>, b: Option<[f64; 3]>) -> Option<[f64; 3]> {
-    match (a, b) {
-        (Some(a), Some(b)) => Some([
-            (a[0] + b[0]) / 2.0,
-            (a[1] + b[1]) / 2.0,
-            (a[2] + b[2]) / 2.0,
-        ]),
-        (Some(a), None) | (None, Some(a)) => Some(a),
-        (None, None) => None,
-    }
-}
-
-/// The horizontal forward direction of the trunk: from the back markers (C7/T1, T8/T10) to
-/// the front ones (sternal notch, xiphoid), with `up` removed.
-pub fn trunk_forward(l: &LandmarkFrame, up: [f64; 3]) -> Option<[f64; 3]> {
-    let front = mean2(l.ij, l.px)?;
-    let back = mean2(l.c7, l.t8)?;
-    let mut f = [front[0] - back[0], front[1] - back[1], front[2] - back[2]];
-    let d = f[0] * up[0] + f[1] * up[1] + f[2] * up[2];
-    for k in 0..3 {
-        f[k] -= d * up[k];
-    }
-    let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-    (n > 1e-3).then(|| f.map(|x| x / n))
-}
-
 impl RecordingStats {
-    pub fn add(&mut self, time_s: f64, l: &LandmarkFrame, up: [f64; 3]) {
+    pub fn add(&mut self, time_s: f64, l: &LandmarkFrame) {
         self.frames += 1;
         self.first_time.get_or_insert(time_s);
         self.last_time_s = Some(time_s);
@@ -130,12 +103,7 @@ impl RecordingStats {
         if let (Some(w), Some(h)) = (l.wrist, l.hand) {
             self.hand.add(dist(w, h));
         }
-        if let Some(f) = trunk_forward(l, up) {
-            for (sum, x) in self.forward_sum.iter_mut().zip(f) {
-                *sum += x;
-            }
-            self.forward_frames += 1;
-        }
+        self.cues.add(l);
     }
 
     /// Median frame interval (s) over the first `MAX_INTERVALS` frames.
@@ -166,16 +134,6 @@ impl RecordingStats {
             frames: h.count(),
         })
     }
-
-    /// The mean trunk heading over the recording, when trunk markers were seen.
-    pub fn forward(&self) -> Option<[f64; 3]> {
-        if self.forward_frames == 0 {
-            return None;
-        }
-        let f = self.forward_sum;
-        let n = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-        (n > 1e-9).then(|| f.map(|x| x / n))
-    }
 }
 
 #[cfg(test)]
@@ -195,24 +153,11 @@ mod tests {
     }
 
     #[test]
-    fn heading_points_from_the_back_to_the_front_markers() {
-        let l = LandmarkFrame {
-            ij: Some([0.72, 0.19, 0.60]),
-            px: Some([0.70, 0.18, 0.43]),
-            c7: Some([0.88, 0.26, 0.61]),
-            t8: Some([0.89, 0.25, 0.47]),
-            ..LandmarkFrame::default()
-        };
-        let f = trunk_forward(&l, [0.0, 0.0, 1.0]).unwrap();
-        assert!(f[0] < -0.9 && f[2].abs() < 1e-12, "{f:?}");
-    }
-
-    #[test]
     fn median_interval_reads_the_frame_period() {
         let mut s = RecordingStats::default();
         let l = LandmarkFrame::default();
         for k in 0..100 {
-            s.add(k as f64 / 240.0, &l, [0.0, 0.0, 1.0]);
+            s.add(k as f64 / 240.0, &l);
         }
         assert!((s.median_interval().unwrap() - 1.0 / 240.0).abs() < 1e-6);
     }
