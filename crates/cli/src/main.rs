@@ -485,8 +485,13 @@ fn print_summary(s: &ConvertSummary) {
         s.hand_error_max * 1e3
     );
     println!(
-        "  peak dcl* {:.3} ({}) at {:.2} s; {} frames beyond capacity",
-        s.peak_dcl, s.peak_joint, s.peak_time_s, s.beyond_capacity_frames
+        "  peak dcl* {:.3} ({}) at {:.2} s; {} frames beyond capacity; {} frames faster than \
+         the strength data's speeds",
+        s.peak_dcl,
+        s.peak_joint,
+        s.peak_time_s,
+        s.beyond_capacity_frames,
+        s.outside_strength_frames
     );
     println!(
         "  gaps: {} samples filled ({} frames), {} frames held; {} input messages copied",

@@ -83,6 +83,8 @@ pub struct ArmTotals {
     pub peak_joint: usize,
     pub peak_time_ns: u64,
     pub beyond_capacity: u64,
+    /// Frames where some joint moved faster than the strength data's tabulated speeds.
+    pub outside_strength: u64,
     pub at_limit: u64,
     /// Per landmark (shoulder, elbow, wrist, hand): tracking errors against the measured
     /// landmark, over the frames where it was measured.
@@ -537,6 +539,9 @@ impl ArmPipeline {
         if state.flags & flags::BEYOND_CAPACITY != 0 {
             t.beyond_capacity += 1;
         }
+        if state.flags & flags::OUTSIDE_STRENGTH_DATA != 0 {
+            t.outside_strength += 1;
+        }
         if state.flags & flags::AT_JOINT_LIMIT != 0 {
             t.at_limit += 1;
         }
@@ -604,6 +609,7 @@ mod tests {
                 flags::ELBOW_PREDICTED,
                 flags::WRIST_PREDICTED,
                 flags::HAND_PREDICTED,
+                flags::OUTSIDE_STRENGTH_DATA,
             ],
             [
                 s::BEYOND_CAPACITY,
@@ -616,6 +622,7 @@ mod tests {
                 s::ELBOW_PREDICTED,
                 s::WRIST_PREDICTED,
                 s::HAND_PREDICTED,
+                s::OUTSIDE_STRENGTH_DATA,
             ]
         );
     }

@@ -81,6 +81,8 @@ pub struct ConvertSummary {
     pub filled_frames: u64,
     pub held_frames: u64,
     pub beyond_capacity_frames: u64,
+    /// Frames where some joint moved faster than the strength data's tabulated speeds.
+    pub outside_strength_frames: u64,
     pub copied_messages: u64,
     pub skipped_duplicates: u64,
     pub elapsed_s: f64,
@@ -549,6 +551,7 @@ pub fn convert(
     summary.filled_frames = t.filled_frames;
     summary.held_frames = t.held;
     summary.beyond_capacity_frames = t.beyond_capacity;
+    summary.outside_strength_frames = t.outside_strength;
     summary.lengths = prepared.lengths.clone();
     summary.frame = frame_line(&prepared);
     (summary.up, summary.forward) = (prepared.up, prepared.forward);
@@ -872,6 +875,10 @@ fn metadata(
     );
     meta.insert("track".into(), p.setup.settings.track.as_str().into());
     let names = ["shoulder", "elbow", "wrist", "hand"].map(String::from);
+    meta.insert(
+        "outside_strength_frames".into(),
+        pipeline.totals.outside_strength.to_string(),
+    );
     meta.insert(
         "marker_errors".into(),
         json(serde_json::Value::Array(

@@ -17,7 +17,7 @@ pub const COMPARED_LANDMARKS: [&str; 2] = ["elbow", "wrist"];
 pub const AXES: [&str; 3] = ["x", "y", "z"];
 
 /// Every flag bit of [`Comfort::flags`] with a name for the report.
-pub const FLAG_NAMES: [(u32, &str); 10] = [
+pub const FLAG_NAMES: [(u32, &str); 11] = [
     (flags::BEYOND_CAPACITY, "beyond_capacity"),
     (flags::NEAR_SINGULAR, "near_singular"),
     (flags::AT_JOINT_LIMIT, "at_joint_limit"),
@@ -28,6 +28,7 @@ pub const FLAG_NAMES: [(u32, &str); 10] = [
     (flags::ELBOW_PREDICTED, "elbow_predicted"),
     (flags::WRIST_PREDICTED, "wrist_predicted"),
     (flags::HAND_PREDICTED, "hand_predicted"),
+    (flags::OUTSIDE_STRENGTH_DATA, "outside_strength_data"),
 ];
 
 /// Values over time: `t[i]` seconds from the first arm message, `y[i]` missing where `None`

@@ -75,6 +75,9 @@ pub mod flags {
     pub const WRIST_PREDICTED: u32 = 256;
     /// The hand landmark was missing: the other landmarks and the objective placed it.
     pub const HAND_PREDICTED: u32 = 512;
+    /// Some joint moved faster than the strength data's tabulated speeds (tau_max held at the
+    /// fastest tabulated speed's).
+    pub const OUTSIDE_STRENGTH_DATA: u32 = 1024;
     /// Every defined bit.
     pub const ALL: u32 = BEYOND_CAPACITY
         | NEAR_SINGULAR
@@ -85,7 +88,8 @@ pub mod flags {
         | REFITTED
         | ELBOW_PREDICTED
         | WRIST_PREDICTED
-        | HAND_PREDICTED;
+        | HAND_PREDICTED
+        | OUTSIDE_STRENGTH_DATA;
 }
 
 /// Converts nanoseconds since the Unix epoch to a protobuf timestamp.

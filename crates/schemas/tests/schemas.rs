@@ -166,8 +166,9 @@ fn flag_bits_are_distinct() {
         flags::ELBOW_PREDICTED,
         flags::WRIST_PREDICTED,
         flags::HAND_PREDICTED,
+        flags::OUTSIDE_STRENGTH_DATA,
     ];
-    assert_eq!(all, [1, 2, 4, 8, 16, 32, 64, 128, 256, 512]);
+    assert_eq!(all, [1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024]);
     assert_eq!(all.iter().fold(0, |a, b| a | b), flags::ALL);
 }
 

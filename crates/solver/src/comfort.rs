@@ -15,6 +15,9 @@ pub struct Comfort {
     pub dcl_star: f64,
     /// The joint with the largest `dcl`.
     pub limiting: usize,
+    /// Whether some joint moved faster than its strength data's tabulated speeds (its
+    /// `tau_max` then held at the fastest tabulated speed's).
+    pub outside_speeds: bool,
 }
 
 impl Default for Comfort {
@@ -26,6 +29,7 @@ impl Default for Comfort {
             cl: [1.0; MAX_DOF],
             dcl_star: 0.0,
             limiting: 0,
+            outside_speeds: false,
         }
     }
 }
@@ -34,8 +38,10 @@ impl Default for Comfort {
 pub fn comfort(model: &Model, q: &[f64], qd: &[f64], tau: &[f64], out: &mut Comfort) {
     out.dcl_star = f64::NEG_INFINITY;
     out.limiting = 0;
+    out.outside_speeds = false;
     for (i, j) in model.joints.iter().enumerate() {
         let (tm, dtm) = j.strength.tau_max(q[i], qd[i], tau[i]);
+        out.outside_speeds |= !j.strength.covers(qd[i], tau[i]);
         out.tau_max[i] = tm;
         out.dtau_max_dq[i] = dtm;
         let d = tau[i].abs() / tm;

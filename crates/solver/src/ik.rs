@@ -55,6 +55,9 @@ pub mod flags {
     pub const WRIST_PREDICTED: u32 = 256;
     /// The hand landmark was missing: the other landmarks and the objective placed the hand.
     pub const HAND_PREDICTED: u32 = 512;
+    /// Some joint moved faster than its strength data's tabulated speeds: its `tau_max` is
+    /// held at the fastest tabulated speed's, so dcl* there rests on an extrapolation.
+    pub const OUTSIDE_STRENGTH_DATA: u32 = 1024;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -1567,6 +1570,9 @@ impl Solver {
         let mut flags = c.flags;
         if cm.dcl_star > 1.0 {
             flags |= flags::BEYOND_CAPACITY;
+        }
+        if cm.outside_speeds {
+            flags |= flags::OUTSIDE_STRENGTH_DATA;
         }
         Some(FrameState {
             index: c.index,

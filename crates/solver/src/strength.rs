@@ -249,6 +249,16 @@ impl StrengthCurve {
         ]
     }
 
+    /// Whether muscle velocity `w` lies within the tabulated velocities (outside them the
+    /// coefficients are held at the nearest tabulated velocity's).
+    #[inline]
+    pub fn covers_speed(&self, w: f64) -> bool {
+        match (self.velocities.first(), self.velocities.last()) {
+            (Some(lo), Some(hi)) => w >= *lo && w <= *hi,
+            _ => false,
+        }
+    }
+
     /// `(tau_max, d tau_max / d q)` at joint angle `q` and muscle velocity `w`.
     #[inline]
     pub fn eval(&self, q: f64, w: f64) -> (f64, f64) {
@@ -289,6 +299,16 @@ impl JointStrength {
             self.positive.eval(q, qd)
         } else {
             self.negative.eval(q, -qd)
+        }
+    }
+
+    /// Whether the active muscle group's data cover this joint speed (see `tau_max`).
+    #[inline]
+    pub fn covers(&self, qd: f64, tau: f64) -> bool {
+        if tau >= 0.0 {
+            self.positive.covers_speed(qd)
+        } else {
+            self.negative.covers_speed(-qd)
         }
     }
 

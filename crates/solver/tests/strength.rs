@@ -314,3 +314,39 @@ fn a_user_profile_replaces_the_default_and_bad_entries_are_named() {
     .to_string();
     assert!(err.contains("x.toml") && err.contains("bogus"), "{err}");
 }
+
+#[test]
+fn past_the_tabulated_speeds_tau_max_is_held_and_the_frame_says_so() {
+    let m = round_right_arm();
+    let j = m
+        .joints
+        .iter()
+        .position(|j| j.name == "elbow_flexion")
+        .unwrap();
+    let s = &m.joints[j].strength;
+    // The default table runs to +-12 rad/s.
+    let (at_table_end, _) = s.tau_max(1.0, 12.0, 5.0);
+    for qd in [12.5, 20.0, 60.0] {
+        assert_eq!(
+            s.tau_max(1.0, qd, 5.0).0,
+            at_table_end,
+            "concentric {qd} rad/s"
+        );
+        assert!(!s.covers(qd, 5.0) && !s.covers(-qd, -5.0));
+    }
+    assert!(
+        at_table_end > 10.0 * TAU_MAX_FLOOR,
+        "held well above the floor: {at_table_end}"
+    );
+    assert!(s.covers(11.9, 5.0) && s.covers(-11.9, 5.0));
+    let n = m.dof();
+    let q = [0.3, 0.2, 0.1, 1.0, 0.0, 0.0, 0.0, 0.0];
+    let tau = [1.0; 8];
+    let mut qd = [0.0; 8];
+    let mut c = Comfort::default();
+    comfort(&m, &q[..n], &qd[..n], &tau[..n], &mut c);
+    assert!(!c.outside_speeds);
+    qd[j] = 15.0;
+    comfort(&m, &q[..n], &qd[..n], &tau[..n], &mut c);
+    assert!(c.outside_speeds);
+}
