@@ -186,6 +186,14 @@ impl ArmPipeline {
             None => None,
         };
         let model = setup.model.clone();
+        // The joint angles are low-passed at the markers' cutoff before they are
+        // differentiated (OpenSim's inverse dynamics does the same).
+        let mut solver = Solver::new(model.clone(), setup.settings);
+        if let Some(fc) = setup.cutoff_hz {
+            solver = solver
+                .with_angle_filter(fc, setup.rate_hz)
+                .map_err(|e| e.to_string())?;
+        }
         let landmark_index = ["shoulder", "elbow", "wrist", "hand"].map(|n| model.landmark(n));
         let axis_index = AXES.map(|n| model.axis(n));
         let frame = resolved.new_frame();
@@ -203,7 +211,7 @@ impl ArmPipeline {
             hand_orientation: setup.hand_orientation && channels >= HAND_FRAME + 3,
             hand_frame: HandFrameTracker::new(channels - HAND_FRAME),
             orientation_started: None,
-            solver: Solver::new(model, setup.settings),
+            solver,
             landmark_index,
             axis_index,
             base_rotation: setup.base_rotation,

@@ -20,7 +20,8 @@ pub mod convert;
 pub mod corpus;
 pub mod error;
 pub mod evaluate;
-pub mod filter;
+/// The zero-lag low-pass filter (its own crate: the solver filters joint angles with it).
+pub use armcomfort_filter as filter;
 pub mod frame;
 pub mod gaps;
 pub mod hand_frame;

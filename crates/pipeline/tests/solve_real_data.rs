@@ -26,7 +26,7 @@ fn run(
     let mut lf = resolved.new_frame();
     for f in &rec.frames {
         resolved.compute(&f.points, &mut lf);
-        stats.add(f.time_s, &lf, up);
+        stats.add(f.time_s, &lf);
     }
     let opts = SetupOptions {
         side: Side::Right,
@@ -39,7 +39,7 @@ fn run(
         },
         max_gap_s: 0.1,
         cutoff_hz: Some(6.0),
-        up,
+        up: Some(up),
         forward: None,
         thorax: true,
         hand_orientation: false,

@@ -46,6 +46,8 @@ pub enum SolveError {
         "the hand orientation was given at t = {time} s but not in the first frame; the orientation task must be on from the start"
     )]
     OrientationNotCalibrated { time: f64 },
+    #[error("joint-angle filter: {0}")]
+    AngleFilter(#[from] armcomfort_filter::FilterError),
 }
 
 /// A TOML parse error on one line: "line L, column C: message".

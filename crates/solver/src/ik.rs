@@ -326,6 +326,23 @@ struct Solved {
     base_position: Vector3<f64>,
     base_rotation: Matrix3<f64>,
     base_offset: Vector3<f64>,
+    /// The low-passed angles once the angle filter has given them (`with_angle_filter`).
+    qf: Option<[f64; MAX_DOF]>,
+}
+
+/// Backward-pass block of the joint-angle filter (frames): delay and memory grow with it.
+const ANGLE_FILTER_BLOCK: usize = 16;
+
+/// Joint angles low-passed before they are differentiated (OpenSim's inverse dynamics does
+/// the same): the IK's posture may turn a corner between two frames (a joint reaching its
+/// range, a swivel the objective settles), and a second difference of that is a torque
+/// spike no muscle made.
+struct AngleFilter {
+    filter: armcomfort_filter::ZeroLagFilter,
+    /// Frames whose filtered angles are known.
+    done: usize,
+    /// The derivative segment of the last frame fed in (`None` after a held one).
+    segment: Option<u64>,
 }
 
 /// Streaming comfort IK with inverse dynamics.
@@ -370,6 +387,7 @@ pub struct Solver {
     base_offset: Vector3<f64>,
     /// Running mean (over about ten frames) of the tracking cost, for the refit's trigger.
     tracking_cost: Option<f64>,
+    angle_filter: Option<AngleFilter>,
 }
 
 /// Joints stop this far (rad) inside their ranges: a straight elbow at exactly 0 is an exact
@@ -430,6 +448,7 @@ impl Solver {
             predicted_all,
             base_offset: Vector3::zeros(),
             tracking_cost: None,
+            angle_filter: None,
             model,
             settings,
             data,
@@ -449,6 +468,96 @@ impl Solver {
             last_time: None,
             initial_fit_rms: 0.0,
         }
+    }
+
+    /// Low-passes the joint angles (zero-lag Butterworth at `cutoff_hz`, frames at `rate_hz`)
+    /// before velocities, accelerations, torques and comfort are taken from them, each
+    /// derivative segment (a refit, a held gap) on its own. The written angles stay the IK's;
+    /// frames come out later by the filter's delay (`angle_filter_delay`).
+    ///
+    /// ```
+    /// use armcomfort_solver::{FrameInput, Model, Settings, Solver};
+    /// use nalgebra::Vector3;
+    ///
+    /// let mut solver = Solver::new(Model::default_right_arm()?, Settings::default())
+    ///     .with_angle_filter(6.0, 100.0)?;
+    /// let mut out = Vec::new();
+    /// for k in 0..200 {
+    ///     let t = k as f64 / 100.0;
+    ///     let hand = Vector3::new(0.25, -0.1, -0.35 + 0.1 * t);
+    ///     if let Some(s) = solver.push(&FrameInput::hand(t, hand))? {
+    ///         out.push(s);
+    ///     }
+    /// }
+    /// while let Some(s) = solver.finish() {
+    ///     out.push(s);
+    /// }
+    /// assert_eq!(out.len(), 200);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn with_angle_filter(mut self, cutoff_hz: f64, rate_hz: f64) -> Result<Solver, SolveError> {
+        let coeffs = armcomfort_filter::Biquad::butterworth_zero_lag(cutoff_hz, rate_hz)?;
+        let filter = armcomfort_filter::ZeroLagFilter::new(3, coeffs, ANGLE_FILTER_BLOCK)?;
+        // Frames wait in `buf` for the filter: room for all of them from the start.
+        let need = filter.delay() as usize + 8;
+        self.buf.reserve(need.saturating_sub(self.buf.len()));
+        self.angle_filter = Some(AngleFilter {
+            filter,
+            done: 0,
+            segment: None,
+        });
+        Ok(self)
+    }
+
+    /// Frames between a push and its output beyond the derivative stencil's 2 (0 without an
+    /// angle filter).
+    pub fn angle_filter_delay(&self) -> u64 {
+        self.angle_filter.as_ref().map_or(0, |f| f.filter.delay())
+    }
+
+    /// Feeds the newest solved frame to the angle filter and stores what comes out.
+    fn filter_angles(&mut self) -> Result<(), SolveError> {
+        let (Some(af), Some(s)) = (self.angle_filter.as_mut(), self.buf.back().copied()) else {
+            return Ok(());
+        };
+        if !s.held && af.segment.is_some_and(|g| g != s.segment) {
+            af.filter.end_segments();
+        }
+        af.segment = (!s.held).then_some(s.segment);
+        let mut pts = [None; 3];
+        if !s.held {
+            for (k, p) in pts.iter_mut().enumerate() {
+                let at = |i: usize| s.q.get(3 * k + i).copied().unwrap_or(0.0);
+                *p = Some([at(0), at(1), at(2)]);
+            }
+        }
+        let out = af
+            .filter
+            .push(s.time, &pts)?
+            .map(|f| (f.index as usize, [f.points[0], f.points[1], f.points[2]]));
+        if let Some((index, p)) = out {
+            self.store_filtered(index, p);
+        }
+        Ok(())
+    }
+
+    fn store_filtered(&mut self, index: usize, p: [Option<[f64; 3]>; 3]) {
+        if let Some(af) = self.angle_filter.as_mut() {
+            af.done = index + 1;
+        }
+        let Some(s) = self.buf.iter_mut().find(|s| s.index == index) else {
+            return;
+        };
+        s.qf = match p {
+            [Some(a), Some(b), Some(c)] => {
+                let mut q = [0.0; MAX_DOF];
+                for (k, v) in a.iter().chain(&b).chain(&c).enumerate().take(MAX_DOF) {
+                    q[k] = *v;
+                }
+                Some(q)
+            }
+            _ => None,
+        };
     }
 
     pub fn model(&self) -> &Model {
@@ -549,11 +658,14 @@ impl Solver {
             base_position: input.base_position,
             base_rotation: input.base_rotation,
             base_offset: self.base_offset,
+            qf: None,
         };
         self.buf.push_back(solved);
         self.count += 1;
         self.last_time = Some(input.time);
-        if self.count >= self.next_emit + 3 {
+        self.filter_angles()?;
+        let ready = self.angle_filter.as_ref().map_or(self.count, |f| f.done);
+        if ready >= self.next_emit + 3 {
             let out = self.finalize(self.next_emit);
             self.next_emit += 1;
             while self
@@ -572,6 +684,29 @@ impl Solver {
     pub fn finish(&mut self) -> Option<FrameState> {
         if self.next_emit >= self.count {
             return None;
+        }
+        // Drain the angle filter first: every frame then has its filtered angles.
+        let mut drained = [None; 64];
+        loop {
+            let mut n = 0;
+            if let Some(af) = self.angle_filter.as_mut() {
+                while n < drained.len() {
+                    match af.filter.finish() {
+                        Some(f) => {
+                            drained[n] =
+                                Some((f.index as usize, [f.points[0], f.points[1], f.points[2]]));
+                            n += 1;
+                        }
+                        None => break,
+                    }
+                }
+            }
+            for d in drained.iter().take(n).flatten() {
+                self.store_filtered(d.0, d.1);
+            }
+            if n < drained.len() {
+                break;
+            }
         }
         let out = self.finalize(self.next_emit);
         self.next_emit += 1;
@@ -1533,19 +1668,24 @@ impl Solver {
             (Some(p2), Some(p1), None, _) => Some(([p2, p1, c], c.time)),
             _ => None,
         };
+        // The angles the rates are taken from: low-passed when filtered.
+        let qs = |s: &Solved| s.qf.unwrap_or(s.q);
+        let cq = qs(&c);
         if let Some((pts, t)) = stencil {
+            let [a, b, d] = [qs(&pts[0]), qs(&pts[1]), qs(&pts[2])];
             for i in 0..n {
                 let (d1, d2) = lagrange3(
                     [pts[0].time, pts[1].time, pts[2].time],
-                    [pts[0].q[i], pts[1].q[i], pts[2].q[i]],
+                    [a[i], b[i], d[i]],
                     t,
                 );
                 qd[i] = d1;
                 qdd[i] = d2;
             }
         } else if let Some(o) = get(1).or(get(-1)) {
+            let oq = qs(&o);
             for i in 0..n {
-                qd[i] = (o.q[i] - c.q[i]) / (o.time - c.time);
+                qd[i] = (oq[i] - cq[i]) / (o.time - c.time);
             }
         }
         let rot_t = c.base_rotation.transpose();
@@ -1557,6 +1697,8 @@ impl Solver {
                 + c.base_rotation
                     * (c.base_offset + point_position(&self.out_data, lm.joint, &self.points[l]));
         }
+        // The dynamics at the written angles with the filtered rates: one consistent triple
+        // (q, qd, qdd) per frame, which an independent RNEA reproduces from the file.
         let mut tau = [0.0; MAX_DOF];
         tau[..n].copy_from_slice(rnea(
             &self.model,

@@ -451,6 +451,19 @@ impl ZeroLagFilter {
         }
     }
 
+    /// Ends every open segment at the last pushed frame, as a missing sample would but
+    /// without losing one: the next frame starts new segments (a jump in the signal, such as
+    /// a refitted posture, that must not be smoothed across).
+    pub fn end_segments(&mut self) {
+        if let Some(last) = self.pushed.checked_sub(1) {
+            for chi in 0..self.channels {
+                if self.ch[chi].seg_start.is_some() {
+                    self.close_segment(chi, last);
+                }
+            }
+        }
+    }
+
     /// Ends the input; call repeatedly to drain the remaining frames until it returns `None`.
     pub fn finish(&mut self) -> Option<FilteredFrame<'_>> {
         if !self.finished {
@@ -894,5 +907,39 @@ mod tests {
             .push(0.0, &[None])
             .unwrap_err();
         assert!(err.to_string().contains("2 channels"), "{err}");
+    }
+
+    #[test]
+    fn ended_segments_are_filtered_apart_without_losing_a_frame() {
+        let c = design(6.0, 100.0);
+        // A step at frame 300: smoothing across it would spread it over both sides.
+        let x: Vec<Option<[f64; 3]>> = (0..600)
+            .map(|k| {
+                let v = (k as f64 * 0.05).sin() + if k >= 300 { 2.0 } else { 0.0 };
+                Some([v, -v, 0.5 * v])
+            })
+            .collect();
+        let mut f = ZeroLagFilter::new(1, c, 16).unwrap();
+        let mut got = Vec::new();
+        for (k, p) in x.iter().enumerate() {
+            if k == 300 {
+                f.end_segments();
+            }
+            if let Some(fr) = f.push(k as f64 * 0.01, &[*p]).unwrap() {
+                got.push(fr.points[0]);
+            }
+        }
+        while let Some(fr) = f.finish() {
+            got.push(fr.points[0]);
+        }
+        let mut want = filtfilt_points(&x[..300], &c);
+        want.extend(filtfilt_points(&x[300..], &c));
+        assert_eq!(got.len(), 600);
+        for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+            let (g, w) = (g.unwrap(), w.unwrap());
+            for a in 0..3 {
+                assert!((g[a] - w[a]).abs() < 1e-9, "frame {k}: {g:?} vs {w:?}");
+            }
+        }
     }
 }
