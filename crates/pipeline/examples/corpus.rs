@@ -441,6 +441,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Ok(());
     }
     let mut results = Vec::new();
+    let mut solver_hand: Vec<(f64, String)> = Vec::new();
     let mut limits: Vec<(String, u64, u64)> = Vec::new();
     let mut frames = 0u64;
     let mut peaks = Vec::new();
@@ -492,14 +493,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let r = TrackingResult::from_summary(t, &s);
         if per_trial {
             println!(
-                "{} elbow {:.1} wrist {:.1} hand {:.1} mm; {}",
+                "{} elbow {:.1} wrist {:.1} hand {:.1} mm; {}; solver's hand error max {:.3} mm",
                 t.name,
                 r.rms[0] * 1e3,
                 r.rms[1] * 1e3,
                 r.rms[2] * 1e3,
-                s.marker_error_line()
+                s.marker_error_line(),
+                s.hand_error_max * 1e3
             );
         }
+        solver_hand.push((s.hand_error_max, t.name.clone()));
         results.push(r);
         frames += s.frames;
         peaks.push(s.peak_dcl);
@@ -528,6 +531,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "\npeak dcl* per trial: mean {pm:.2} ± {psd:.2}, largest {:.2}; {beyond} of {frames} frames beyond capacity",
         peaks.iter().copied().fold(0.0, f64::max)
     );
+    // The solver's own hand error (against the filtered target it was given).
+    solver_hand.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let over = solver_hand.iter().filter(|h| h.0 > 1e-3).count();
+    if let Some((worst, name)) = solver_hand.first() {
+        println!(
+            "solver's hand error: largest {:.3} mm ({name}); {over} of {} trials above 1 mm somewhere",
+            worst * 1e3,
+            solver_hand.len()
+        );
+    }
     if wide {
         println!(
             "\nwith every range opened: frames outside the model's range (of {frames}), and by how far"

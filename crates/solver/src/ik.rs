@@ -25,6 +25,7 @@ use crate::objective::{Aggregate, Objective, gradient_at};
 use crate::priority::{Damping, resolve_prioritized};
 use crate::rnea::rnea;
 use crate::spatial::rotation_log;
+use crate::swivel::SwivelIk;
 use crate::tracking::{NormalEquations, Track, TrackWeights};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -388,6 +389,9 @@ pub struct Solver {
     /// Running mean (over about ten frames) of the tracking cost, for the refit's trigger.
     tracking_cost: Option<f64>,
     angle_filter: Option<AngleFilter>,
+    /// The closed form over the swivel (`swivel.rs`) when the model has the arm's structure
+    /// and the hand point sits in the last joint's frame.
+    swivel: Option<SwivelIk>,
 }
 
 /// Joints stop this far (rad) inside their ranges: a straight elbow at exactly 0 is an exact
@@ -449,6 +453,8 @@ impl Solver {
             base_offset: Vector3::zeros(),
             tracking_cost: None,
             angle_filter: None,
+            swivel: SwivelIk::new(&model)
+                .filter(|_| model.landmarks[model.hand].joint == Some(model.dof() - 1)),
             model,
             settings,
             data,
@@ -1433,6 +1439,32 @@ impl Solver {
             iterations: 40,
             ..FitOptions::default()
         };
+        // First the closed form: every posture over the swivel that puts the hand there (in
+        // its target orientation, or the one it had), the best of them refined.
+        let mut stuck = stuck;
+        if let Some(ik) = self.swivel {
+            // The target orientation first, then the one the hand had: when the ranges do not
+            // allow the first, the position (which has priority) may still be reachable.
+            let had = hand_rotation(&self.model, &self.data);
+            let local = self.points[self.model.hand];
+            for rotation in [orient, Some(had)].into_iter().flatten() {
+                let Some(q) = ik.solve(target, &rotation, &local, before, &self.limits) else {
+                    continue;
+                };
+                // `stuck` becomes whichever posture is kept, so what follows compares with it.
+                stuck = self.keep_if_better(
+                    &q,
+                    n,
+                    stuck,
+                    |s| s.refine(target, orient, 30),
+                    |e| e.position,
+                );
+                if stuck.position <= self.settings.recover_threshold {
+                    return stuck;
+                }
+            }
+        }
+        let model = &self.model;
         let fit = fit_posture(model, &targets, &[], orient.as_ref(), &opts);
         self.keep_if_better(
             &fit.q,

@@ -35,6 +35,7 @@ pub mod spatial;
 pub mod strength;
 pub mod strength_fit;
 pub mod subject;
+pub mod swivel;
 pub mod tracking;
 
 pub use comfort::Comfort;
