@@ -4,12 +4,21 @@
 //! Levenberg-Marquardt from several seeds, with a weak pull toward a neutral posture for the
 //! DOFs the landmarks leave free (pronation and wrist rotation under position-only landmarks).
 
+use crate::ik::MAX_LANDMARKS;
 use crate::kinematics::{
     Data, angular_jacobian, forward_kinematics, hand_rotation, point_jacobian, point_position,
 };
-use crate::model::{MAX_DOF, Model};
+use crate::model::{MAX_AXES, MAX_DOF, Model};
 use crate::spatial::rotation_log;
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+/// Residual rows the fit holds: every landmark, every axis, the orientation and the pull to the
+/// reference. Fixed, so a refit in the middle of a recording allocates nothing; targets and
+/// directions beyond them are left out (the solver never passes more).
+const MAX_ROWS: usize = 3 * (MAX_LANDMARKS + MAX_AXES + 1) + MAX_DOF;
+
+type Residual = SVector<f64, MAX_ROWS>;
+type Jacobian = SMatrix<f64, MAX_ROWS, MAX_DOF>;
 
 /// A landmark target for the fit, in the base frame.
 #[derive(Clone, Copy, Debug)]
@@ -89,8 +98,8 @@ fn residual(
     orientation: Option<&Matrix3<f64>>,
     neutral: &[f64],
     opts: &FitOptions,
-    r: &mut DVector<f64>,
-    jac: Option<&mut DMatrix<f64>>,
+    r: &mut Residual,
+    jac: Option<&mut Jacobian>,
 ) {
     let n = model.dof();
     forward_kinematics(model, data, q);
@@ -159,16 +168,23 @@ pub fn fit_posture(
 ) -> FitResult {
     let n = model.dof();
     let mut data = Data::new(model);
-    let rows =
-        3 * (targets.len() + directions.len()) + if orientation.is_some() { 3 } else { 0 } + n;
+    let targets = &targets[..targets.len().min(MAX_LANDMARKS)];
+    let directions = &directions[..directions.len().min(MAX_AXES)];
     let neutral = opts.reference.unwrap_or_else(|| neutral_posture(model));
-    let mut seeds = vec![neutral];
+    // At most 2 + 4 * 2 seeds.
+    let mut seeds = [[0.0; MAX_DOF]; 10];
+    let mut n_seeds = 0;
+    let mut add = |s: [f64; MAX_DOF]| {
+        seeds[n_seeds] = s;
+        n_seeds += 1;
+    };
+    add(neutral);
     if opts.reference.is_some() {
         let mut s = neutral_posture(model);
         for i in (0..n).filter(|i| opts.hold[*i]) {
             s[i] = neutral[i];
         }
-        seeds.push(s);
+        add(s);
     }
     for (name, values) in [
         ("shoulder_rotation", [-0.8_f64, 0.8]),
@@ -180,15 +196,16 @@ pub fn fit_posture(
             for v in values {
                 let mut s = neutral;
                 s[i] = v.clamp(model.joints[i].lower, model.joints[i].upper);
-                seeds.push(s);
+                add(s);
             }
         }
     }
-    let mut r = DVector::zeros(rows);
-    let mut r_try = DVector::zeros(rows);
-    let mut jac = DMatrix::zeros(rows, n);
-    let mut jac_try = DMatrix::zeros(rows, n);
-    let mut eval = |q: &[f64], r: &mut DVector<f64>, jac: &mut DMatrix<f64>| {
+    // Rows and columns past the ones in use stay zero and add nothing.
+    let mut r = Residual::zeros();
+    let mut r_try = Residual::zeros();
+    let mut jac = Jacobian::zeros();
+    let mut jac_try = Jacobian::zeros();
+    let mut eval = |q: &[f64], r: &mut Residual, jac: &mut Jacobian| {
         residual(
             model,
             &mut data,
@@ -204,16 +221,18 @@ pub fn fit_posture(
         r.norm_squared()
     };
     let mut best: Option<(f64, [f64; MAX_DOF])> = None;
-    for seed in seeds {
+    for &seed in &seeds[..n_seeds] {
         let mut q = seed;
         let mut mu = 1e-3;
         let mut cost = eval(&q[..n], &mut r, &mut jac);
         for _ in 0..opts.iterations {
-            let jt = jac.transpose();
-            let mut g = &jt * &r;
-            let mut h = &jt * &jac;
+            let mut g = jac.tr_mul(&r);
+            let mut h = jac.tr_mul(&jac);
             for i in 0..n {
                 h[(i, i)] += mu * (1.0 + h[(i, i)]);
+            }
+            for i in n..MAX_DOF {
+                h[(i, i)] = 1.0;
             }
             for i in (0..n).filter(|i| opts.hold[*i]) {
                 for j in 0..n {

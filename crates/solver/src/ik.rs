@@ -1415,24 +1415,27 @@ impl Solver {
         let n = model.dof();
         forward_kinematics(model, &mut self.data, &before[..n]);
         self.fk_q = Some(*before);
-        let mut targets = Vec::with_capacity(3);
-        targets.push(FitTarget {
+        // A fixed array: a refit in the middle of a recording allocates nothing.
+        let mut targets = [FitTarget {
             landmark: model.hand,
             position: *target,
             weight: 3.0,
             local: Some(self.points[model.hand]),
-        });
+        }; 3];
+        let mut count = 1;
         for name in ["elbow", "wrist"] {
             if let Some(l) = model.landmark(name).filter(|l| *l < MAX_LANDMARKS) {
                 let p = point_position(&self.data, model.landmarks[l].joint, &self.points[l]);
-                targets.push(FitTarget {
+                targets[count] = FitTarget {
                     landmark: l,
                     position: p,
                     weight: 0.3,
                     local: Some(self.points[l]),
-                });
+                };
+                count += 1;
             }
         }
+        let targets = &targets[..count];
         let opts = FitOptions {
             orientation_weight: self.settings.orientation_weight,
             reference: Some(*before),
@@ -1465,7 +1468,7 @@ impl Solver {
             }
         }
         let model = &self.model;
-        let fit = fit_posture(model, &targets, &[], orient.as_ref(), &opts);
+        let fit = fit_posture(model, targets, &[], orient.as_ref(), &opts);
         self.keep_if_better(
             &fit.q,
             n,

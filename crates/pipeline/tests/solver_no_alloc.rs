@@ -1,0 +1,141 @@
+//! `Solver::push` allocates nothing per frame on a real recording, refits included: counted
+//! with a global allocator over corpus trials solved from the hand alone (where the local
+//! updates lose the hand and the closed form and the multi-seed fit recover it) and tracked.
+//! One test in this binary, so no other thread allocates while counting.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use armcomfort_solver::{
+    FrameInput, MAX_LANDMARKS, Model, ModelSpec, Settings, Side, Solver, Subject, Track, flags,
+};
+use nalgebra::{Matrix3, Vector3};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// The trial's frames as solver inputs: the base at the shoulder marker with the corpus's axes
+/// (x = +Y, y = -X, z up), the hand, and the elbow and wrist landmarks.
+fn inputs(trial: &str, model: &Model) -> Vec<FrameInput> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/ue_adl")
+        .join(format!("{trial}.trc"));
+    let rec = armcomfort_reader::import_path(&path).expect("trial");
+    let at = |n: &str| rec.labels.iter().position(|l| l == n).expect("marker");
+    let (s, e, wr, wu, h) = (
+        at("SHOULDER"),
+        at("ELBOW_LAT"),
+        at("WRIST_RAD"),
+        at("WRIST_ULN"),
+        at("HAND"),
+    );
+    let rot = Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    let (el, wl) = (
+        model.landmark("elbow").unwrap(),
+        model.landmark("wrist").unwrap(),
+    );
+    let rate = 100.0;
+    rec.frames
+        .iter()
+        .enumerate()
+        .filter_map(|(k, f)| {
+            let p = |i: usize| f.points[i].map(Vector3::from);
+            let shoulder = p(s)?;
+            let mut input = FrameInput::hand(k as f64 / rate, p(h)?);
+            input.base_position = shoulder;
+            input.base_rotation = rot;
+            let mut lm = [None; MAX_LANDMARKS];
+            lm[el] = p(e);
+            lm[wl] = match (p(wr), p(wu)) {
+                (Some(a), Some(b)) => Some((a + b) / 2.0),
+                _ => None,
+            };
+            input.landmarks = lm;
+            Some(input)
+        })
+        .collect()
+}
+
+#[test]
+fn solver_push_and_finish_allocate_nothing_per_frame_refits_included() {
+    let mut refits = 0;
+    for (trial, side) in [("ADL007CR1", Side::Right), ("ADL008CL1", Side::Left)] {
+        let spec = match side {
+            Side::Right => ModelSpec::right_arm().unwrap(),
+            Side::Left => ModelSpec::left_arm().unwrap(),
+        };
+        let profile = armcomfort_solver::StrengthProfile::default_profile().unwrap();
+        let model = Model::build(&spec, &Subject::default(), &profile).unwrap();
+        let frames = inputs(trial, &model);
+        assert!(frames.len() > 500, "{trial}: {} frames", frames.len());
+        for track in [Track::Hand, Track::All] {
+            let settings = Settings {
+                track,
+                ..Settings::default()
+            };
+            let mut solver = Solver::new(model.clone(), settings)
+                .with_angle_filter(6.0, 100.0)
+                .unwrap();
+            // The first frame's fit may allocate (it runs once).
+            let mut out = solver.push(&frames[0]).unwrap().map(|s| s.flags);
+            ALLOCS.store(0, Ordering::SeqCst);
+            COUNTING.store(true, Ordering::SeqCst);
+            let mut flagged = 0u64;
+            for f in &frames[1..] {
+                if let Some(s) = solver.push(f).unwrap() {
+                    flagged += u64::from(s.flags & flags::REFITTED != 0);
+                    out = Some(s.flags);
+                }
+            }
+            while let Some(s) = solver.finish() {
+                flagged += u64::from(s.flags & flags::REFITTED != 0);
+                out = Some(s.flags);
+            }
+            COUNTING.store(false, Ordering::SeqCst);
+            let n = ALLOCS.load(Ordering::SeqCst);
+            assert!(out.is_some());
+            assert_eq!(
+                n,
+                0,
+                "{trial} {track:?}: {n} allocations over {} frames",
+                frames.len()
+            );
+            if track == Track::Hand {
+                refits += flagged;
+            }
+        }
+    }
+    // The hand-only solves do refit on these trials, so the recovery path was counted too.
+    assert!(
+        refits > 0,
+        "no refit happened: the recovery path was not exercised"
+    );
+}
