@@ -1,5 +1,6 @@
-//! End-to-end conversion speed and peak memory on long synthetic recordings (40 markers at
-//! 240 Hz: 10 minutes and 40 minutes), for each output compression.
+//! End-to-end conversion speed and peak memory on a long real recording (the box transfer
+//! sample played forward and back at 100 Hz, 144,000 frames) and on long synthetic recordings
+//! (40 markers at 240 Hz: 10 minutes and 40 minutes), for each output compression.
 //! `cargo bench -p armcomfort-cli --bench convert` (figures in README.md).
 use armcomfort_schemas::{MarkerFrame, timestamp_from_nanos};
 use armcomfort_writer::{Compression, OutputWriter, WriteOptions};
@@ -84,6 +85,67 @@ fn write_recording(path: &Path, minutes: f64) {
     w.finish().expect("finish");
 }
 
+/// The box transfer sample's marker frames played forward and back until `frames` frames, at
+/// 100 Hz: real markers, gaps and all, where recovery and gap filling run as on a recording.
+fn write_box_replay(path: &Path, frames: usize) {
+    let sample = armcomfort_e2e::sample("box_transfer.mcap");
+    let f = armcomfort_e2e::read_mcap(&sample);
+    let src: Vec<MarkerFrame> = f.channels["/markers"]
+        .messages
+        .iter()
+        .map(|m| armcomfort_e2e::decode_marker_frame(&m.data))
+        .collect();
+    let n = src.len();
+    let mut w = OutputWriter::create(
+        path,
+        &[],
+        &WriteOptions {
+            compression: Compression::Zstd { level: 1 },
+            force: true,
+            ..WriteOptions::default()
+        },
+    )
+    .expect("create");
+    // 0, 1, ..., n-1, n-2, ..., 1, 0, 1, ...
+    let period = 2 * (n - 1);
+    for k in 0..frames {
+        let i = k % period;
+        let mut m = src[if i < n { i } else { period - i }].clone();
+        let ns = k as u64 * 10_000_000;
+        m.timestamp = Some(timestamp_from_nanos(ns));
+        w.write_markers(ns, &m).expect("write");
+    }
+    w.finish().expect("finish");
+}
+
+/// Runs one conversion; returns (seconds, peak memory text, output MB).
+fn time_convert(bin: &str, input: &Path, out: &Path, args: &[&str]) -> (f64, String, f64) {
+    let t0 = Instant::now();
+    let o = Command::new(bin)
+        .args(["convert", input.to_str().unwrap_or_default()])
+        .args(["-o", out.to_str().unwrap_or_default(), "--force"])
+        .args(args)
+        .output()
+        .expect("run");
+    let secs = t0.elapsed().as_secs_f64();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let peak = stdout
+        .lines()
+        .find_map(|l| l.split("peak memory ").nth(1))
+        .and_then(|s| s.split_whitespace().next())
+        .unwrap_or("?")
+        .to_string();
+    let size = std::fs::metadata(out)
+        .map(|m| m.len() as f64 / 1e6)
+        .unwrap_or(0.0);
+    (secs, peak, size)
+}
+
 fn main() {
     let dir = tempfile::tempdir().expect("tempdir");
     let bin = env!("CARGO_BIN_EXE_armcomfort");
@@ -94,6 +156,31 @@ fn main() {
     let only: Option<String> = std::env::var("BENCH_ONLY").ok();
     // BENCH_TRACK=hand times the hand-only task instead of tracking every landmark.
     let track: Option<String> = std::env::var("BENCH_TRACK").ok();
+    let track_args: Vec<&str> = track.iter().flat_map(|t| ["--track", t.as_str()]).collect();
+    // Real markers: the box transfer forward and back, 36,000 and 144,000 frames (memory must
+    // not grow with the length).
+    for frames in [36_000usize, 144_000] {
+        let input = dir.path().join(format!("box_replay_{frames}.mcap"));
+        write_box_replay(&input, frames);
+        for (viz, extra) in [("every frame", vec![]), ("none", vec!["--no-viz"])] {
+            if only.as_deref().is_some_and(|o| o != format!("lz4:{viz}")) {
+                continue;
+            }
+            let out = dir
+                .path()
+                .join(format!("box_out_{frames}_{}.mcap", extra.len()));
+            let args: Vec<&str> = extra
+                .iter()
+                .copied()
+                .chain(track_args.iter().copied())
+                .collect();
+            let (secs, peak, size) = time_convert(bin, &input, &out, &args);
+            println!(
+                "| box transfer forward and back at 100 Hz (real markers) | {frames} | lz4 | {viz} | {secs:.2} | {:.0} | {peak} | {size:.1} |",
+                frames as f64 / secs
+            );
+        }
+    }
     for minutes in [10.0, 40.0] {
         let input = dir.path().join(format!("synthetic_{minutes}min.mcap"));
         write_recording(&input, minutes);
