@@ -501,6 +501,10 @@ fn print_summary(s: &ConvertSummary) {
     println!("  segments: {}", lengths.join(", "));
     println!("  landmarks: {}", s.map);
     println!("  frame: {}", s.frame);
+    let ends = s.range_end_line();
+    if !ends.is_empty() {
+        println!("  at a joint range's end: {ends}");
+    }
     println!("  task: {} (--track {})", s.task, s.track);
     println!(
         "  marker errors (RMS/max against the measured landmarks): {}",

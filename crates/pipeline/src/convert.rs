@@ -119,6 +119,30 @@ pub struct MarkerErrorSummary {
 }
 
 impl ConvertSummary {
+    /// The joints that sat at an end of their range, most frames first, e.g. "wrist_deviation
+    /// 412 frames (4.12 s) at its upper end"; empty when none did.
+    pub fn range_end_line(&self) -> String {
+        let rate = if self.duration_s > 0.0 {
+            self.frames.saturating_sub(1) as f64 / self.duration_s
+        } else {
+            0.0
+        };
+        let mut ends: Vec<(u64, String)> = Vec::new();
+        for (name, lo, hi) in &self.joint_limits {
+            for (n, end) in [(*lo, "lower"), (*hi, "upper")] {
+                if n > 0 {
+                    let secs = if rate > 0.0 { n as f64 / rate } else { 0.0 };
+                    ends.push((
+                        n,
+                        format!("{name} {n} frames ({secs:.2} s) at its {end} end"),
+                    ));
+                }
+            }
+        }
+        ends.sort_by(|a, b| b.0.cmp(&a.0));
+        ends.into_iter().map(|e| e.1).collect::<Vec<_>>().join(", ")
+    }
+
     /// The tracking errors as one line, e.g. "shoulder 0.3/1.2 mm, elbow 3.1/9.0 mm, ...".
     pub fn marker_error_line(&self) -> String {
         self.marker_errors
@@ -876,6 +900,24 @@ fn metadata(
     meta.insert("track".into(), p.setup.settings.track.as_str().into());
     let names = ["shoulder", "elbow", "wrist", "hand"].map(String::from);
     meta.insert(
+        "frames_at_range_end".into(),
+        json(serde_json::Value::Object(
+            pipeline
+                .totals
+                .at_lower
+                .iter()
+                .zip(&pipeline.totals.at_upper)
+                .zip(&m.joints)
+                .map(|((lo, hi), j)| {
+                    (
+                        j.name.clone(),
+                        serde_json::json!({ "lower": lo, "upper": hi }),
+                    )
+                })
+                .collect(),
+        )),
+    );
+    meta.insert(
         "outside_strength_frames".into(),
         pipeline.totals.outside_strength.to_string(),
     );
@@ -894,4 +936,29 @@ fn metadata(
         )),
     );
     meta
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_range_end_line_lists_the_joints_at_an_end_longest_first_in_seconds() {
+        let s = ConvertSummary {
+            frames: 101,
+            duration_s: 1.0,
+            joint_limits: vec![
+                ("elbow_flexion".into(), 0, 0),
+                ("wrist_deviation".into(), 10, 50),
+                ("wrist_rotation".into(), 20, 0),
+            ],
+            ..ConvertSummary::default()
+        };
+        assert_eq!(
+            s.range_end_line(),
+            "wrist_deviation 50 frames (0.50 s) at its upper end, wrist_rotation 20 frames \
+             (0.20 s) at its lower end, wrist_deviation 10 frames (0.10 s) at its lower end"
+        );
+        assert_eq!(ConvertSummary::default().range_end_line(), "");
+    }
 }
