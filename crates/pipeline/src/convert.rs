@@ -139,7 +139,7 @@ impl ConvertSummary {
                 }
             }
         }
-        ends.sort_by(|a, b| b.0.cmp(&a.0));
+        ends.sort_by_key(|e| std::cmp::Reverse(e.0));
         ends.into_iter().map(|e| e.1).collect::<Vec<_>>().join(", ")
     }
 
