@@ -334,6 +334,14 @@ struct Solved {
 /// Backward-pass block of the joint-angle filter (frames): delay and memory grow with it.
 const ANGLE_FILTER_BLOCK: usize = 16;
 
+/// The filter takes points: every joint angle, three to a channel.
+const ANGLE_CHANNELS: usize = MAX_DOF.div_ceil(3);
+
+/// A filtered frame's channels as a fixed array (missing where the filter gave none).
+fn channels(points: &[Option<[f64; 3]>]) -> [Option<[f64; 3]>; ANGLE_CHANNELS] {
+    std::array::from_fn(|k| points.get(k).copied().flatten())
+}
+
 /// Joint angles low-passed before they are differentiated (OpenSim's inverse dynamics does
 /// the same): the IK's posture may turn a corner between two frames (a joint reaching its
 /// range, a swivel the objective settles), and a second difference of that is a torque
@@ -503,7 +511,8 @@ impl Solver {
     /// ```
     pub fn with_angle_filter(mut self, cutoff_hz: f64, rate_hz: f64) -> Result<Solver, SolveError> {
         let coeffs = armcomfort_filter::Biquad::butterworth_zero_lag(cutoff_hz, rate_hz)?;
-        let filter = armcomfort_filter::ZeroLagFilter::new(3, coeffs, ANGLE_FILTER_BLOCK)?;
+        let filter =
+            armcomfort_filter::ZeroLagFilter::new(ANGLE_CHANNELS, coeffs, ANGLE_FILTER_BLOCK)?;
         // Frames wait in `buf` for the filter: room for all of them from the start.
         let need = filter.delay() as usize + 8;
         self.buf.reserve(need.saturating_sub(self.buf.len()));
@@ -530,7 +539,7 @@ impl Solver {
             af.filter.end_segments();
         }
         af.segment = (!s.held).then_some(s.segment);
-        let mut pts = [None; 3];
+        let mut pts = [None; ANGLE_CHANNELS];
         if !s.held {
             for (k, p) in pts.iter_mut().enumerate() {
                 let at = |i: usize| s.q.get(3 * k + i).copied().unwrap_or(0.0);
@@ -540,29 +549,28 @@ impl Solver {
         let out = af
             .filter
             .push(s.time, &pts)?
-            .map(|f| (f.index as usize, [f.points[0], f.points[1], f.points[2]]));
+            .map(|f| (f.index as usize, channels(f.points)));
         if let Some((index, p)) = out {
             self.store_filtered(index, p);
         }
         Ok(())
     }
 
-    fn store_filtered(&mut self, index: usize, p: [Option<[f64; 3]>; 3]) {
+    fn store_filtered(&mut self, index: usize, p: [Option<[f64; 3]>; ANGLE_CHANNELS]) {
         if let Some(af) = self.angle_filter.as_mut() {
             af.done = index + 1;
         }
         let Some(s) = self.buf.iter_mut().find(|s| s.index == index) else {
             return;
         };
-        s.qf = match p {
-            [Some(a), Some(b), Some(c)] => {
-                let mut q = [0.0; MAX_DOF];
-                for (k, v) in a.iter().chain(&b).chain(&c).enumerate().take(MAX_DOF) {
-                    q[k] = *v;
-                }
-                Some(q)
+        s.qf = if p.iter().all(Option::is_some) {
+            let mut q = [0.0; MAX_DOF];
+            for (k, v) in p.iter().flatten().flatten().enumerate().take(MAX_DOF) {
+                q[k] = *v;
             }
-            _ => None,
+            Some(q)
+        } else {
+            None
         };
     }
 
@@ -699,8 +707,7 @@ impl Solver {
                 while n < drained.len() {
                     match af.filter.finish() {
                         Some(f) => {
-                            drained[n] =
-                                Some((f.index as usize, [f.points[0], f.points[1], f.points[2]]));
+                            drained[n] = Some((f.index as usize, channels(f.points)));
                             n += 1;
                         }
                         None => break,
