@@ -145,7 +145,7 @@ impl HangHistogram {
 
 /// Which quantile of the upper arm's alignment decides the up axis. Measured on the 320
 /// UE_ADL trials (sternum and arm markers only, the sternum's lateral axis ruling out two
-/// axes): the mean direction picks their +Z in 281, the 75th percentile in 317, the 80th in
+/// axes): the mean direction picks their +Z in 299, the 75th percentile in 317, the 80th in
 /// 320 (subjects 1-6: 240 of 240; 7-8: 80 of 80), the 85th in 318, the 90th in 316.
 const HANG_QUANTILE: f64 = 0.8;
 
