@@ -228,6 +228,8 @@ pub struct FileEvaluation {
     pub frames: usize,
     /// The IK task (3-D hand position or 6-D hand pose).
     pub task: String,
+    /// The recording's frame used: up and heading, and what each came from (empty for a mean).
+    pub frame: String,
     pub segments: Vec<SegmentSpread>,
     pub methods: Vec<MethodResult>,
 }
@@ -394,6 +396,7 @@ pub fn evaluate_file(
         file: file_name(input),
         frames: measured.len(),
         task: format!("--track hand (predicted from the hand alone), {task}"),
+        frame: crate::convert::frame_line(&prepared),
         segments,
         methods,
     })
@@ -451,6 +454,7 @@ pub fn mean_over_files(evals: &[FileEvaluation]) -> Option<FileEvaluation> {
         file: format!("mean over {} files", evals.len()),
         frames: evals.iter().map(|e| e.frames).sum(),
         task: String::new(),
+        frame: String::new(),
         segments: Vec::new(),
         methods,
     })
@@ -476,6 +480,9 @@ fn describe_setup(e: &FileEvaluation) -> String {
     let mut s = String::new();
     if !e.task.is_empty() {
         s.push_str(&format!("task: {}\n", e.task));
+    }
+    if !e.frame.is_empty() {
+        s.push_str(&format!("frame: {}\n", e.frame));
     }
     let segs: Vec<&str> = e.segments.iter().map(|g| g.text.as_str()).collect();
     if !segs.is_empty() {
@@ -631,6 +638,7 @@ mod tests {
             file: name.into(),
             frames: elbow.frames + 1,
             task: String::new(),
+            frame: String::new(),
             segments: Vec::new(),
             methods: vec![MethodResult {
                 method: "comfort".into(),
