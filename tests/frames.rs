@@ -134,17 +134,8 @@ fn a_corpus_trial_gives_the_same_angles_and_torques_in_every_axis_convention() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("trial.mcap");
     let trc = test_data("ue_adl/ADL001FR1.trc");
-    let r = run(&[
-        "import",
-        trc.to_str().unwrap(),
-        "-o",
-        mcap.to_str().unwrap(),
-        "--force",
-    ]);
-    assert_eq!(r.status, 0, "{}", r.stderr);
-    let map = "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,ij=STERNUM,\
-        elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,\
-        hand_frame=HAND_CLUSTER1+HAND_CLUSTER2+HAND_CLUSTER3+HAND_CLUSTER4";
+    import(env!("CARGO_BIN_EXE_armcomfort"), &trc, &mcap);
+    let map = UE_ADL_MAP;
     check_every_convention(&mcap, &["--map", map], dir.path());
 }
 
@@ -182,14 +173,7 @@ fn a_y_up_trc_is_solved_with_gravity_along_y() {
         let trc = dir.path().join(name);
         std::fs::write(&trc, body).unwrap();
         let mcap = dir.path().join(format!("{name}.mcap"));
-        let r = run(&[
-            "import",
-            trc.to_str().unwrap(),
-            "-o",
-            mcap.to_str().unwrap(),
-            "--force",
-        ]);
-        assert_eq!(r.status, 0, "{}", r.stderr);
+        import(env!("CARGO_BIN_EXE_armcomfort"), &trc, &mcap);
         let (v, frame) = solve(
             &mcap,
             &dir.path().join(format!("{name}.out.mcap")),

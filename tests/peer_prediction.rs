@@ -6,9 +6,7 @@ use armcomfort_e2e::*;
 use std::path::Path;
 use std::process::Command;
 
-const MAP: &str = "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,ij=STERNUM,\
-    elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,\
-    hand_frame=HAND_CLUSTER1+HAND_CLUSTER2+HAND_CLUSTER3+HAND_CLUSTER4";
+const MAP: &str = UE_ADL_MAP;
 const TRIALS: [&str; 8] = [
     "ADL001FR1",
     "ADL002FL1",
@@ -54,19 +52,8 @@ fn open_ranges(side: &str, dir: &Path) -> String {
 fn ours(trial: &str, dir: &Path) -> f64 {
     let trc = test_data(&format!("ue_adl/{trial}.trc"));
     let mcap = dir.join(format!("{trial}.mcap"));
-    let r = run(&[
-        "import",
-        trc.to_str().unwrap(),
-        "-o",
-        mcap.to_str().unwrap(),
-        "--force",
-    ]);
-    assert_eq!(r.status, 0, "{}", r.stderr);
-    let side = if trial.as_bytes()[7] == b'L' {
-        "left"
-    } else {
-        "right"
-    };
+    import(env!("CARGO_BIN_EXE_armcomfort"), &trc, &mcap);
+    let side = ue_adl_side(trial);
     let model = open_ranges(side, dir);
     let r = run(&[
         "evaluate",

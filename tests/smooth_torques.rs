@@ -10,9 +10,7 @@ fn run(args: &[&str]) -> Run {
 
 const REFITTED: u32 = 64;
 const HELD: u32 = 16;
-const MAP: &str = "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,ij=STERNUM,\
-    elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,\
-    hand_frame=HAND_CLUSTER1+HAND_CLUSTER2+HAND_CLUSTER3+HAND_CLUSTER4";
+const MAP: &str = UE_ADL_MAP;
 
 /// The largest excursion of a frame's torque outside the range of its four neighbours'
 /// (t-2, t-1, t+1, t+2), relative to that range plus 0.05 N m, over every joint and every
@@ -83,19 +81,8 @@ fn no_torque_leaves_its_neighbours_envelope_on_the_samples_and_corpus_trials() {
     ] {
         let mcap = dir.path().join(format!("{trial}.in.mcap"));
         let trc = test_data(&format!("ue_adl/{trial}.trc"));
-        let r = run(&[
-            "import",
-            trc.to_str().unwrap(),
-            "-o",
-            mcap.to_str().unwrap(),
-            "--force",
-        ]);
-        assert_eq!(r.status, 0, "{}", r.stderr);
-        let side = if trial.as_bytes()[7] == b'L' {
-            "left"
-        } else {
-            "right"
-        };
+        import(env!("CARGO_BIN_EXE_armcomfort"), &trc, &mcap);
+        let side = ue_adl_side(trial);
         let out = dir.path().join(format!("{trial}.mcap"));
         convert(&mcap, &out, &["--map", MAP, "--side", side]);
         let (r, at) = largest_excursion(&out);

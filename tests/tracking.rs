@@ -7,9 +7,7 @@ fn run(args: &[&str]) -> Run {
     run_bin(env!("CARGO_BIN_EXE_armcomfort"), args)
 }
 
-const MAP: &str = "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,ij=STERNUM,\
-    elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,\
-    hand_frame=HAND_CLUSTER1+HAND_CLUSTER2+HAND_CLUSTER3+HAND_CLUSTER4";
+const MAP: &str = UE_ADL_MAP;
 const ELBOW_PREDICTED: u32 = 128;
 
 /// The trial's text with markers `cols` (0-based marker indices) blanked in data rows
@@ -42,14 +40,7 @@ fn hide(text: &str, cols: &[usize], frames: std::ops::Range<usize>) -> (String, 
 
 fn convert(trc: &Path, dir: &Path, extra: &[&str]) -> McapFile {
     let mcap = dir.join("in.mcap");
-    let r = run(&[
-        "import",
-        trc.to_str().unwrap(),
-        "-o",
-        mcap.to_str().unwrap(),
-        "--force",
-    ]);
-    assert_eq!(r.status, 0, "{}", r.stderr);
+    import(env!("CARGO_BIN_EXE_armcomfort"), trc, &mcap);
     let out = dir.join("out.mcap");
     let mut args = vec![
         "convert",

@@ -274,6 +274,35 @@ pub fn encode(m: &armcomfort_schemas::MarkerFrame) -> Vec<u8> {
     prost::Message::encode_to_vec(m)
 }
 
+/// `armcomfort import SRC -o DST --force` with the binary `bin`; fails the test on an error.
+pub fn import(bin: &str, src: &Path, dst: &Path) {
+    let r = run_bin(
+        bin,
+        &[
+            "import",
+            &src.to_string_lossy(),
+            "-o",
+            &dst.to_string_lossy(),
+            "--force",
+        ],
+    );
+    assert_eq!(r.status, 0, "import {}: {}", src.display(), r.stderr);
+}
+
+/// The UE_ADL corpus map (its README's suggestion).
+pub const UE_ADL_MAP: &str = "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,\
+    ij=STERNUM,elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,\
+    hand_frame=HAND_CLUSTER1+HAND_CLUSTER2+HAND_CLUSTER3+HAND_CLUSTER4";
+
+/// `--side` of a UE_ADL trial from its name (`ADL00<s><task><side><k>`).
+pub fn ue_adl_side(trial: &str) -> &'static str {
+    if trial.as_bytes().get(7) == Some(&b'L') {
+        "left"
+    } else {
+        "right"
+    }
+}
+
 /// Whether an external tool is available; under CI (`CI=true`) a missing tool is a failure,
 /// locally the test says it is skipped and why.
 pub fn tool_available(what: &str, check: &mut Command, install: &str) -> bool {

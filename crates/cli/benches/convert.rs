@@ -205,41 +205,14 @@ fn main() {
                 "out_{minutes}_{comp}_{}.mcap",
                 viz.replace(' ', "_")
             ));
-            let t0 = Instant::now();
-            let o = Command::new(bin)
-                .args([
-                    "convert",
-                    input.to_str().unwrap_or_default(),
-                    "-o",
-                    out.to_str().unwrap_or_default(),
-                    "--force",
-                    "--compression",
-                    comp,
-                ])
-                .args(match viz {
-                    "none" => vec!["--no-viz"],
-                    "60 Hz" => vec!["--viz-rate", "60"],
-                    _ => vec![],
-                })
-                .args(track.iter().flat_map(|t| ["--track", t.as_str()]))
-                .output()
-                .expect("run");
-            let secs = t0.elapsed().as_secs_f64();
-            let stdout = String::from_utf8_lossy(&o.stdout);
-            assert!(
-                o.status.success(),
-                "{stdout}{}",
-                String::from_utf8_lossy(&o.stderr)
-            );
-            let peak = stdout
-                .lines()
-                .find_map(|l| l.split("peak memory ").nth(1))
-                .and_then(|s| s.split_whitespace().next())
-                .unwrap_or("?")
-                .to_string();
-            let size = std::fs::metadata(&out)
-                .map(|m| m.len() as f64 / 1e6)
-                .unwrap_or(0.0);
+            let mut args = vec!["--compression", comp];
+            args.extend(match viz {
+                "none" => vec!["--no-viz"],
+                "60 Hz" => vec!["--viz-rate", "60"],
+                _ => vec![],
+            });
+            args.extend(track_args.iter().copied());
+            let (secs, peak, size) = time_convert(bin, &input, &out, &args);
             println!(
                 "| {minutes} min at 240 Hz, 40 markers | {frames} | {comp} | {viz} | {secs:.2} | {:.0} | {peak} | {size:.1} |",
                 frames as f64 / secs
