@@ -485,6 +485,20 @@ fn print_summary(s: &ConvertSummary) {
         s.hand_error_max * 1e3
     );
     println!(
+        "  hand within {:.1} mm of its target on every frame but {} out of reach (no posture \
+         inside the joint ranges gets there){}",
+        s.hand_tolerance_m * 1e3,
+        s.out_of_reach_frames,
+        if s.hand_off_frames > 0 {
+            format!(
+                "; {} frames further though reachable (the solver lost the hand there)",
+                s.hand_off_frames
+            )
+        } else {
+            String::new()
+        }
+    );
+    println!(
         "  peak dcl* {:.3} ({}) at {:.2} s; {} frames beyond capacity; {} frames faster than \
          the strength data's speeds",
         s.peak_dcl,

@@ -446,6 +446,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut frames = 0u64;
     let mut peaks = Vec::new();
     let mut beyond = 0u64;
+    // Frames out of reach, and frames with the hand lost although reachable (trial names).
+    let (mut unreachable, mut lost) = (0u64, Vec::new());
     let mut outside: Vec<Outside> = Vec::new();
     for t in &list {
         let mut o = opts.clone();
@@ -507,6 +509,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         frames += s.frames;
         peaks.push(s.peak_dcl);
         beyond += s.beyond_capacity_frames;
+        unreachable += s.out_of_reach_frames;
+        if s.hand_off_frames > 0 {
+            lost.push(format!("{} ({})", t.name, s.hand_off_frames));
+        }
         for (k, (n, lo, hi)) in s.joint_limits.iter().enumerate() {
             if limits.len() <= k {
                 limits.push((n.clone(), 0, 0));
@@ -541,6 +547,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             solver_hand.len()
         );
     }
+    println!(
+        "hand beyond the tolerance: {unreachable} of {frames} frames out of reach; {} trials with frames lost though reachable{}",
+        lost.len(),
+        if lost.is_empty() {
+            String::new()
+        } else {
+            format!(" in {}", lost.join(", "))
+        }
+    );
     if wide {
         println!(
             "\nwith every range opened: frames outside the model's range (of {frames}), and by how far"

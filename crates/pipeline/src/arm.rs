@@ -86,6 +86,11 @@ pub struct ArmTotals {
     /// Frames where some joint moved faster than the strength data's tabulated speeds.
     pub outside_strength: u64,
     pub at_limit: u64,
+    /// Frames flagged `OUT_OF_REACH` (no posture inside the ranges puts the hand there).
+    pub out_of_reach: u64,
+    /// Tracked frames with the hand further than the solver's hand tolerance from its target
+    /// and not flagged out of reach: a hand the solver lost (0 is what the solver promises).
+    pub hand_off: u64,
     /// Per landmark (shoulder, elbow, wrist, hand): tracking errors against the measured
     /// landmark, over the frames where it was measured.
     pub marker_errors: [ErrorStats; 4],
@@ -552,6 +557,13 @@ impl ArmPipeline {
         }
         if state.flags & flags::AT_JOINT_LIMIT != 0 {
             t.at_limit += 1;
+        }
+        if state.flags & flags::OUT_OF_REACH != 0 {
+            t.out_of_reach += 1;
+        } else if state.flags & (flags::HELD | flags::HAND_PREDICTED) == 0
+            && state.hand_error > self.solver.hand_tolerance()
+        {
+            t.hand_off += 1;
         }
         if state.flags & flags::HELD == 0 {
             if let Some(l) = t.limiting.get_mut(state.comfort.limiting) {

@@ -83,6 +83,13 @@ pub struct ConvertSummary {
     pub beyond_capacity_frames: u64,
     /// Frames where some joint moved faster than the strength data's tabulated speeds.
     pub outside_strength_frames: u64,
+    /// Frames flagged out of reach: no posture inside the joint ranges puts the hand there.
+    pub out_of_reach_frames: u64,
+    /// Frames with the hand further than the solver's tolerance from its target although not
+    /// out of reach (a lost hand; the solver's promise is 0).
+    pub hand_off_frames: u64,
+    /// That tolerance (m).
+    pub hand_tolerance_m: f64,
     pub copied_messages: u64,
     pub skipped_duplicates: u64,
     pub elapsed_s: f64,
@@ -576,6 +583,9 @@ pub fn convert(
     summary.held_frames = t.held;
     summary.beyond_capacity_frames = t.beyond_capacity;
     summary.outside_strength_frames = t.outside_strength;
+    summary.out_of_reach_frames = t.out_of_reach;
+    summary.hand_off_frames = t.hand_off;
+    summary.hand_tolerance_m = pipeline.solver().hand_tolerance();
     summary.lengths = prepared.lengths.clone();
     summary.frame = frame_line(&prepared);
     (summary.up, summary.forward) = (prepared.up, prepared.forward);
@@ -920,6 +930,18 @@ fn metadata(
     meta.insert(
         "outside_strength_frames".into(),
         pipeline.totals.outside_strength.to_string(),
+    );
+    meta.insert(
+        "out_of_reach_frames".into(),
+        pipeline.totals.out_of_reach.to_string(),
+    );
+    meta.insert(
+        "hand_off_frames".into(),
+        pipeline.totals.hand_off.to_string(),
+    );
+    meta.insert(
+        "hand_tolerance_m".into(),
+        format!("{}", pipeline.solver().hand_tolerance()),
     );
     meta.insert(
         "marker_errors".into(),

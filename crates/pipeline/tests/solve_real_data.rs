@@ -69,10 +69,11 @@ fn tracking_follows_every_landmark_and_leaves_little_to_the_objective() {
     // figures plus a margin, and with every landmark present the objectives write nearly the
     // same arm.
     for (file, bound) in [
-        // Today: elbow 5.6, wrist 4.8, hand 1.4 mm (box); 17.0, 11.1, 5.4 mm (tennis).
+        // Today: elbow 5.4, wrist 6.0, hand 0.8 mm (box); tennis below. The hand is held
+        // within 1 mm of its (filtered) target, so its error against the raw marker is small.
         (
             "pyomeca_markers_analogs_box_transfer.c3d",
-            [0.008, 0.006, 0.002],
+            [0.008, 0.0075, 0.0012],
         ),
         ("ktk_kinematics_tennis_serve.c3d", [0.025, 0.015, 0.008]),
     ] {

@@ -10,6 +10,7 @@ use crate::kinematics::{
 };
 use crate::model::{MAX_AXES, MAX_DOF, Model};
 use crate::spatial::rotation_log;
+use crate::swivel::SwivelIk;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Residual rows the fit holds: every landmark, every axis, the orientation and the pull to the
@@ -158,6 +159,62 @@ fn residual(
     }
 }
 
+/// Seeds from the closed form over the swivel (`swivel.rs`) when the hand is a target: the
+/// hand on its target, the hand's offset pointing from the wrist target to it (else turned as
+/// in `reference`), the hand frame at `orientation` when given, and the swivel putting the
+/// elbow nearest its target (else the posture nearest `reference`). One seed chosen inside the
+/// ranges, one free of them, since the local fit clamps and may still get there.
+fn closed_form_seeds(
+    model: &Model,
+    data: &mut Data,
+    targets: &[FitTarget],
+    orientation: Option<&Matrix3<f64>>,
+    reference: &[f64; MAX_DOF],
+) -> [Option<[f64; MAX_DOF]>; 2] {
+    let none = [None, None];
+    let Some(ik) = SwivelIk::new(model) else {
+        return none;
+    };
+    let hand = model.hand;
+    let Some(h) = targets.iter().find(|t| t.landmark == hand) else {
+        return none;
+    };
+    let n = model.dof();
+    let local = h.local.unwrap_or(model.landmarks[hand].point);
+    let find = |name: &str| {
+        model
+            .landmark(name)
+            .and_then(|l| targets.iter().find(|t| t.landmark == l && t.weight > 0.0))
+            .map(|t| t.position)
+    };
+    let (elbow, wrist) = (find("elbow"), find("wrist"));
+    forward_kinematics(model, data, &reference[..n]);
+    let mut rotation = orientation
+        .copied()
+        .unwrap_or_else(|| hand_rotation(model, data));
+    if orientation.is_none()
+        && let Some(w) = wrist
+        && let Some(turn) =
+            nalgebra::Rotation3::rotation_between(&(rotation * local), &(h.position - w))
+    {
+        rotation = turn.matrix() * rotation;
+    }
+    let mut limits = [(0.0, 0.0); MAX_DOF];
+    let mut open = [(-std::f64::consts::PI, std::f64::consts::PI); MAX_DOF];
+    for (i, j) in model.joints.iter().enumerate() {
+        limits[i] = (j.lower, j.upper);
+        open[i] = (
+            j.lower.min(-std::f64::consts::PI),
+            j.upper.max(std::f64::consts::PI),
+        );
+    }
+    let solve = |l: &[(f64, f64); MAX_DOF]| {
+        ik.solve_near(&h.position, &rotation, &local, reference, l, elbow.as_ref())
+            .map(|p| p.q)
+    };
+    [solve(&limits), solve(&open)]
+}
+
 /// Fits q to `targets`, `directions` (and the hand orientation) in the base frame.
 pub fn fit_posture(
     model: &Model,
@@ -171,8 +228,8 @@ pub fn fit_posture(
     let targets = &targets[..targets.len().min(MAX_LANDMARKS)];
     let directions = &directions[..directions.len().min(MAX_AXES)];
     let neutral = opts.reference.unwrap_or_else(|| neutral_posture(model));
-    // At most 2 + 4 * 2 seeds.
-    let mut seeds = [[0.0; MAX_DOF]; 10];
+    // At most 2 + 4 * 2 seeds and 2 of the closed form.
+    let mut seeds = [[0.0; MAX_DOF]; 12];
     let mut n_seeds = 0;
     let mut add = |s: [f64; MAX_DOF]| {
         seeds[n_seeds] = s;
@@ -186,17 +243,29 @@ pub fn fit_posture(
         }
         add(s);
     }
-    for (name, values) in [
-        ("shoulder_rotation", [-0.8_f64, 0.8]),
-        ("shoulder_flexion", [1.2, -0.4]),
-        ("elbow_flexion", [1.6, 0.2]),
-        ("shoulder_abduction", [1.2, -0.3]),
-    ] {
-        if let Some(i) = model.joints.iter().position(|j| j.name == name) {
-            for v in values {
-                let mut s = neutral;
-                s[i] = v.clamp(model.joints[i].lower, model.joints[i].upper);
-                add(s);
+    let closed = closed_form_seeds(model, &mut data, targets, orientation, &neutral);
+    for mut seed in closed.into_iter().flatten() {
+        // Held joints keep the reference's value, whatever the closed form gave them.
+        for i in (0..n).filter(|i| opts.hold[*i]) {
+            seed[i] = neutral[i];
+        }
+        add(seed);
+    }
+    // Restarts from perturbed postures only where the closed form has nothing (no hand target,
+    // or a model without the arm's structure).
+    if closed.iter().all(Option::is_none) {
+        for (name, values) in [
+            ("shoulder_rotation", [-0.8_f64, 0.8]),
+            ("shoulder_flexion", [1.2, -0.4]),
+            ("elbow_flexion", [1.6, 0.2]),
+            ("shoulder_abduction", [1.2, -0.3]),
+        ] {
+            if let Some(i) = model.joints.iter().position(|j| j.name == name) {
+                for v in values {
+                    let mut s = neutral;
+                    s[i] = v.clamp(model.joints[i].lower, model.joints[i].upper);
+                    add(s);
+                }
             }
         }
     }

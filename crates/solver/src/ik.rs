@@ -143,6 +143,13 @@ pub struct Settings {
     /// dorsum over a metacarpal head is not on the model's hand axis, so fitting the wrist to
     /// it puts the marker's placement into the wrist's angles (see the README's range study).
     pub neutral_wrist_start: bool,
+    /// Largest hand error (m) a tracked frame may keep: where the weighted fit leaves the hand
+    /// further off, the hand's weight is raised for that frame until it is within this, and
+    /// the elbow and wrist take up the rest (the hand is the end effector the torques are
+    /// about; skin motion of the elbow and wrist markers is larger). 0 leaves the weights
+    /// alone. Measured (`examples/corpus.rs`, 320 UE_ADL trials): see the README's tracking
+    /// section.
+    pub hand_tolerance: f64,
 }
 
 impl Default for Settings {
@@ -174,6 +181,7 @@ impl Default for Settings {
             tracking_damping: 0.005,
             tracking_limits: true,
             neutral_wrist_start: false,
+            hand_tolerance: 0.001,
         }
     }
 }
@@ -581,6 +589,16 @@ impl Solver {
         &self.settings
     }
     /// RMS residual (m) of the first frame's posture fit, before offset calibration.
+    /// Hand error (m) beyond which a solved frame is either flagged `OUT_OF_REACH` or lost:
+    /// `Settings::hand_tolerance`, or the recovery threshold when that is 0.
+    pub fn hand_tolerance(&self) -> f64 {
+        if self.settings.hand_tolerance > 0.0 {
+            self.settings.hand_tolerance
+        } else {
+            self.settings.recover_threshold
+        }
+    }
+
     pub fn initial_fit_rms(&self) -> f64 {
         self.initial_fit_rms
     }
@@ -619,12 +637,16 @@ impl Solver {
                 let orient = self.orientation_target(input, &rot_t);
                 let targets = self.targets(input, &rot_t);
                 track = if self.settings.track == Track::All && targets.drives_more_than_hand() {
-                    self.refine_tracking(&targets, orient, 50)
+                    let e = self.refine_tracking(&targets, orient, 50);
+                    self.hold_hand(&targets, orient, e)
                 } else {
                     self.refine(&to_base(&hand), orient, 50)
                 };
                 // The first frame's fit used every landmark there was.
                 track.flags |= targets.predicted;
+                let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
+                let target = to_base(&hand) - self.base_offset;
+                track = self.check_reach(&target, orient, tracking.then_some(&targets), track);
             }
             (Some(prev), hand) => {
                 if input.hand_orientation.is_some() && self.orientation_offset.is_none() {
@@ -649,13 +671,10 @@ impl Solver {
                     held = true;
                     track.flags |= flags::HELD;
                 }
-                let offset = self.base_offset;
-                if !held
-                    && targets
-                        .hand
-                        .is_some_and(|h| (h - offset).norm() > self.reach())
-                {
-                    track.flags |= flags::OUT_OF_REACH;
+                if !held && let Some(h) = targets.hand {
+                    let target = h - self.base_offset;
+                    let t = tracking.then_some(&targets);
+                    track = self.check_reach(&target, orient, t, track);
                 }
             }
         }
@@ -853,6 +872,7 @@ impl Solver {
                 self.segment += 1;
             }
         }
+        track = self.hold_hand(targets, orient, track);
         self.tracking_cost = Some(
             self.tracking_cost
                 .map_or(track.cost, |c| 0.9 * c + 0.1 * track.cost),
@@ -973,6 +993,119 @@ impl Solver {
             sigma_min: f64::INFINITY,
             flags: 0,
             cost: if wsum > 0.0 { (sum / wsum).sqrt() } else { 0.0 },
+        }
+    }
+
+    /// A frame that ends with the hand further than `hand_tolerance` from `target` (base
+    /// frame, from the chain's origin): either no posture inside the ranges reaches the target
+    /// (beyond the arm's length, or no closed-form posture over the swivel and the hand's
+    /// direction is inside the ranges: `swivel.rs`), flagged `OUT_OF_REACH`, or the local
+    /// updates lost it, and the in-range closed-form posture found is refined (tracking
+    /// `tracking` when given, else the hand task) and kept if the hand ends nearer.
+    fn check_reach(
+        &mut self,
+        target: &Vector3<f64>,
+        orient: Option<Matrix3<f64>>,
+        tracking: Option<&Targets>,
+        track: Errors,
+    ) -> Errors {
+        let tol = self.hand_tolerance();
+        if track.position <= tol {
+            return track;
+        }
+        let out = Errors {
+            flags: track.flags | flags::OUT_OF_REACH,
+            ..track
+        };
+        if target.norm() > self.reach() {
+            return out;
+        }
+        let Some(ik) = self.swivel else {
+            return track;
+        };
+        self.ensure_fk();
+        let had = hand_rotation(&self.model, &self.data);
+        let rotations = [orient.unwrap_or(had), had];
+        let local = self.points[self.model.hand];
+        let Some(q) = ik.reachable(target, &rotations, &local, &self.q, &self.limits) else {
+            return out;
+        };
+        // The closed-form posture as it is (the hand on its target) and refined (which may
+        // trade some of the hand's position for the other targets); the best of those and the
+        // stuck one: the hand within the tolerance first, then the rest of the fit.
+        let score = |e: &Errors| {
+            if e.position > tol {
+                1.0 + e.position
+            } else if tracking.is_some() {
+                e.cost.min(0.5)
+            } else {
+                (e.orientation / 10.0).min(0.5)
+            }
+        };
+        let stuck_q = self.q;
+        self.q = q;
+        let exact = match tracking {
+            Some(t) => self.error_tracking(t, orient.as_ref()),
+            None => self.error_now(target, orient.as_ref()),
+        };
+        let refined = match tracking {
+            Some(t) => {
+                let e = self.refine_tracking(t, orient, 20);
+                self.hold_hand(t, orient, e)
+            }
+            None => self.refine(target, orient, 30),
+        };
+        let best = if score(&refined) <= score(&exact) {
+            refined
+        } else {
+            self.q = q;
+            exact
+        };
+        if score(&best) >= score(&track) {
+            self.q = stuck_q;
+            return track;
+        }
+        if track.flags & flags::REFITTED == 0 {
+            // The posture jumped: derivatives must not straddle the jump.
+            self.segment += 1;
+        }
+        Errors {
+            flags: track.flags | best.flags | flags::REFITTED,
+            sigma_min: track.sigma_min.min(best.sigma_min),
+            ..best
+        }
+    }
+
+    /// Brings the hand within `hand_tolerance` of its target where the weighted fit `e` left it
+    /// further: the hand's weight is raised for this frame by the square root of how far over
+    /// it is (in a two-point compromise the error falls as the weight ratio squared), a few
+    /// times. The weight grows continuously with the excess, so postures do not jump at the
+    /// tolerance. The returned cost is the default weights' (the refit trigger compares it with
+    /// its running mean).
+    fn hold_hand(&mut self, t: &Targets, orient: Option<Matrix3<f64>>, e: Errors) -> Errors {
+        let tol = self.settings.hand_tolerance;
+        let Some(k) = (0..t.len).find(|&k| t.landmark[k] == self.model.hand) else {
+            return e;
+        };
+        if tol <= 0.0 || e.position <= tol || t.weight[k] <= 0.0 {
+            return e;
+        }
+        let mut held = *t;
+        let mut now = e;
+        for _ in 0..4 {
+            if now.position <= tol {
+                break;
+            }
+            // Aim below the tolerance: the compromise is only roughly quadratic.
+            held.weight[k] *= (now.position / (0.7 * tol)).sqrt();
+            now = self.refine_tracking(&held, orient, 10);
+        }
+        let cost = self.error_tracking(t, orient.as_ref()).cost;
+        Errors {
+            sigma_min: e.sigma_min.min(now.sigma_min),
+            flags: e.flags | now.flags,
+            cost,
+            ..now
         }
     }
 

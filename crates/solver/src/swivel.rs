@@ -164,6 +164,23 @@ impl SwivelIk {
         prev: &[f64; MAX_DOF],
         limits: &[(f64, f64); MAX_DOF],
     ) -> Option<[f64; MAX_DOF]> {
+        self.solve_near(hand, rotation, hand_local, prev, limits, None)
+            .map(|s| s.q)
+    }
+
+    /// As [`SwivelIk::solve`], with the swivel chosen for the elbow joint centre nearest
+    /// `elbow` (base frame) when given, instead of the posture nearest `prev` (which still
+    /// gives the wrist's last joint and the 2 pi turns); also says how far (rad, summed over
+    /// the joints) the chosen posture leaves the ranges: 0 when it is inside them.
+    pub fn solve_near(
+        &self,
+        hand: &Vector3<f64>,
+        rotation: &Matrix3<f64>,
+        hand_local: &Vector3<f64>,
+        prev: &[f64; MAX_DOF],
+        limits: &[(f64, f64); MAX_DOF],
+        elbow_near: Option<&Vector3<f64>>,
+    ) -> Option<SwivelPosture> {
         let a = &self.axes;
         let ((u, l1), (f, l2)) = (self.upper, self.fore);
         // The shoulder-to-wrist distances the elbow's range allows.
@@ -195,10 +212,12 @@ impl SwivelIk {
             .try_normalize(1e-6)
             .or_else(|| (Vector3::x() - n * n.x).try_normalize(1e-6))?;
         let e1 = n.cross(&e0);
-        let mut best: Option<(f64, [f64; MAX_DOF])> = None;
+        let mut best: Option<(f64, f64, [f64; MAX_DOF])> = None;
         for k in 0..SWIVEL_SAMPLES {
             let phi = k as f64 * std::f64::consts::TAU / SWIVEL_SAMPLES as f64;
             let elbow = centre + (e0 * phi.cos() + e1 * phi.sin()) * radius;
+            // Metres against radians: the elbow's distance over the upper arm's length.
+            let elbow_cost = elbow_near.map(|e| ((elbow - e).norm() / l1).powi(2));
             let upper_dir = elbow / l1;
             let fore_dir = (w - elbow) / l2;
             for q3 in [bend, -bend] {
@@ -233,16 +252,67 @@ impl SwivelIk {
                             dist += (v - prev[i]).powi(2);
                             q[i] = v;
                         }
-                        let score = 1e3 * outside + dist;
-                        if best.as_ref().is_none_or(|(b, _)| score < *b) {
-                            best = Some((score, q));
+                        let score =
+                            1e3 * outside + elbow_cost.map_or(dist, |c| 10.0 * c + 1e-3 * dist);
+                        if best.as_ref().is_none_or(|(b, _, _)| score < *b) {
+                            best = Some((score, outside, q));
                         }
                     }
                 }
             }
         }
-        best.map(|(_, q)| q)
+        best.map(|(_, outside, q)| SwivelPosture { q, outside })
     }
+}
+
+impl SwivelIk {
+    /// A posture inside `limits` putting the hand point `hand_local` at `hand`, its hand frame
+    /// free: the closed form over the swivel for each frame in `rotations`, then for the hand's
+    /// offset turned (from `rotations[0]`, the smallest turn) toward each of
+    /// [`REACH_DIRECTIONS`] directions about the hand point; the first found inside the ranges
+    /// is returned. `None` says no sampled posture is inside them: the hand's target is out of
+    /// the arm's reach within its ranges (to the sampling: 7.5 deg of swivel, about 20 deg of
+    /// hand direction).
+    pub fn reachable(
+        &self,
+        hand: &Vector3<f64>,
+        rotations: &[Matrix3<f64>],
+        hand_local: &Vector3<f64>,
+        prev: &[f64; MAX_DOF],
+        limits: &[(f64, f64); MAX_DOF],
+    ) -> Option<[f64; MAX_DOF]> {
+        let inside = |r: &Matrix3<f64>| {
+            self.solve_near(hand, r, hand_local, prev, limits, None)
+                .filter(|p| p.outside == 0.0)
+                .map(|p| p.q)
+        };
+        if let Some(q) = rotations.iter().find_map(inside) {
+            return Some(q);
+        }
+        let r0 = rotations.first()?;
+        let from = r0 * hand_local;
+        // Directions on the sphere, a Fibonacci lattice: even cover, no allocation.
+        let golden = std::f64::consts::PI * (3.0 - 5.0_f64.sqrt());
+        (0..REACH_DIRECTIONS).find_map(|k| {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / REACH_DIRECTIONS as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let t = golden * k as f64;
+            let to = Vector3::new(r * t.cos(), r * t.sin(), z);
+            let turn = nalgebra::Rotation3::rotation_between(&from, &to)?;
+            inside(&(turn.matrix() * r0))
+        })
+    }
+}
+
+/// Hand directions [`SwivelIk::reachable`] samples (about 20 deg apart).
+pub const REACH_DIRECTIONS: usize = 100;
+
+/// A posture of the closed form and how far (rad, summed over the joints) it leaves the
+/// ranges it was chosen in.
+#[derive(Clone, Copy, Debug)]
+pub struct SwivelPosture {
+    pub q: [f64; MAX_DOF],
+    pub outside: f64,
 }
 
 #[cfg(test)]

@@ -86,7 +86,7 @@ impl Default for TrackWeights {
         // Chosen on the UE_ADL corpus, subjects 1-6 (`examples/corpus.rs`; README).
         TrackWeights {
             shoulder: 0.1,
-            elbow: 1.0,
+            elbow: 1.2,
             wrist: 1.0,
             hand: 2.0,
             orientation: 0.02,

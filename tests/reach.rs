@@ -1,0 +1,162 @@
+//! No reachable hand is lost: on the sample logs, the box sample with a plain map and no trunk
+//! keys (its heading found from the hand's work space), and the shipped UE_ADL trials, every
+//! solved frame has the hand within the solver's 1 mm tolerance of the target it was given, or
+//! is flagged out of reach, and only such frames are flagged. The hand's error is measured from
+//! the written channels (the solved `/arm/landmarks` against the filtered
+//! `/arm/measured_landmarks`), not taken from the solver's own report.
+use armcomfort_e2e::*;
+use std::path::Path;
+
+const OUT_OF_REACH: u32 = 8;
+const HELD: u32 = 16;
+const HAND_PREDICTED: u32 = 512;
+/// The solver's default hand tolerance, plus rounding.
+const TOLERANCE_M: f64 = 1e-3 + 1e-9;
+
+fn run(args: &[&str]) -> Run {
+    run_bin(env!("CARGO_BIN_EXE_armcomfort"), args)
+}
+
+/// Per frame: the hand's distance (m) from its filtered target and the frame's flags.
+fn hand_errors(out: &McapFile) -> Vec<(f64, u32)> {
+    let solved = out.channels["/arm/landmarks"].decoded();
+    let measured = out.channels["/arm/measured_landmarks"].decoded();
+    let comfort = out.channels["/arm/comfort"].decoded();
+    assert_eq!(solved.len(), comfort.len());
+    assert_eq!(measured.len(), comfort.len());
+    solved
+        .iter()
+        .zip(&measured)
+        .zip(&comfort)
+        .map(|((s, m), c)| {
+            let flags = f64_of(&field(c, "flags")) as u32;
+            let h = points(s)["hand"];
+            let t = points(m).get("hand").copied().flatten();
+            let e = match (h, t) {
+                (Some(h), Some(t)) => (0..3).map(|k| (h[k] - t[k]).powi(2)).sum::<f64>().sqrt(),
+                _ => 0.0,
+            };
+            (e, flags)
+        })
+        .collect()
+}
+
+/// Converts `input` with `extra` arguments and checks every frame; returns (frames, flagged,
+/// largest error of an unflagged frame in m).
+fn check(input: &Path, dir: &Path, extra: &[&str]) -> (usize, usize, f64) {
+    let out = dir.join("out.mcap");
+    let mut args = vec![
+        "convert",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--force",
+    ];
+    args.extend_from_slice(extra);
+    let r = run(&args);
+    assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+    let file = read_mcap(&out);
+    let meta = &file.metadata["armcomfort"];
+    assert_eq!(
+        meta["hand_off_frames"],
+        "0",
+        "{}: {}",
+        input.display(),
+        r.stdout
+    );
+    let (mut flagged, mut worst) = (0, 0.0_f64);
+    let frames = hand_errors(&file);
+    for (i, &(e, flags)) in frames.iter().enumerate() {
+        if flags & (HELD | HAND_PREDICTED) != 0 {
+            continue;
+        }
+        if flags & OUT_OF_REACH != 0 {
+            flagged += 1;
+            assert!(
+                e > 1e-3 - 1e-9,
+                "{} frame {i}: flagged out of reach with the hand {:.3} mm from its target",
+                input.display(),
+                e * 1e3
+            );
+        } else {
+            assert!(
+                e <= TOLERANCE_M,
+                "{} {extra:?} frame {i}: hand {:.3} mm from a target not flagged out of reach",
+                input.display(),
+                e * 1e3
+            );
+            worst = worst.max(e);
+        }
+    }
+    assert_eq!(meta["out_of_reach_frames"], flagged.to_string());
+    (frames.len(), flagged, worst)
+}
+
+#[test]
+fn the_samples_and_a_plain_map_never_lose_the_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    for (input, extra) in [
+        (sample("box_transfer.mcap"), vec![]),
+        (sample("tennis_serve.mcap"), vec![]),
+        // The run the issue found the hand lost on: no trunk keys, heading guessed.
+        (
+            sample("box_transfer.mcap"),
+            vec![
+                "--map",
+                "shoulder=ACRO_tip,elbow=EPICl,wrist=STYLr+STYLu,hand=INDEX+LASTC",
+            ],
+        ),
+        (sample("box_transfer.mcap"), vec!["--track", "hand"]),
+    ] {
+        let (frames, flagged, worst) = check(&input, dir.path(), &extra);
+        println!(
+            "{} {extra:?}: {frames} frames, {flagged} out of reach, others within {:.3} mm",
+            input.display(),
+            worst * 1e3
+        );
+        // None of these is out of reach (measured): a flag here would be a lost hand hidden.
+        assert_eq!(flagged, 0, "{} {extra:?}", input.display());
+    }
+}
+
+#[test]
+fn corpus_trials_never_lose_a_reachable_hand_tracked_or_predicted() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = repo().join("tests/data/ue_adl");
+    let mut names: Vec<String> = std::fs::read_dir(&trials)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".trc"))
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), 8);
+    let mut total_flagged = 0;
+    for name in &names {
+        let mcap = dir.path().join("in.mcap");
+        import(env!("CARGO_BIN_EXE_armcomfort"), &trials.join(name), &mcap);
+        for track in ["all", "hand"] {
+            let side = ue_adl_side(name);
+            let extra = [
+                "--map",
+                UE_ADL_MAP,
+                "--side",
+                side,
+                "--up",
+                "+Z",
+                "--forward",
+                "+Y",
+                "--track",
+                track,
+            ];
+            let (frames, flagged, worst) = check(&mcap, dir.path(), &extra);
+            println!(
+                "{name} --track {track}: {frames} frames, {flagged} out of reach, others within {:.3} mm",
+                worst * 1e3
+            );
+            total_flagged += flagged;
+        }
+    }
+    // Measured: every frame of these eight is within reach, tracked or predicted.
+    assert_eq!(total_flagged, 0);
+}
