@@ -553,7 +553,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if lost.is_empty() {
             String::new()
         } else {
-            format!(" in {}", lost.join(", "))
+            format!(
+                " in {}{}",
+                lost[..lost.len().min(10)].join(", "),
+                if lost.len() > 10 { ", ..." } else { "" }
+            )
         }
     );
     if wide {

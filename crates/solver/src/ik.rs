@@ -1020,7 +1020,9 @@ impl Solver {
         if target.norm() > self.reach() {
             return out;
         }
-        let Some(ik) = self.swivel else {
+        // Tracking by the weights alone (no tolerance) lets the hand compromise: nothing lost.
+        let weights_alone = tracking.is_some() && self.settings.hand_tolerance <= 0.0;
+        let Some(ik) = self.swivel.filter(|_| !weights_alone) else {
             return track;
         };
         self.ensure_fk();
@@ -1044,10 +1046,10 @@ impl Solver {
         };
         let stuck_q = self.q;
         self.q = q;
-        let exact = match tracking {
-            Some(t) => self.error_tracking(t, orient.as_ref()),
-            None => self.error_now(target, orient.as_ref()),
-        };
+        // The unrefined posture ignores the elbow and wrist: a candidate of the hand task only.
+        let exact = tracking
+            .is_none()
+            .then(|| self.error_now(target, orient.as_ref()));
         let refined = match tracking {
             Some(t) => {
                 let e = self.refine_tracking(t, orient, 20);
@@ -1055,11 +1057,12 @@ impl Solver {
             }
             None => self.refine(target, orient, 30),
         };
-        let best = if score(&refined) <= score(&exact) {
-            refined
-        } else {
-            self.q = q;
-            exact
+        let best = match exact {
+            Some(x) if score(&x) < score(&refined) => {
+                self.q = q;
+                x
+            }
+            _ => refined,
         };
         if score(&best) >= score(&track) {
             self.q = stuck_q;
