@@ -376,6 +376,54 @@ mod tests {
     }
 
     #[test]
+    fn every_hand_point_an_in_range_posture_reaches_is_found_reachable() {
+        // Postures spread over the ranges (a fixed quasi-random sequence); from a different
+        // posture, the closed form must find some in-range posture for each hand point, since
+        // one exists. A miss would flag a reachable frame out of reach.
+        for spec in [
+            ModelSpec::right_arm().unwrap(),
+            ModelSpec::left_arm().unwrap(),
+        ] {
+            let m = arm(spec);
+            let ik = SwivelIk::new(&m).unwrap();
+            let mut d = Data::new(&m);
+            let mut limits = [(0.0, 0.0); MAX_DOF];
+            for (l, j) in limits.iter_mut().zip(&m.joints) {
+                *l = (j.lower, j.upper);
+            }
+            let local = m.landmarks[m.hand].point;
+            let start = [0.35, 0.25, 0.3, 1.3, 0.4, 0.1, 0.0, 0.0];
+            let mut prev = [0.0; MAX_DOF];
+            prev[..8].copy_from_slice(&start);
+            forward_kinematics(&m, &mut d, &prev[..8]);
+            let r0 = d.rot[7];
+            let (mut found, tries) = (0, 300);
+            for k in 0..tries {
+                let mut q = [0.0; MAX_DOF];
+                for (i, (lo, hi)) in limits.iter().take(7).enumerate() {
+                    // Weyl sequence per joint: even cover without a random generator.
+                    let u = (0.5 + (k as f64 + 1.0) * (2.0_f64.sqrt() * (i as f64 + 1.0))).fract();
+                    q[i] = lo + (hi - lo) * (0.02 + 0.96 * u);
+                }
+                q[7] = prev[7];
+                forward_kinematics(&m, &mut d, &q[..8]);
+                let hand = d.origin[7] + d.rot[7] * local;
+                let Some(got) = ik.reachable(&hand, &[r0], &local, &prev, &limits) else {
+                    continue;
+                };
+                forward_kinematics(&m, &mut d, &got[..8]);
+                let err = (d.origin[7] + d.rot[7] * local - hand).norm();
+                assert!(err < 1e-6, "posture {k}: the found one misses by {err} m");
+                for (i, (lo, hi)) in limits.iter().take(8).enumerate() {
+                    assert!(got[i] >= *lo - 1e-12 && got[i] <= *hi + 1e-12, "joint {i}");
+                }
+                found += 1;
+            }
+            assert_eq!(found, tries, "{} of {tries} reachable points found", found);
+        }
+    }
+
+    #[test]
     fn a_seven_dof_arm_has_no_closed_form_here() {
         let m =
             arm(ModelSpec::from_toml(include_str!("../data/right_arm_7dof.toml"), "7dof").unwrap());

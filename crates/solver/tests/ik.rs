@@ -646,3 +646,65 @@ fn a_neutral_wrist_start_puts_the_hand_marker_offset_into_its_calibration() {
         assert!(s.hand_error < 1e-4, "hand error {}", s.hand_error);
     }
 }
+
+/// The hand's best distance (m) from `target` over every in-range posture a bounded
+/// Levenberg-Marquardt fit reaches from `seeds` random starts: a second formulation of "can the
+/// arm get there inside its ranges".
+fn best_in_range(m: &Model, target: &Vector3<f64>, seeds: usize) -> f64 {
+    use armcomfort_solver::fit::{FitOptions, FitTarget, fit_posture};
+    let mut g = rng(5);
+    let mut best = f64::INFINITY;
+    let mut d = Data::new(m);
+    for _ in 0..seeds {
+        let q0 = random_q(m, &mut g);
+        let opts = FitOptions {
+            reference: Some(q0),
+            regularization: 1e-6,
+            iterations: 200,
+            ..FitOptions::default()
+        };
+        let t = [FitTarget {
+            landmark: m.hand,
+            position: *target,
+            weight: 1.0,
+            local: None,
+        }];
+        let fit = fit_posture(m, &t, &[], None, &opts);
+        forward_kinematics(m, &mut d, &fit.q[..m.dof()]);
+        best = best.min((landmark_position(m, &d, m.hand) - target).norm());
+    }
+    best
+}
+
+#[test]
+fn a_hand_jumping_behind_the_back_is_regained_on_the_frame_and_never_flagged() {
+    let m = round_right_arm();
+    let mut inputs = reach(&m, &uniform(100.0));
+    // Straight behind the shoulder at its height, 0.45 m away, and back: no local step gets
+    // there in one frame, but postures inside the ranges do (a second formulation agrees).
+    let behind = Vector3::new(-0.45, 0.0, 0.0);
+    for f in inputs.iter_mut().skip(30).take(20) {
+        f.hand = Some(behind);
+    }
+    assert!(best_in_range(&m, &behind, 20) < 1e-6);
+    for obj in [Objective::Comfort, Objective::MinNorm] {
+        let out = solve(&m, obj, &inputs);
+        let mut refits = 0;
+        for s in &out {
+            assert!(
+                s.flags & flags::OUT_OF_REACH == 0,
+                "{obj:?} frame {} flagged out of reach",
+                s.index
+            );
+            assert!(
+                s.hand_error <= 1e-3,
+                "{obj:?} frame {}: hand {} m off",
+                s.index,
+                s.hand_error
+            );
+            refits += usize::from(s.flags & flags::REFITTED != 0);
+        }
+        // The jumps there and back are refits (each starts a derivative segment).
+        assert!(refits >= 2, "{obj:?}: {refits} refits");
+    }
+}
