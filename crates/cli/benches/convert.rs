@@ -147,7 +147,10 @@ fn time_convert(bin: &str, input: &Path, out: &Path, args: &[&str]) -> (f64, Str
 }
 
 fn main() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    // BENCH_DIR=path keeps the recordings and outputs there (to profile one conversion).
+    let kept = std::env::var_os("BENCH_DIR").map(std::path::PathBuf::from);
+    let dir = kept.as_deref().unwrap_or(tmp.path());
     let bin = env!("CARGO_BIN_EXE_armcomfort");
     println!(
         "| recording | frames | compression | viewer channels | time (s) | frames/s | peak memory (MB) | output MB |"
@@ -160,15 +163,13 @@ fn main() {
     // Real markers: the box transfer forward and back, 36,000 and 144,000 frames (memory must
     // not grow with the length).
     for frames in [36_000usize, 144_000] {
-        let input = dir.path().join(format!("box_replay_{frames}.mcap"));
+        let input = dir.join(format!("box_replay_{frames}.mcap"));
         write_box_replay(&input, frames);
         for (viz, extra) in [("every frame", vec![]), ("none", vec!["--no-viz"])] {
             if only.as_deref().is_some_and(|o| o != format!("lz4:{viz}")) {
                 continue;
             }
-            let out = dir
-                .path()
-                .join(format!("box_out_{frames}_{}.mcap", extra.len()));
+            let out = dir.join(format!("box_out_{frames}_{}.mcap", extra.len()));
             let args: Vec<&str> = extra
                 .iter()
                 .copied()
@@ -182,7 +183,7 @@ fn main() {
         }
     }
     for minutes in [10.0, 40.0] {
-        let input = dir.path().join(format!("synthetic_{minutes}min.mcap"));
+        let input = dir.join(format!("synthetic_{minutes}min.mcap"));
         write_recording(&input, minutes);
         let frames = (minutes * 60.0 * RATE) as usize;
         let configs = [
@@ -201,7 +202,7 @@ fn main() {
             {
                 continue;
             }
-            let out = dir.path().join(format!(
+            let out = dir.join(format!(
                 "out_{minutes}_{comp}_{}.mcap",
                 viz.replace(' ', "_")
             ));

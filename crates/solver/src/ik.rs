@@ -321,6 +321,10 @@ const TRACKED: usize = 3;
 /// noise and segment-length spread keep it at a few mm on the UE_ADL trials).
 pub const TRACK_RECOVER_RMS: f64 = 0.02;
 
+/// Largest factor `hold_hand` puts on the hand's weight: the hand's share of a two-point
+/// compromise falls as its square, so 30 brings a 0.9 m mismatch within 1 mm.
+const MAX_HAND_BOOST: f64 = 30.0;
+
 #[derive(Clone, Copy, Debug)]
 struct Solved {
     index: usize,
@@ -404,6 +408,12 @@ pub struct Solver {
     base_offset: Vector3<f64>,
     /// Running mean (over about ten frames) of the tracking cost, for the refit's trigger.
     tracking_cost: Option<f64>,
+    /// Factor (>= 1) on the hand's tracking weight that held it within `hand_tolerance` last
+    /// frame: this frame starts from it, so the hand is held without extra refinements while
+    /// the markers' mismatch persists; it decays as the mismatch does (`hold_hand`).
+    hand_boost: f64,
+    /// Joints the last tracking update held at a range end (its warm start).
+    held_at_limit: [bool; MAX_DOF],
     angle_filter: Option<AngleFilter>,
     /// The closed form over the swivel (`swivel.rs`) when the model has the arm's structure
     /// and the hand point sits in the last joint's frame.
@@ -468,6 +478,8 @@ impl Solver {
             predicted_all,
             base_offset: Vector3::zeros(),
             tracking_cost: None,
+            hand_boost: 1.0,
+            held_at_limit: [false; MAX_DOF],
             angle_filter: None,
             swivel: SwivelIk::new(&model)
                 .filter(|_| model.landmarks[model.hand].joint == Some(model.dof() - 1)),
@@ -853,21 +865,23 @@ impl Solver {
         head: Option<Vector3<f64>>,
         resumed: bool,
     ) -> Errors {
+        let boosted = self.boosted(targets);
         if resumed {
             self.segment += 1;
-            return self.refine_tracking(targets, orient, 50);
+            let e = self.refine_tracking(&boosted, orient, 50);
+            return self.hold_hand(targets, orient, e);
         }
         let qd0 = self.null_step(dt, g_base, head);
         let before = self.q;
-        let (s, f, _) = self.update_tracking(targets, orient, Some(&qd0));
-        let mut track = self.refine_tracking(targets, orient, self.settings.iterations);
+        let (s, f, _) = self.update_tracking(&boosted, orient, Some(&qd0));
+        let mut track = self.refine_tracking(&boosted, orient, self.settings.iterations);
         track.sigma_min = track.sigma_min.min(s);
         track.flags |= f;
         // A refit only where the fit got worse than usual: markers that never fit one rigid
         // arm (a synthetic recording, a bad map) would otherwise refit every frame.
         let usual = self.tracking_cost.unwrap_or(0.0);
         if track.cost > TRACK_RECOVER_RMS && track.cost > 2.0 * usual {
-            track = self.recover_tracking(targets, orient, &before, track);
+            track = self.recover_tracking(&boosted, orient, &before, track);
             if track.flags & flags::REFITTED != 0 {
                 self.segment += 1;
             }
@@ -1052,7 +1066,8 @@ impl Solver {
             .then(|| self.error_now(target, orient.as_ref()));
         let refined = match tracking {
             Some(t) => {
-                let e = self.refine_tracking(t, orient, 20);
+                let b = self.boosted(t);
+                let e = self.refine_tracking(&b, orient, 20);
                 self.hold_hand(t, orient, e)
             }
             None => self.refine(target, orient, 30),
@@ -1079,37 +1094,58 @@ impl Solver {
         }
     }
 
-    /// Brings the hand within `hand_tolerance` of its target where the weighted fit `e` left it
-    /// further: the hand's weight is raised for this frame by the square root of how far over
-    /// it is (in a two-point compromise the error falls as the weight ratio squared), a few
-    /// times. The weight grows continuously with the excess, so postures do not jump at the
-    /// tolerance. The returned cost is the default weights' (the refit trigger compares it with
-    /// its running mean).
+    /// `t` with the hand's weight times `hand_boost`.
+    fn boosted(&self, t: &Targets) -> Targets {
+        let mut b = *t;
+        if let Some(k) = (0..t.len).find(|&k| t.landmark[k] == self.model.hand) {
+            b.weight[k] *= self.hand_boost;
+        }
+        b
+    }
+
+    /// Brings the hand within `hand_tolerance` of its target where the fit `e` (of `t`'s
+    /// weights times `hand_boost`) left it further: the boost grows by the square root of how
+    /// far over it is (in a two-point compromise the error falls as the weight ratio squared)
+    /// and the fit is refined, a few times. Where the hand is well inside, the boost decays
+    /// (by at most a fifth a frame) toward 1. The boost thus follows the markers' mismatch
+    /// continuously, and the posture does not jump at the tolerance. The returned cost is the
+    /// unboosted weights' (the refit trigger compares it with its running mean).
     fn hold_hand(&mut self, t: &Targets, orient: Option<Matrix3<f64>>, e: Errors) -> Errors {
         let tol = self.settings.hand_tolerance;
-        let Some(k) = (0..t.len).find(|&k| t.landmark[k] == self.model.hand) else {
+        let k = (0..t.len).find(|&k| t.landmark[k] == self.model.hand);
+        let Some(k) = k.filter(|&k| tol > 0.0 && t.weight[k] > 0.0) else {
+            self.hand_boost = 1.0;
             return e;
         };
-        if tol <= 0.0 || e.position <= tol || t.weight[k] <= 0.0 {
-            return e;
-        }
-        let mut held = *t;
+        // Aim below the tolerance: the compromise is only roughly quadratic.
+        let aim = 0.7 * tol;
+        let mut held = self.boosted(t);
         let mut now = e;
         for _ in 0..4 {
             if now.position <= tol {
                 break;
             }
-            // Aim below the tolerance: the compromise is only roughly quadratic.
-            held.weight[k] *= (now.position / (0.7 * tol)).sqrt();
-            now = self.refine_tracking(&held, orient, 10);
+            // Capped: where no weight gets the hand there (a joint at its range end), a boost
+            // grown frame after frame would only drag the floating base away.
+            self.hand_boost = (self.hand_boost * (now.position / aim).sqrt()).min(MAX_HAND_BOOST);
+            held.weight[k] = t.weight[k] * self.hand_boost;
+            let r = self.refine_tracking(&held, orient, 3);
+            now = Errors {
+                sigma_min: now.sigma_min.min(r.sigma_min),
+                flags: now.flags | r.flags,
+                ..r
+            };
         }
-        let cost = self.error_tracking(t, orient.as_ref()).cost;
-        Errors {
-            sigma_min: e.sigma_min.min(now.sigma_min),
-            flags: e.flags | now.flags,
-            cost,
-            ..now
+        if now.position < aim {
+            let decay = (now.position / aim).sqrt().max(0.8);
+            self.hand_boost = (self.hand_boost * decay).max(1.0);
         }
+        let cost = if held.weight[k] == t.weight[k] {
+            now.cost
+        } else {
+            self.error_tracking(t, orient.as_ref()).cost
+        };
+        Errors { cost, ..now }
     }
 
     /// Gauss-Newton refinements of the tracking least squares; stop when the step vanishes.
@@ -1235,6 +1271,11 @@ impl Solver {
 
     /// One update of the weighted tracking task with the null-space step `null` (times dt).
     /// Returns (sigma_min of the most distal tracked point, flags, largest |dq|).
+    ///
+    /// Correction 6 (joint ranges) as an active set on one linearisation: a joint the step
+    /// would carry past a range end is clamped there and the others re-solved; a joint the
+    /// last update held at a range end starts held, and is released where its multiplier says
+    /// the step would bring it back inside.
     fn update_tracking(
         &mut self,
         t: &Targets,
@@ -1243,122 +1284,143 @@ impl Solver {
     ) -> (f64, u32, f64) {
         let n = self.model.dof();
         let s = self.settings;
-        let mut locked = [false; MAX_DOF];
         let mut flags = 0;
         let mut sigma = f64::INFINITY;
-        let mut largest = 0.0;
         let hand_joint = self.model.landmarks[self.model.hand].joint;
         let free_base = t.floats();
-        for pass in 0..=n {
-            self.ensure_fk();
-            let mut ne = NormalEquations::new(n);
-            let mut cols = [Vector3::zeros(); MAX_DOF];
-            if free_base {
-                let e = -(self.base_offset + self.shoulder_point());
-                ne.add(None, true, &e, t.shoulder, &locked);
+        self.ensure_fk();
+        let mut ne = NormalEquations::new(n);
+        let mut cols = [Vector3::zeros(); MAX_DOF];
+        if free_base {
+            let e = -(self.base_offset + self.shoulder_point());
+            ne.add(None, true, &e, t.shoulder);
+        }
+        for k in 0..t.len {
+            let l = t.landmark[k];
+            let joint = self.model.landmarks[l].joint;
+            let p = point_position(&self.data, joint, &self.points[l]);
+            let mut e = t.position[k] - self.base_offset - p;
+            let norm = e.norm();
+            if norm > s.max_task_step {
+                e *= s.max_task_step / norm;
             }
-            for k in 0..t.len {
-                let l = t.landmark[k];
-                let joint = self.model.landmarks[l].joint;
-                let p = point_position(&self.data, joint, &self.points[l]);
-                let mut e = t.position[k] - self.base_offset - p;
-                let norm = e.norm();
-                if norm > s.max_task_step {
-                    e *= s.max_task_step / norm;
+            point_jacobian(&self.data, joint, &p, &mut cols);
+            if k + 1 == t.len {
+                let mut g = Matrix3::zeros();
+                for col in cols.iter().take(n) {
+                    g += col * col.transpose();
                 }
-                point_jacobian(&self.data, joint, &p, &mut cols);
-                if k + 1 == t.len && pass == 0 {
-                    let mut g = Matrix3::zeros();
-                    for (c, col) in cols.iter().enumerate().take(n) {
-                        if !locked[c] {
-                            g += col * col.transpose();
-                        }
-                    }
-                    sigma = smallest_eigenvalue(&g).max(0.0).sqrt();
-                }
-                ne.add(Some(&cols), free_base, &e, t.weight[k], &locked);
+                sigma = smallest_eigenvalue(&g).max(0.0).sqrt();
             }
-            if let Some(rt) = orient
-                && s.weights.orientation > 0.0
-            {
-                let cur = hand_rotation(&self.model, &self.data);
-                let mut e = rotation_log(&(rt * cur.transpose()));
-                let angle = e.norm();
-                if angle > s.max_orientation_step {
-                    e *= s.max_orientation_step / angle;
-                }
-                angular_jacobian(&self.data, hand_joint, &mut cols);
-                ne.add(Some(&cols), false, &e, s.weights.orientation, &locked);
+            ne.add(Some(&cols), free_base, &e, t.weight[k]);
+        }
+        if let Some(rt) = orient
+            && s.weights.orientation > 0.0
+        {
+            let cur = hand_rotation(&self.model, &self.data);
+            let mut e = rotation_log(&(rt * cur.transpose()));
+            let angle = e.norm();
+            if angle > s.max_orientation_step {
+                e *= s.max_orientation_step / angle;
             }
-            for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
-                let Some(d) = d else { continue };
-                let Some((twist, a)) = self.axis_twist_error(k, axis.joint, d) else {
-                    continue;
-                };
-                // One row: the twist about the segment's axis a, d(twist)/dq_c = a . omega_c,
-                // written as a 3-row block along a.
-                angular_jacobian(&self.data, axis.joint, &mut cols);
-                for c in cols.iter_mut().take(n) {
-                    *c = a * a.dot(c);
-                }
-                ne.add(
-                    Some(&cols),
-                    false,
-                    &(a * twist),
-                    self.axis_weights[k],
-                    &locked,
-                );
+            angular_jacobian(&self.data, hand_joint, &mut cols);
+            ne.add(Some(&cols), false, &e, s.weights.orientation);
+        }
+        for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
+            let Some(d) = d else { continue };
+            let Some((twist, a)) = self.axis_twist_error(k, axis.joint, d) else {
+                continue;
+            };
+            // One row: the twist about the segment's axis a, d(twist)/dq_c = a . omega_c,
+            // written as a 3-row block along a.
+            angular_jacobian(&self.data, axis.joint, &mut cols);
+            for c in cols.iter_mut().take(n) {
+                *c = a * a.dot(c);
             }
-            let Some((mut dq, mut db)) = ne.solve(s.tracking_damping, null, &locked, free_base)
-            else {
+            ne.add(Some(&cols), false, &(a * twist), self.axis_weights[k]);
+        }
+        if sigma < s.singular_threshold {
+            flags |= flags::NEAR_SINGULAR;
+        }
+        let clamps = |j: usize| s.tracking_limits || j < self.distal_from;
+        let mut fixed = [None; MAX_DOF];
+        let mut warm = [false; MAX_DOF];
+        for j in 0..n {
+            let (lo, hi) = self.limits[j];
+            if self.held_at_limit[j] && clamps(j) && (self.q[j] <= lo || self.q[j] >= hi) {
+                fixed[j] = Some(0.0);
+                warm[j] = true;
+            }
+        }
+        let mut step = None;
+        for _ in 0..=2 * n {
+            let Some((dq, db)) = ne.solve(s.tracking_damping, null, &fixed, free_base) else {
                 break;
             };
-            if sigma < s.singular_threshold {
-                flags |= flags::NEAR_SINGULAR;
-            }
-            let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
-            if big > s.max_step {
-                let k = s.max_step / big;
-                dq[..n].iter_mut().for_each(|d| *d *= k);
-                db *= k;
-            }
-            if db.norm() > s.max_task_step {
-                db *= s.max_task_step / db.norm();
-            }
-            // Correction 6, as in `update_task`, when tracking respects the ranges.
-            let mut newly = false;
+            step = Some((dq, db));
+            let mut changed = false;
             for j in 0..n {
-                if locked[j] || (!s.tracking_limits && j >= self.distal_from) {
+                if !warm[j] {
+                    continue;
+                }
+                let g = ne.slope(j, &dq, &db, s.tracking_damping, null);
+                let at_upper = self.q[j] >= self.limits[j].1;
+                if (at_upper && g > 0.0) || (!at_upper && g < 0.0) {
+                    fixed[j] = None;
+                    warm[j] = false;
+                    changed = true;
+                }
+            }
+            if changed {
+                continue;
+            }
+            for j in 0..n {
+                if fixed[j].is_some() || !clamps(j) {
                     continue;
                 }
                 let qn = self.q[j] + dq[j];
                 let (lo, hi) = self.limits[j];
                 if qn < lo || qn > hi {
-                    locked[j] = true;
-                    newly = true;
-                    largest = f64::max(largest, (qn.clamp(lo, hi) - self.q[j]).abs());
-                    self.q[j] = qn.clamp(lo, hi);
-                    flags |= flags::AT_JOINT_LIMIT;
+                    fixed[j] = Some(qn.clamp(lo, hi) - self.q[j]);
+                    changed = true;
                 }
             }
-            if !newly || pass == n {
-                for j in 0..n {
-                    if !locked[j] {
-                        self.q[j] += dq[j];
-                        largest = f64::max(largest, dq[j].abs());
-                    }
-                }
-                self.base_offset += db;
-                largest = f64::max(largest, db.amax());
-                if !s.tracking_limits {
-                    let model = &self.model;
-                    if (self.distal_from..n).any(|j| {
-                        self.q[j] < model.joints[j].lower || self.q[j] > model.joints[j].upper
-                    }) {
-                        flags |= flags::AT_JOINT_LIMIT;
-                    }
-                }
+            if !changed {
                 break;
+            }
+        }
+        let Some((mut dq, mut db)) = step else {
+            return (sigma, flags, 0.0);
+        };
+        let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
+        if big > s.max_step {
+            let k = s.max_step / big;
+            dq[..n].iter_mut().for_each(|d| *d *= k);
+            db *= k;
+        }
+        if db.norm() > s.max_task_step {
+            db *= s.max_task_step / db.norm();
+        }
+        let mut largest = db.amax();
+        for j in 0..n {
+            let mut qn = self.q[j] + dq[j];
+            if clamps(j) {
+                qn = qn.clamp(self.limits[j].0, self.limits[j].1);
+            }
+            largest = largest.max((qn - self.q[j]).abs());
+            self.q[j] = qn;
+            self.held_at_limit[j] = fixed[j].is_some();
+        }
+        if fixed[..n].iter().any(Option::is_some) {
+            flags |= flags::AT_JOINT_LIMIT;
+        }
+        self.base_offset += db;
+        if !s.tracking_limits {
+            let model = &self.model;
+            if (self.distal_from..n)
+                .any(|j| self.q[j] < model.joints[j].lower || self.q[j] > model.joints[j].upper)
+            {
+                flags |= flags::AT_JOINT_LIMIT;
             }
         }
         (sigma, flags, largest)

@@ -167,8 +167,8 @@ const NX: usize = MAX_DOF + 3;
 
 /// The normal equations `J^T W J dx = J^T W e` of a stacked task, accumulated one 3-row block
 /// at a time (a landmark's position, or the hand's orientation), over the joints and, when the
-/// base floats, its translation (base frame; every point moves with it). Joints locked at a
-/// limit are left out.
+/// base floats, its translation (base frame; every point moves with it). The joints held at a
+/// range end are chosen at the solve, so one accumulation serves every active set.
 #[derive(Clone, Copy, Debug)]
 pub struct NormalEquations {
     a: SMatrix<f64, NX, NX>,
@@ -188,14 +188,13 @@ impl NormalEquations {
 
     /// Adds the block `w (e - J dq - T db)`: J given by its joint columns (`None` = a point
     /// fixed in the base), T = I when `moves_with_base` (a point) and 0 otherwise (an
-    /// orientation). Columns of `locked` joints are ignored.
+    /// orientation).
     pub fn add(
         &mut self,
         cols: Option<&[Vector3<f64>; MAX_DOF]>,
         moves_with_base: bool,
         e: &Vector3<f64>,
         w: f64,
-        locked: &[bool; MAX_DOF],
     ) {
         let w2 = w * w;
         if w2 == 0.0 {
@@ -205,12 +204,8 @@ impl NormalEquations {
         let mut c = [Vector3::zeros(); NX];
         let mut used = [false; NX];
         if let Some(cols) = cols {
-            for j in 0..self.n {
-                if !locked[j] {
-                    c[j] = cols[j];
-                    used[j] = true;
-                }
-            }
+            c[..self.n].copy_from_slice(&cols[..self.n]);
+            used[..self.n].fill(true);
         }
         if moves_with_base {
             for k in 0..3 {
@@ -237,48 +232,131 @@ impl NormalEquations {
 
     /// The damped step `M^-1 J^T W e + lambda^2 M^-1 z`, `M = J^T W J + lambda^2 I` (see the
     /// module docs): the joints' step and, when `free_base`, the base's translation (the
-    /// null-space step `z` is the joints' only). Locked joints do not move. `None` if `lambda`
-    /// is not positive or the factorisation fails.
+    /// null-space step `z` is the joints' only). A joint with `fixed[j] = Some(v)` takes the
+    /// step `v` (0 holds it; a clamp to its range end is the distance there) and the others
+    /// solve what is left. `None` if `lambda` is not positive or the factorisation fails.
     pub fn solve(
         &self,
         lambda: f64,
         z: Option<&[f64; MAX_DOF]>,
-        locked: &[bool; MAX_DOF],
+        fixed: &[Option<f64>; MAX_DOF],
         free_base: bool,
     ) -> Option<([f64; MAX_DOF], Vector3<f64>)> {
         if !(lambda > 0.0 && lambda.is_finite()) {
             return None;
         }
         let l2 = lambda * lambda;
-        let mut m = self.a;
-        let mut rhs = self.b;
+        let mut x = [0.0; NX];
+        let mut idx = [0usize; NX];
+        let mut m = 0;
         for i in 0..NX {
-            let fixed = if i < MAX_DOF {
-                i >= self.n || locked[i]
+            let active = if i < MAX_DOF {
+                if i < self.n
+                    && let Some(v) = fixed[i]
+                {
+                    x[i] = v;
+                }
+                i < self.n && fixed[i].is_none()
             } else {
-                !free_base
+                free_base
             };
-            if fixed {
-                // Decoupled and fixed: a unit row with a zero right-hand side.
-                for j in 0..NX {
-                    m[(i, j)] = 0.0;
-                    m[(j, i)] = 0.0;
-                }
-                m[(i, i)] = 1.0;
-                rhs[i] = 0.0;
-            } else {
-                m[(i, i)] += l2;
-                if let Some(z) = z.filter(|_| i < MAX_DOF) {
-                    rhs[i] += l2 * z[i];
-                }
+            if active {
+                idx[m] = i;
+                m += 1;
             }
         }
-        let chol = m.cholesky()?;
-        let x = chol.solve(&rhs);
+        // The active unknowns' system, with the fixed steps moved to the right-hand side.
+        let mut a = [[0.0; NX]; NX];
+        let mut r = [0.0; NX];
+        for (p, &i) in idx[..m].iter().enumerate() {
+            let mut rhs = self.b[i];
+            if let Some(z) = z.filter(|_| i < MAX_DOF) {
+                rhs += l2 * z[i];
+            }
+            for (j, xj) in x.iter().enumerate().take(self.n) {
+                if fixed[j].is_some() {
+                    rhs -= self.a[(i, j)] * xj;
+                }
+            }
+            r[p] = rhs;
+            for (q, &j) in idx[..=p].iter().enumerate() {
+                a[p][q] = self.a[(i, j)];
+            }
+            a[p][p] += l2;
+        }
+        cholesky_solve(&mut a, &mut r, m)?;
+        for (p, &i) in idx[..m].iter().enumerate() {
+            x[i] = r[p];
+        }
         let mut dq = [0.0; MAX_DOF];
-        dq[..self.n].copy_from_slice(&x.as_slice()[..self.n]);
+        dq[..self.n].copy_from_slice(&x[..self.n]);
         Some((dq, Vector3::new(x[MAX_DOF], x[MAX_DOF + 1], x[MAX_DOF + 2])))
     }
+
+    /// The damped objective's slope along joint `j`'s step at (`dq`, `db`): positive where
+    /// a smaller step would lower it. A joint held at its upper range end is released where
+    /// this is positive, one at its lower end where it is negative (the sign of its
+    /// multiplier).
+    pub fn slope(
+        &self,
+        j: usize,
+        dq: &[f64; MAX_DOF],
+        db: &Vector3<f64>,
+        lambda: f64,
+        z: Option<&[f64; MAX_DOF]>,
+    ) -> f64 {
+        if j >= self.n {
+            return 0.0;
+        }
+        let mut g = -self.b[j] + lambda * lambda * (dq[j] - z.map_or(0.0, |z| z[j]));
+        for (k, d) in dq.iter().enumerate().take(self.n) {
+            g += self.a[(j, k)] * d;
+        }
+        for k in 0..3 {
+            g += self.a[(j, MAX_DOF + k)] * db[k];
+        }
+        g
+    }
+}
+
+/// Solves `A x = r` in place for the symmetric positive definite leading `m` x `m` block of `a`
+/// (its lower triangle is read); `r` becomes x. Written here because the active set, and with
+/// it the system's size, changes from solve to solve: nalgebra's static Cholesky would factor
+/// every one of the `NX` rows, identity rows included. `None` if not positive definite.
+fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Option<()> {
+    for j in 0..m {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let l = d.sqrt();
+        a[j][j] = l;
+        for i in j + 1..m {
+            let mut v = a[i][j];
+            for k in 0..j {
+                v -= a[i][k] * a[j][k];
+            }
+            a[i][j] = v / l;
+        }
+    }
+    for i in 0..m {
+        let mut v = r[i];
+        for k in 0..i {
+            v -= a[i][k] * r[k];
+        }
+        r[i] = v / a[i][i];
+    }
+    for i in (0..m).rev() {
+        let mut v = r[i];
+        for k in i + 1..m {
+            v -= a[k][i] * r[k];
+        }
+        r[i] = v / a[i][i];
+    }
+    Some(())
 }
 
 #[cfg(test)]
@@ -332,11 +410,10 @@ mod tests {
             Vector3::new(0.02, 0.0, 0.001),
         ];
         let mut ne = NormalEquations::new(n);
-        let locked = [false; MAX_DOF];
         for (k, cols) in blocks.iter().enumerate() {
-            ne.add(Some(cols), false, &es[k], w[k], &locked);
+            ne.add(Some(cols), false, &es[k], w[k]);
         }
-        let (dq, _) = ne.solve(1e-7, None, &locked, false).unwrap();
+        let (dq, _) = ne.solve(1e-7, None, &[None; MAX_DOF], false).unwrap();
         let j = dense(&blocks, &w, n);
         let mut e = nalgebra::DVector::zeros(12);
         for k in 0..4 {
@@ -363,13 +440,12 @@ mod tests {
         let blocks = columns(9, n, 2);
         let w = [1.0, 1.0];
         let mut ne = NormalEquations::new(n);
-        let locked = [false; MAX_DOF];
         for cols in &blocks {
-            ne.add(Some(cols), false, &Vector3::zeros(), 1.0, &locked);
+            ne.add(Some(cols), false, &Vector3::zeros(), 1.0);
         }
         let z: [f64; MAX_DOF] = std::array::from_fn(|i| 0.05 * i as f64 - 0.2);
         let lambda = 1e-3;
-        let (dq, _) = ne.solve(lambda, Some(&z), &locked, false).unwrap();
+        let (dq, _) = ne.solve(lambda, Some(&z), &[None; MAX_DOF], false).unwrap();
         let j = dense(&blocks, &w, n);
         let svd = j.clone().svd(false, false);
         let smin = svd
@@ -396,20 +472,40 @@ mod tests {
     }
 
     #[test]
-    fn locked_joints_do_not_move_and_the_rest_still_solve_the_task() {
+    fn held_joints_take_their_step_and_the_rest_still_solve_the_task() {
         let n = 8;
         let blocks = columns(21, n, 1);
         let e = Vector3::new(0.01, 0.02, -0.01);
-        let mut locked = [false; MAX_DOF];
-        locked[1] = true;
-        locked[4] = true;
+        let mut fixed = [None; MAX_DOF];
+        fixed[1] = Some(0.0);
+        fixed[4] = Some(0.003);
         let mut ne = NormalEquations::new(n);
-        ne.add(Some(&blocks[0]), false, &e, 1.0, &locked);
+        ne.add(Some(&blocks[0]), false, &e, 1.0);
         let z = [0.3; MAX_DOF];
-        let (dq, _) = ne.solve(1e-6, Some(&z), &locked, false).unwrap();
-        assert_eq!((dq[1], dq[4]), (0.0, 0.0));
+        let (dq, db) = ne.solve(1e-6, Some(&z), &fixed, false).unwrap();
+        assert_eq!((dq[1], dq[4]), (0.0, 0.003));
         let got: Vector3<f64> = (0..n).map(|c| blocks[0][c] * dq[c]).sum();
         assert!((got - e).norm() < 1e-8, "{got} vs {e}");
+        // The slope is the objective's derivative (central differences), zero on the free
+        // joints at the solution.
+        let lambda = 1e-6;
+        let f = |dq: &[f64; MAX_DOF]| {
+            let p: Vector3<f64> = (0..n).map(|c| blocks[0][c] * dq[c]).sum();
+            0.5 * (e - p).norm_squared()
+                + 0.5 * lambda * lambda * (0..n).map(|c| (dq[c] - z[c]).powi(2)).sum::<f64>()
+        };
+        for j in 0..n {
+            let h = 1e-6;
+            let (mut up, mut down) = (dq, dq);
+            up[j] += h;
+            down[j] -= h;
+            let fd = (f(&up) - f(&down)) / (2.0 * h);
+            let g = ne.slope(j, &dq, &db, lambda, Some(&z));
+            assert!((g - fd).abs() < 1e-7, "joint {j}: slope {g} vs {fd}");
+            if fixed[j].is_none() {
+                assert!(g.abs() < 1e-9, "joint {j}: {g}");
+            }
+        }
     }
 
     #[test]
@@ -419,17 +515,17 @@ mod tests {
         let n = 8;
         let blocks = columns(33, n, 3);
         let d = Vector3::new(0.004, -0.01, 0.006);
-        let locked = [false; MAX_DOF];
+        let free = [None; MAX_DOF];
         let mut ne = NormalEquations::new(n);
         for cols in &blocks {
-            ne.add(Some(cols), true, &d, 1.0, &locked);
+            ne.add(Some(cols), true, &d, 1.0);
         }
-        ne.add(None, true, &d, 0.5, &locked);
-        let (dq, db) = ne.solve(1e-7, None, &locked, true).unwrap();
+        ne.add(None, true, &d, 0.5);
+        let (dq, db) = ne.solve(1e-7, None, &free, true).unwrap();
         assert!((db - d).norm() < 1e-9, "{db}");
         assert!(dq.iter().all(|x| x.abs() < 1e-9), "{dq:?}");
         // With the base fixed, the joints do what they can and the base does not move.
-        let (dq, db) = ne.solve(1e-7, None, &locked, false).unwrap();
+        let (dq, db) = ne.solve(1e-7, None, &free, false).unwrap();
         assert_eq!(db, Vector3::zeros());
         assert!(dq.iter().any(|x| x.abs() > 1e-4));
     }
@@ -437,9 +533,9 @@ mod tests {
     #[test]
     fn zero_or_invalid_damping_is_refused() {
         let ne = NormalEquations::new(8);
-        let locked = [false; MAX_DOF];
-        assert!(ne.solve(0.0, None, &locked, true).is_none());
-        assert!(ne.solve(f64::NAN, None, &locked, true).is_none());
+        let free = [None; MAX_DOF];
+        assert!(ne.solve(0.0, None, &free, true).is_none());
+        assert!(ne.solve(f64::NAN, None, &free, true).is_none());
     }
 
     #[test]
