@@ -88,6 +88,48 @@ fn frame_step_6d(c: &mut Criterion) {
     });
 }
 
+/// The default conversion's step with a hand cluster: every landmark tracked (elbow, wrist,
+/// hand and the hand's orientation), markers from a rigid arm moving 0.2 rad on every joint
+/// at 0.5 Hz, sampled at 100 Hz (the box recording's rate).
+fn frame_step_tracking(c: &mut Criterion) {
+    let m = Model::default_right_arm().expect("default model");
+    let (q0, _) = start(&m);
+    let n = m.dof();
+    let mut d = Data::new(&m);
+    let mut frame = |k: u64| {
+        let t = k as f64 / 100.0;
+        let mut q = q0;
+        for (i, v) in q.iter_mut().enumerate().take(n) {
+            *v += 0.2 * (std::f64::consts::TAU * 0.5 * t + i as f64).sin();
+        }
+        forward_kinematics(&m, &mut d, &q[..n]);
+        let mut f = FrameInput::hand(t, landmark_position(&m, &d, m.hand));
+        for (i, x) in f.landmarks.iter_mut().enumerate().take(m.landmarks.len()) {
+            *x = Some(landmark_position(&m, &d, i));
+        }
+        f.hand_orientation = Some(armcomfort_solver::kinematics::hand_rotation(&m, &d));
+        f
+    };
+    let mut solver = Solver::new(m.clone(), Settings::default());
+    solver.push(&frame(0)).expect("first frame");
+    let mut k = 1;
+    for _ in 0..240 {
+        solver.push(&frame(k)).expect("frame");
+        k += 1;
+    }
+    c.bench_function(
+        "frame step (comfort, tracking every landmark and the hand's orientation)",
+        |b| {
+            b.iter(|| {
+                let f = frame(k);
+                let out = solver.push(black_box(&f)).expect("frame");
+                k += 1;
+                black_box(out)
+            })
+        },
+    );
+}
+
 fn rnea_alone(c: &mut Criterion) {
     let m = Model::default_right_arm().expect("default model");
     let n = m.dof();
@@ -119,6 +161,6 @@ fn rnea_alone(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(50).measurement_time(std::time::Duration::from_secs(3));
-    targets = frame_step, frame_step_6d, rnea_alone
+    targets = frame_step, frame_step_6d, frame_step_tracking, rnea_alone
 }
 criterion_main!(benches);

@@ -72,8 +72,14 @@ pub struct Settings {
     pub damping: f64,
     /// Smallest singular value (m) below which damping starts.
     pub singular_threshold: f64,
-    /// Newton refinements per frame after the velocity step.
+    /// Newton refinements per frame after the velocity step (the hand-only task).
     pub iterations: usize,
+    /// Gauss-Newton refinements per tracked frame after the velocity step. Measured on the
+    /// UE_ADL corpus (`examples/corpus.rs --set tracking_iterations=...`): 1, 2 and 3 track
+    /// every landmark the same to 0.1 mm, but 1 lets the weakly held floating base drift on
+    /// the box sample (its shoulder marker 29 mm RMS from the base against 9.7 with 2 or 3);
+    /// each costs about a fifth of a tracked frame.
+    pub tracking_iterations: usize,
     /// Hand error (m) below which refinements stop early.
     pub tolerance: f64,
     /// Weight (m/rad) of orientation error against position error in the 6-D task.
@@ -161,6 +167,7 @@ impl Default for Settings {
             damping: 0.03,
             singular_threshold: 0.05,
             iterations: 3,
+            tracking_iterations: 2,
             tolerance: 1e-7,
             orientation_weight: 0.1,
             task_priority: true,
@@ -320,6 +327,10 @@ const TRACKED: usize = 3;
 /// Weighted RMS landmark error (m) above which a tracked frame is refitted (skin-marker
 /// noise and segment-length spread keep it at a few mm on the UE_ADL trials).
 pub const TRACK_RECOVER_RMS: f64 = 0.02;
+
+/// Joint step (rad, or base step in m) below which the tracking refinements stop: 1e-5 rad
+/// moves a landmark 0.6 mm from the shoulder by less than 10 um.
+const TRACK_STEP_TOLERANCE: f64 = 1e-5;
 
 /// Largest factor `hold_hand` puts on the hand's weight: the hand's share of a two-point
 /// compromise falls as its square, so 30 brings a 0.9 m mismatch within 1 mm.
@@ -874,7 +885,7 @@ impl Solver {
         let qd0 = self.null_step(dt, g_base, head);
         let before = self.q;
         let (s, f, _) = self.update_tracking(&boosted, orient, Some(&qd0));
-        let mut track = self.refine_tracking(&boosted, orient, self.settings.iterations);
+        let mut track = self.refine_tracking(&boosted, orient, self.settings.tracking_iterations);
         track.sigma_min = track.sigma_min.min(s);
         track.flags |= f;
         // A refit only where the fit got worse than usual: markers that never fit one rigid
@@ -1164,7 +1175,7 @@ impl Solver {
                 flags: e.flags | f,
                 ..now
             };
-            if step < 1e-9 {
+            if step < TRACK_STEP_TOLERANCE {
                 break;
             }
         }

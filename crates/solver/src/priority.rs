@@ -58,7 +58,8 @@ fn damped_pinv(j: &Jac, damping: &Damping) -> Option<(Pinv, f64)> {
     for i in 0..3 {
         a[(i, i)] += lambda2 + 1e-12;
     }
-    let inv = a.cholesky()?.inverse();
+    // 3 x 3 and positive definite (the damping's floor): the closed-form inverse.
+    let inv = a.try_inverse()?;
     Some((j.transpose() * inv, sigma))
 }
 

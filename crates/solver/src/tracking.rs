@@ -200,33 +200,36 @@ impl NormalEquations {
         if w2 == 0.0 {
             return;
         }
-        // The block's columns over all unknowns; unused ones stay zero.
-        let mut c = [Vector3::zeros(); NX];
-        let mut used = [false; NX];
+        // The upper triangle only (`at` reads it); the base's columns are the unit vectors.
+        let n = self.n;
         if let Some(cols) = cols {
-            c[..self.n].copy_from_slice(&cols[..self.n]);
-            used[..self.n].fill(true);
-        }
-        if moves_with_base {
-            for k in 0..3 {
-                c[MAX_DOF + k][k] = 1.0;
-                used[MAX_DOF + k] = true;
-            }
-        }
-        for i in 0..NX {
-            if !used[i] {
-                continue;
-            }
-            self.b[i] += w2 * c[i].dot(e);
-            for j in i..NX {
-                if used[j] {
-                    let v = w2 * c[i].dot(&c[j]);
-                    self.a[(i, j)] += v;
-                    if i != j {
-                        self.a[(j, i)] += v;
+            for i in 0..n {
+                let ci = w2 * cols[i];
+                self.b[i] += ci.dot(e);
+                for j in i..n {
+                    self.a[(i, j)] += ci.dot(&cols[j]);
+                }
+                if moves_with_base {
+                    for k in 0..3 {
+                        self.a[(i, MAX_DOF + k)] += ci[k];
                     }
                 }
             }
+        }
+        if moves_with_base {
+            for k in 0..3 {
+                self.b[MAX_DOF + k] += w2 * e[k];
+                self.a[(MAX_DOF + k, MAX_DOF + k)] += w2;
+            }
+        }
+    }
+
+    /// Entry (i, j) of the symmetric `J^T W J`, from the upper triangle `add` fills.
+    fn at(&self, i: usize, j: usize) -> f64 {
+        if i <= j {
+            self.a[(i, j)]
+        } else {
+            self.a[(j, i)]
         }
     }
 
@@ -275,12 +278,13 @@ impl NormalEquations {
             }
             for (j, xj) in x.iter().enumerate().take(self.n) {
                 if fixed[j].is_some() {
-                    rhs -= self.a[(i, j)] * xj;
+                    rhs -= self.at(i, j) * xj;
                 }
             }
             r[p] = rhs;
+            // idx ascends, so j <= i here: the upper triangle's (j, i).
             for (q, &j) in idx[..=p].iter().enumerate() {
-                a[p][q] = self.a[(i, j)];
+                a[p][q] = self.a[(j, i)];
             }
             a[p][p] += l2;
         }
@@ -310,10 +314,10 @@ impl NormalEquations {
         }
         let mut g = -self.b[j] + lambda * lambda * (dq[j] - z.map_or(0.0, |z| z[j]));
         for (k, d) in dq.iter().enumerate().take(self.n) {
-            g += self.a[(j, k)] * d;
+            g += self.at(j, k) * d;
         }
         for k in 0..3 {
-            g += self.a[(j, MAX_DOF + k)] * db[k];
+            g += self.at(j, MAX_DOF + k) * db[k];
         }
         g
     }
