@@ -534,3 +534,36 @@ fn a_trc_file_imports_and_converts() {
     assert_eq!(r.status, 0, "{}", r.stderr);
     assert_eq!(read_mcap(&out).channels["/arm/comfort"].messages.len(), 580);
 }
+
+#[test]
+fn a_converted_file_converted_again_has_each_output_and_viewer_channel_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let once = dir.path().join("once.mcap");
+    let twice = dir.path().join("twice.mcap");
+    for (src, dst) in [(sample("box_transfer.mcap"), &once), (once.clone(), &twice)] {
+        let r = run(&[
+            "convert",
+            src.to_str().unwrap(),
+            "-o",
+            dst.to_str().unwrap(),
+        ]);
+        assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+    }
+    let bytes = std::fs::read(&twice).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut per_topic: std::collections::BTreeMap<String, usize> = Default::default();
+    for c in summary.channels.values() {
+        *per_topic.entry(c.topic.clone()).or_default() += 1;
+    }
+    assert!(per_topic.values().all(|n| *n == 1), "{per_topic:?}");
+    let f = read_mcap(&twice);
+    for (topic, n) in [
+        ("/tf", 580),
+        ("/tf_static", 1),
+        ("/robot_description", 1),
+        ("/arm/joint_angles", 580),
+        ("/markers", 580),
+    ] {
+        assert_eq!(f.channels[topic].messages.len(), n, "{topic}");
+    }
+}

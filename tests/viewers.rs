@@ -64,19 +64,64 @@ fn foxglove_channels_decode_from_the_file_and_tf_frames_are_the_urdf_links() {
             );
             assert_eq!(c.decoded().len(), frames, "{topic}");
         }
-        // Every URDF link is the child of exactly one transform in every /tf message.
-        let link_set: BTreeSet<&str> = links.iter().map(String::as_str).collect();
-        for m in f.channels["/tf"].decoded() {
-            let mut children = Vec::new();
-            if let prost_reflect::Value::List(ts) = &*field(&m, "transforms") {
+        // What never moves (the landmark links) is on /tf_static, once, at the first frame.
+        let statics = &f.channels["/tf_static"];
+        assert_eq!(statics.schema_name, "foxglove.FrameTransforms");
+        assert_eq!(statics.messages.len(), 1, "{name}");
+        let first = f.channels["/tf"].messages[0].log_time;
+        assert_eq!(statics.messages[0].log_time, first);
+        let children = |m: &prost_reflect::DynamicMessage| -> Vec<String> {
+            let mut out = Vec::new();
+            if let prost_reflect::Value::List(ts) = &*field(m, "transforms") {
                 for t in ts {
                     let t = t.as_message().unwrap();
-                    children.push(field(t, "child_frame_id").as_str().unwrap().to_string());
+                    out.push(field(t, "child_frame_id").as_str().unwrap().to_string());
                 }
             }
-            let got: BTreeSet<&str> = children.iter().map(String::as_str).collect();
-            assert_eq!(got, link_set, "frame ids of /tf are the URDF links");
-            assert_eq!(children.len(), links.len());
+            out
+        };
+        let fixed = children(&statics.decoded()[0]);
+        assert!(fixed.iter().all(|c| c.ends_with("_landmark")), "{fixed:?}");
+        // A seek, as Foxglove's player does one: every subscribed topic's last message at or
+        // before the seek time (its backfill), then playback from there. At every frame's time
+        // the transforms then name each URDF link once, /tf's are that frame's, and the scene
+        // and the points are that frame's too: the views animate from the seek on.
+        let link_set: BTreeSet<&str> = links.iter().map(String::as_str).collect();
+        let tf = f.channels["/tf"].decoded();
+        let tf_times: Vec<u64> = f.channels["/tf"]
+            .messages
+            .iter()
+            .map(|m| m.log_time)
+            .collect();
+        let backfill = |topic: &str, t: u64| {
+            f.channels[topic]
+                .messages
+                .iter()
+                .rposition(|m| m.log_time <= t)
+        };
+        for (k, (m, &t)) in tf.iter().zip(&tf_times).enumerate() {
+            assert_eq!(backfill("/tf", t), Some(k));
+            assert_eq!(
+                backfill("/tf_static", t),
+                Some(0),
+                "{name}: seek to frame {k}"
+            );
+            for topic in ["/arm/scene", "/markers/points", "/arm/joint_states"] {
+                let i = backfill(topic, t).expect("a message at the seek time");
+                assert_eq!(f.channels[topic].messages[i].log_time, t, "{topic}");
+            }
+            let mut all = children(m);
+            assert!(
+                all.iter().all(|c| !fixed.contains(c)),
+                "{name}: fixed links on /tf"
+            );
+            all.extend(fixed.iter().cloned());
+            let got: BTreeSet<&str> = all.iter().map(String::as_str).collect();
+            assert_eq!(
+                got, link_set,
+                "frame ids of /tf and /tf_static are the URDF links"
+            );
+            assert_eq!(all.len(), links.len());
         }
         // Joint states carry the URDF's movable joints, the arm joints with the recorded angles.
         let js = f.channels["/arm/joint_states"].decoded();
@@ -219,10 +264,21 @@ fn rerun_reads_the_converted_file_with_transforms_points_and_the_urdf_geometry()
     let text = String::from_utf8_lossy(&print.stdout);
     let f = read_mcap(&out);
     let urdf = String::from_utf8(f.attachments["arm.urdf"].clone()).unwrap();
+    // The moving links have a transform row every frame; the fixed landmark links one, on
+    // their own entity (/tf_static), which Rerun's latest-at queries return at every later
+    // time, so a seek keeps them.
     for link in urdf_links(&urdf) {
         let n = text.matches(&format!("[{link}]")).count();
-        assert!(n >= 580, "Transform3D rows with child frame {link}: {n}");
+        if link.ends_with("_landmark") {
+            assert_eq!(n, 1, "Transform3D rows with child frame {link}: {n}");
+        } else {
+            assert!(n >= 580, "Transform3D rows with child frame {link}: {n}");
+        }
     }
+    assert!(
+        text.contains("/tf_static"),
+        "the fixed transforms are their own entity"
+    );
     // `armcomfort view` finds the same binary (not run here: it opens a window).
 }
 

@@ -491,7 +491,8 @@ fn print_summary(s: &ConvertSummary) {
         s.out_of_reach_frames,
         if s.hand_off_frames > 0 {
             format!(
-                "; {} frames further though reachable (the solver lost the hand there)",
+                "; {} frames further though a posture inside the ranges reaches it (markers \
+                 that fit no rigid arm, or a hand the solver lost)",
                 s.hand_off_frames
             )
         } else {

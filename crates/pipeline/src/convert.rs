@@ -26,7 +26,7 @@ pub struct ConvertOptions {
     pub channel: Option<String>,
     pub write: WriteOptions,
     pub skip_corrupt_chunks: bool,
-    /// Viewer channels (`/tf`, `/robot_description`, `/markers/points`, `/arm/scene`,
+    /// Viewer channels (`/tf`, `/tf_static`, `/robot_description`, `/markers/points`, `/arm/scene`,
     /// `/arm/joint_states`): `None` = none, `Some(0.0)` = every frame, `Some(hz)` = at most
     /// that rate (the data channels always carry every frame).
     pub viz_rate_hz: Option<f64>,
@@ -471,6 +471,9 @@ pub fn convert(
                 }
                 let c = &msg.channel;
                 let copy = *seen.entry(c.id).or_insert_with(|| {
+                    use armcomfort_writer::viz::topics as viz;
+                    // A converted file converted again: its outputs and viewer channels are
+                    // written afresh, not copied beside the new ones.
                     let ours = [
                         topics::JOINT_ANGLES,
                         topics::JOINT_TORQUES,
@@ -478,6 +481,12 @@ pub fn convert(
                         topics::LANDMARKS,
                         MEASURED_TOPIC,
                         topics::MARKER_ERRORS,
+                        viz::ROBOT_DESCRIPTION,
+                        viz::TF,
+                        viz::TF_STATIC,
+                        viz::MARKER_POINTS,
+                        viz::ARM_SCENE,
+                        viz::JOINT_STATES,
                     ]
                     .contains(&c.topic.as_str());
                     own_topics_skipped |= ours;

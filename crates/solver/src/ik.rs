@@ -332,6 +332,10 @@ pub const TRACK_RECOVER_RMS: f64 = 0.02;
 /// moves a landmark 0.6 mm from the shoulder by less than 10 um.
 const TRACK_STEP_TOLERANCE: f64 = 1e-5;
 
+/// Hand error (m) of a tracked frame past which `check_reach` searches the closed form for a
+/// posture that holds the hand (a wrong branch leaves it centimetres off).
+const LOST_HAND_M: f64 = 0.005;
+
 /// Largest factor `hold_hand` puts on the hand's weight: the hand's share of a two-point
 /// compromise falls as its square, so 30 brings a 0.9 m mismatch within 1 mm.
 const MAX_HAND_BOOST: f64 = 30.0;
@@ -425,6 +429,10 @@ pub struct Solver {
     hand_boost: f64,
     /// Joints the last tracking update held at a range end (its warm start).
     held_at_limit: [bool; MAX_DOF],
+    /// Tracked frames to pass before the next closed-form search for a lost hand, and how
+    /// many searches in a row found nothing better (`check_reach`).
+    reach_skip: u32,
+    reach_misses: u32,
     angle_filter: Option<AngleFilter>,
     /// The closed form over the swivel (`swivel.rs`) when the model has the arm's structure
     /// and the hand point sits in the last joint's frame.
@@ -491,6 +499,8 @@ impl Solver {
             tracking_cost: None,
             hand_boost: 1.0,
             held_at_limit: [false; MAX_DOF],
+            reach_skip: 0,
+            reach_misses: 0,
             angle_filter: None,
             swivel: SwivelIk::new(&model)
                 .filter(|_| model.landmarks[model.hand].joint == Some(model.dof() - 1)),
@@ -1050,6 +1060,38 @@ impl Solver {
         let Some(ik) = self.swivel.filter(|_| !weights_alone) else {
             return track;
         };
+        // More local refinement first: a hand the frame's steps left just outside the tolerance
+        // is held without a jump (no refit, no derivative break).
+        let track = match tracking {
+            Some(t) => {
+                let b = self.boosted(t);
+                let e = self.refine_tracking(&b, orient, 10);
+                let e = self.hold_hand(t, orient, e);
+                let e = Errors {
+                    flags: track.flags | e.flags,
+                    sigma_min: track.sigma_min.min(e.sigma_min),
+                    ..e
+                };
+                if e.position <= tol {
+                    return e;
+                }
+                e
+            }
+            None => track,
+        };
+        // Markers that fit no rigid arm (a synthetic recording, a wrong map) keep the hand off
+        // however it is solved: after a search that found nothing better, the next ones wait
+        // 2, 4, ... 1024 frames (the count restarts after a search that helps). A hand lost to
+        // a wrong branch is found by the first search.
+        if tracking.is_some() && self.reach_skip > 0 {
+            self.reach_skip -= 1;
+            return track;
+        }
+        // A tracked hand a few mm off is the markers' compromise, not a wrong branch: searching
+        // there would only trade continuity (a refit) for the last millimetres.
+        if tracking.is_some() && track.position < LOST_HAND_M {
+            return track;
+        }
         self.ensure_fk();
         let had = hand_rotation(&self.model, &self.data);
         let rotations = [orient.unwrap_or(had), had];
@@ -1069,7 +1111,7 @@ impl Solver {
                 (e.orientation / 10.0).min(0.5)
             }
         };
-        let stuck_q = self.q;
+        let (stuck_q, stuck_boost) = (self.q, self.hand_boost);
         self.q = q;
         // The unrefined posture ignores the elbow and wrist: a candidate of the hand task only.
         let exact = tracking
@@ -1091,9 +1133,14 @@ impl Solver {
             _ => refined,
         };
         if score(&best) >= score(&track) {
-            self.q = stuck_q;
+            (self.q, self.hand_boost) = (stuck_q, stuck_boost);
+            if tracking.is_some() {
+                self.reach_misses = (self.reach_misses + 1).min(10);
+                self.reach_skip = 1 << self.reach_misses;
+            }
             return track;
         }
+        self.reach_misses = 0;
         if track.flags & flags::REFITTED == 0 {
             // The posture jumped: derivatives must not straddle the jump.
             self.segment += 1;
@@ -1133,7 +1180,7 @@ impl Solver {
         let mut held = self.boosted(t);
         let mut now = e;
         for _ in 0..4 {
-            if now.position <= tol {
+            if now.position <= tol || self.hand_boost >= MAX_HAND_BOOST {
                 break;
             }
             // Capped: where no weight gets the hand there (a joint at its range end), a boost

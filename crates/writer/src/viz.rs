@@ -5,14 +5,18 @@
 //! |---|---|---|
 //! | `/robot_description` | `std_msgs/msg/String` (`ros2msg`) | `cdr` |
 //! | `/tf` | `foxglove.FrameTransforms` | `protobuf` |
+//! | `/tf_static` | `foxglove.FrameTransforms` | `protobuf` |
 //! | `/markers/points` | `foxglove.PointCloud` | `protobuf` |
 //! | `/arm/scene` | `foxglove.SceneUpdate` | `protobuf` |
 //! | `/arm/joint_states` | `foxglove.JointStates` | `protobuf` |
 //!
 //! The protobuf schemas are the `foxglove` crate's own descriptor sets
 //! ([`foxglove::Encode::get_schema`]). The URDF is also attached as [`URDF_ATTACHMENT`].
-//! `/robot_description` is written once, at the first frame's log time (not at time 0, which
-//! would stretch the recording's time range back to 1970 for epoch-stamped logs).
+//! `/robot_description` and `/tf_static` are written once, at the first frame's log time (not
+//! at time 0, which would stretch the recording's time range back to 1970 for epoch-stamped
+//! logs): what never moves is not repeated every frame. A viewer that seeks still has them:
+//! Foxglove's player backfills each subscribed topic's last message at or before the seek
+//! time (`getBackfillMessages` of its iterable sources), and Rerun's queries are latest-at.
 //!
 //! Frames (`/tf`, parent -> child, each transform the child's pose in its parent):
 //! - `lab` (the `lab_frame` argument) -> `world`: translation = the shoulder (the chain's base);
@@ -24,10 +28,12 @@
 //! - one transform per model joint, parent link -> child link, translation = the joint's
 //!   offset, rotation = `axis_angle(axis, q)`: `frame_i = frame_(i-1) * translate(offset_i) *
 //!   rotate(axis_i, q_i)` as in the solver.
-//! - one fixed transform per landmark link (translation = the landmark point).
+//! - on `/tf_static`, once: one fixed transform per landmark link (translation = the landmark
+//!   point).
 //!
-//! Every URDF link except `world` is a child exactly once per `/tf` message, so a point `p` in
-//! the base frame lands at `shoulder + base_rotation * p` in the lab (for a proper rotation).
+//! Every URDF link except `world` is a child exactly once in each `/tf` message together with
+//! the `/tf_static` one, so a point `p` in the base frame lands at `shoulder + base_rotation *
+//! p` in the lab (for a proper rotation).
 
 use std::fmt::Write as _;
 use std::io;
@@ -52,6 +58,7 @@ use crate::{ChannelId, OutputWriter, WriteError};
 pub mod topics {
     pub const ROBOT_DESCRIPTION: &str = "/robot_description";
     pub const TF: &str = "/tf";
+    pub const TF_STATIC: &str = "/tf_static";
     pub const MARKER_POINTS: &str = "/markers/points";
     pub const ARM_SCENE: &str = "/arm/scene";
     pub const JOINT_STATES: &str = "/arm/joint_states";
@@ -128,6 +135,7 @@ pub struct VizFrame<'a> {
 struct Channels {
     robot_description: ChannelId,
     tf: ChannelId,
+    tf_static: ChannelId,
     points: ChannelId,
     scene: ChannelId,
     joint_states: ChannelId,
@@ -145,6 +153,8 @@ pub struct VizWriter {
     segment_joints: [Range<usize>; 3],
     // Messages kept across frames: names are set once, values overwritten.
     tf: FrameTransforms,
+    /// The landmark links' fixed transforms, written with the first frame.
+    tf_static: FrameTransforms,
     cloud: PointCloud,
     cloud_data: BytesMut,
     scene: SceneUpdate,
@@ -210,10 +220,12 @@ impl VizWriter {
             let parent = if i == 0 { THORAX_LINK } else { arm_link(i - 1) };
             push(parent, arm_link(i), j.offset);
         }
+        let moving = 4 + n;
         for (k, l) in landmarks.iter().enumerate() {
             let parent = l.joint.map_or(THORAX_LINK, arm_link);
             push(parent, &links[4 + n + k], l.point);
         }
+        let fixed = transforms.split_off(moving);
 
         let ch = Channels {
             robot_description: w.add_channel(
@@ -224,6 +236,11 @@ impl VizWriter {
                 "cdr",
             )?,
             tf: foxglove_channel::<FrameTransforms>(w, topics::TF, "foxglove.FrameTransforms")?,
+            tf_static: foxglove_channel::<FrameTransforms>(
+                w,
+                topics::TF_STATIC,
+                "foxglove.FrameTransforms",
+            )?,
             points: foxglove_channel::<PointCloud>(
                 w,
                 topics::MARKER_POINTS,
@@ -311,6 +328,7 @@ impl VizWriter {
             joint_names: model.joint_names(),
             segment_joints: segment_joints(model),
             tf: FrameTransforms { transforms },
+            tf_static: FrameTransforms { transforms: fixed },
             cloud,
             cloud_data: BytesMut::new(),
             scene,
@@ -353,6 +371,10 @@ impl VizWriter {
 
         if !self.described {
             w.write_raw(self.ch.robot_description, t, &self.robot_description)?;
+            for x in self.tf_static.transforms.iter_mut() {
+                x.timestamp = ts;
+            }
+            self.encode(w, self.ch.tf_static, t, Msg::TfStatic)?;
             self.described = true;
         }
 
@@ -475,6 +497,7 @@ impl VizWriter {
         let buf = &mut self.buf;
         let (message, res) = match msg {
             Msg::Tf => ("foxglove.FrameTransforms", self.tf.encode(buf)),
+            Msg::TfStatic => ("foxglove.FrameTransforms", self.tf_static.encode(buf)),
             Msg::Cloud => ("foxglove.PointCloud", self.cloud.encode(buf)),
             Msg::Scene => ("foxglove.SceneUpdate", self.scene.encode(buf)),
             Msg::JointStates => ("foxglove.JointStates", self.joints.encode(buf)),
@@ -487,6 +510,7 @@ impl VizWriter {
 #[derive(Clone, Copy)]
 enum Msg {
     Tf,
+    TfStatic,
     Cloud,
     Scene,
     JointStates,

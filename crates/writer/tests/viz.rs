@@ -330,7 +330,19 @@ fn viz_channels_round_trip_and_match_the_solver() {
                 assert_eq!(*t, f.t);
             }
         }
-        assert_eq!(r.proto.len(), 4);
+        assert_eq!(r.proto.len(), 5);
+        // The landmark links' fixed transforms, once, with the first frame.
+        let statics = &r.proto[topics::TF_STATIC];
+        assert_eq!(
+            r.schemas[topics::TF_STATIC],
+            (
+                "foxglove.FrameTransforms".into(),
+                "protobuf".into(),
+                "protobuf".into()
+            )
+        );
+        assert_eq!(statics.len(), 1, "{label}");
+        assert_eq!(statics[0].0, T0);
 
         // The URDF: attached verbatim and on /robot_description as CDR.
         assert_eq!(r.urdf, urdf.as_bytes());
@@ -345,8 +357,10 @@ fn viz_channels_round_trip_and_match_the_solver() {
 
         for (i, f) in frames.iter().enumerate() {
             let ctx = format!("{label} frame {i}");
+            // As a viewer seeking to this frame sees it: this frame's /tf and the last
+            // /tf_static at or before it (Foxglove's backfill; Rerun's latest-at).
             check_tf(
-                &r.proto[topics::TF][i].1,
+                &[(&r.proto[topics::TF][i].1, f.t), (&statics[0].1, T0)],
                 f,
                 &model,
                 &links,
@@ -372,7 +386,7 @@ fn viz_channels_round_trip_and_match_the_solver() {
 }
 
 fn check_tf(
-    m: &DynamicMessage,
+    msgs: &[(&DynamicMessage, u64)],
     f: &Frame,
     model: &Model,
     links: &BTreeSet<String>,
@@ -394,8 +408,11 @@ fn check_tf(
         ("thorax_roll", roll),
     ]);
 
-    for x in list(m, "transforms") {
-        assert_eq!(stamp(&x), f.t, "{ctx}");
+    for (x, t_want) in msgs
+        .iter()
+        .flat_map(|(m, t)| list(m, "transforms").into_iter().map(move |x| (x, *t)))
+    {
+        assert_eq!(stamp(&x), t_want, "{ctx}");
         let parent = str_of(&x, "parent_frame_id");
         let child = str_of(&x, "child_frame_id");
         assert!(
