@@ -316,6 +316,10 @@ pub fn frame_line(p: &crate::setup::Prepared) -> String {
     )
 }
 
+/// Messages (of every channel) the first pass reads at least, from chunks spread over the
+/// file: about 10,000 marker frames in a file of markers alone.
+const FIRST_PASS_MESSAGES: u64 = 12_000;
+
 /// The first pass: landmark map, rate, segment lengths, heading.
 pub(crate) fn first_pass(
     path: &Path,
@@ -323,7 +327,14 @@ pub(crate) fn first_pass(
     channel: &Arc<ChannelInfo>,
     opts: &ConvertOptions,
 ) -> Result<(ResolvedMap, Vec<String>, RecordingStats, String, u64), PipelineError> {
-    let mut reader = open_reader(path, opts)?;
+    // Segment lengths, rate and heading are medians and percentiles: a sample of the chunks
+    // gives them, and this pass must end before the first frame is solved.
+    let ro = ReadOptions {
+        skip_corrupt_chunks: opts.skip_corrupt_chunks,
+        sample_messages: Some(FIRST_PASS_MESSAGES),
+        ..ReadOptions::default()
+    };
+    let mut reader = MessageReader::open_with_options(path, ro)?;
     let mut decoder = MarkerDecoder::new(name, channel)?;
     let mut msg = InputMessage::default();
     let mut resolved: Option<(ResolvedMap, Remap, String)> = None;
@@ -388,6 +399,7 @@ pub(crate) fn first_pass(
             format!("the marker channel {} has no messages", channel.topic),
         ));
     };
+    let total = reader.expected_message_count().unwrap_or(total).max(total);
     Ok((r, remap.names, stats, label, total))
 }
 

@@ -510,3 +510,52 @@ fn open_missing_file_names_it() {
     let m = e.to_string();
     assert!(m.starts_with("take1.mcap: cannot read the file"), "{m}");
 }
+
+#[test]
+fn a_sampled_read_takes_chunks_spread_over_the_file_and_its_first_and_last_messages() {
+    let t = |s: u32| u64::from(s) * 1_000;
+    let n = 20_000;
+    let bytes = shuffled_file(
+        opts(Some(mcap::Compression::Lz4)).chunk_size(Some(8192)),
+        n,
+        t,
+    );
+    let read = |sample: Option<u64>| {
+        let o = ReadOptions {
+            sample_messages: sample,
+            ..ReadOptions::default()
+        };
+        let mut rd = reader(&bytes, "sampled.mcap", o);
+        let mut buf = armcomfort_reader::InputMessage::default();
+        let mut times = Vec::new();
+        while rd.read_into(&mut buf).unwrap() {
+            times.push(buf.log_time);
+        }
+        (times, rd.expected_message_count())
+    };
+    let (all, expected) = read(None);
+    assert_eq!(all.len(), n as usize);
+    assert_eq!(expected, Some(u64::from(n)));
+    let (some, _) = read(Some(2_000));
+    // About the sample asked for (whole chunks), in order, from the first message to the last.
+    assert!(
+        (2_000..6_000).contains(&some.len()),
+        "{} messages",
+        some.len()
+    );
+    assert!(some.windows(2).all(|w| w[0] < w[1]));
+    assert_eq!(
+        (some[0], *some.last().unwrap()),
+        (all[0], *all.last().unwrap())
+    );
+    // Spread out: every fifth of the file has some of them.
+    for k in 0..5u64 {
+        let (lo, hi) = (k * 4_000_000, (k + 1) * 4_000_000);
+        assert!(
+            some.iter().any(|x| (lo..hi).contains(x)),
+            "none in [{lo}, {hi})"
+        );
+    }
+    // A sample larger than the file reads all of it.
+    assert_eq!(read(Some(50_000)).0, all);
+}

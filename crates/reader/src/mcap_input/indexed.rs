@@ -61,7 +61,9 @@ pub(crate) struct Indexed {
 }
 
 impl Indexed {
-    pub fn new(indexes: &[ChunkIndex]) -> Self {
+    /// Over every chunk of `indexes`, or with `keep = Some(k)` over about k of them spread
+    /// evenly (the first and the last always).
+    pub fn new(indexes: &[ChunkIndex], keep: Option<usize>) -> Self {
         let mut chunks: Vec<IdxChunk> = indexes
             .iter()
             .map(|c| IdxChunk {
@@ -74,6 +76,16 @@ impl Indexed {
             })
             .collect();
         chunks.sort_by_key(|c| (c.start_time, c.offset));
+        if let Some(k) = keep.filter(|k| *k > 0 && *k < chunks.len()) {
+            let stride = chunks.len().div_ceil(k);
+            let last = chunks.len() - 1;
+            let mut i = 0;
+            chunks.retain(|_| {
+                let kept = i % stride == 0 || i == last;
+                i += 1;
+                kept
+            });
+        }
         Self {
             chunks,
             next_chunk: 0,

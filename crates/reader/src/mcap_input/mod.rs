@@ -91,6 +91,11 @@ pub struct ReadOptions {
     /// Largest record (compressed or decompressed chunk, or any other record) that is read;
     /// a larger one is an error. Bounds what a damaged length field can make us allocate.
     pub max_record_bytes: usize,
+    /// Indexed reading: read only chunks spread evenly over the file (the first and the last
+    /// always) that hold about this many messages, for a pass that needs a sample of the
+    /// recording rather than every message. `None` (the default) reads every chunk; linear
+    /// reading always does.
+    pub sample_messages: Option<u64>,
 }
 
 impl Default for ReadOptions {
@@ -102,6 +107,7 @@ impl Default for ReadOptions {
             max_loaded_chunks: MAX_LOADED_CHUNKS,
             max_loaded_bytes: MAX_LOADED_BYTES,
             max_record_bytes: MAX_RECORD_BYTES,
+            sample_messages: None,
         }
     }
 }

@@ -251,7 +251,15 @@ impl<R: Read + Seek> MessageReader<R> {
                     opts.max_record_bytes,
                 )?
             {
-                let idx = Indexed::new(&s.chunk_indexes);
+                // Chunks enough for the sample asked for, from the file's message count.
+                let keep = match (opts.sample_messages, expected) {
+                    (Some(want), Some(total)) if total > want && want > 0 => {
+                        let n = s.chunk_indexes.len() as u64;
+                        Some((n * want).div_ceil(total).max(2) as usize)
+                    }
+                    _ => None,
+                };
+                let idx = Indexed::new(&s.chunk_indexes, keep);
                 return Ok(Self {
                     inner: Inner::Indexed(Box::new(IndexedState {
                         src,
