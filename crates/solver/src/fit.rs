@@ -1,8 +1,10 @@
 //! Initial posture (SPEC section 6, last paragraph): q at the first frame fitted to every given
 //! landmark (shoulder, elbow, wrist, hand), marker-measured directions (the epicondyle and
 //! styloid axes) and, in the solver's refits, the hand's orientation, by bounded
-//! Levenberg-Marquardt from several seeds, with a weak pull toward a neutral posture for the
-//! DOFs the landmarks leave free (pronation and wrist rotation under position-only landmarks).
+//! Levenberg-Marquardt from several seeds (the reference posture, and the closed form over the
+//! swivel with the hand on its target: `swivel.rs`), with a weak pull toward a neutral posture
+//! for the DOFs the landmarks leave free (pronation and wrist rotation under position-only
+//! landmarks).
 
 use crate::ik::MAX_LANDMARKS;
 use crate::kinematics::{

@@ -150,11 +150,12 @@ pub struct Settings {
     /// it puts the marker's placement into the wrist's angles (see the README's range study).
     pub neutral_wrist_start: bool,
     /// Largest hand error (m) a tracked frame may keep: where the weighted fit leaves the hand
-    /// further off, the hand's weight is raised for that frame until it is within this, and
-    /// the elbow and wrist take up the rest (the hand is the end effector the torques are
-    /// about; skin motion of the elbow and wrist markers is larger). 0 leaves the weights
-    /// alone. Measured (`examples/corpus.rs`, 320 UE_ADL trials): see the README's tracking
-    /// section.
+    /// further off, the hand's weight is raised (and carried into the next frames, decaying)
+    /// until it is within this, and the elbow and wrist take up the rest (the hand is the end
+    /// effector the torques are about; skin motion of the elbow and wrist markers is larger).
+    /// Frames still further off are searched for a lost hand or flagged out of reach
+    /// (`check_reach`). 0 leaves the weights alone. Measured (`examples/corpus.rs`, 320 UE_ADL
+    /// trials): see the README's tracking section.
     pub hand_tolerance: f64,
 }
 
@@ -1036,7 +1037,8 @@ impl Solver {
     /// (beyond the arm's length, or no closed-form posture over the swivel and the hand's
     /// direction is inside the ranges: `swivel.rs`), flagged `OUT_OF_REACH`, or the local
     /// updates lost it, and the in-range closed-form posture found is refined (tracking
-    /// `tracking` when given, else the hand task) and kept if the hand ends nearer.
+    /// `tracking` when given, else the hand task) and kept if the hand ends nearer. While
+    /// tracking, local refinement comes first and the search only past `LOST_HAND_M`.
     fn check_reach(
         &mut self,
         target: &Vector3<f64>,
