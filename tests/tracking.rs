@@ -93,10 +93,10 @@ fn an_elbow_hidden_for_a_second_is_filled_from_the_other_landmarks() {
         let hidden = (400..500).contains(&k);
         assert_eq!(fl & ELBOW_PREDICTED != 0, hidden, "frame {k}: flags {fl}");
     }
-    // Filled by comfort: 51.6 mm RMS, 76.2 mm at worst from the hidden epicondyle (today): the
+    // Filled by comfort: 52.9 mm RMS, 77.5 mm at worst from the hidden epicondyle (today): the
     // error is 9 mm at the gap's first frame (the wrist and hand no longer share the error with
     // the elbow) and grows as the cup is lifted, while comfort lowers the elbow. min-norm, which
-    // only keeps the joints still, fills it to 33.2 / 46.9 mm.
+    // only keeps the joints still, fills it to 34.3 / 48.0 mm.
     let (rms, max) = elbow_errors(&f, &truth, 400);
     println!(
         "filled elbow (comfort): RMS {:.1} mm, max {:.1} mm",
