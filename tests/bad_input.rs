@@ -355,3 +355,67 @@ fn a_gap_in_the_hand_marker_is_filled_when_short_and_held_when_long() {
         }
     }
 }
+
+/// The byte offsets of the top-level records of kind `opcode` (chunks are not opened).
+fn top_level_records(bytes: &[u8], opcode: u8) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if bytes[at] == opcode {
+            out.push(at);
+        }
+        if bytes[at] == 0x02 {
+            break; // the footer
+        }
+        at += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn a_two_gigabyte_length_prefix_under_a_memory_cap_is_refused_not_an_abort() {
+    // Each channel record's topic length (and the header's profile length) set to 2^31 - 1,
+    // the process limited to 1.5 GB of address space: the mcap crate's parser would allocate
+    // the 2 GB first and abort (exit 134). `inspect` and `convert` must instead read the
+    // file or refuse it with a message naming it.
+    let d = tmp();
+    let mut bytes = std::fs::read(sample("box_transfer.mcap")).unwrap();
+    let channels = top_level_records(&bytes, 0x04);
+    assert!(!channels.is_empty());
+    for at in channels {
+        // opcode, length, channel id, schema id, then the topic's length.
+        bytes[at + 13..at + 17].copy_from_slice(&0x7FFF_FFFFu32.to_le_bytes());
+    }
+    let header = top_level_records(&bytes, 0x01)[0];
+    bytes[header + 9..header + 13].copy_from_slice(&0x7FFF_FFFFu32.to_le_bytes());
+    let bad = d.path().join("hostile.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let bin = env!("CARGO_BIN_EXE_armcomfort");
+    for cmd in ["inspect", "convert"] {
+        let out = d.path().join("out.mcap");
+        let script = format!(
+            "ulimit -v 1500000; exec '{bin}' {cmd} '{}' {}",
+            bad.display(),
+            if cmd == "convert" {
+                format!("-o '{}' --force", out.display())
+            } else {
+                String::new()
+            }
+        );
+        let o = std::process::Command::new("bash")
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            o.status.code().is_some() && o.status.code() != Some(134),
+            "{cmd}: {:?} {stderr}",
+            o.status
+        );
+        assert!(!stderr.contains("memory allocation"), "{cmd}: {stderr}");
+        if !o.status.success() {
+            assert!(stderr.contains("hostile.mcap"), "{cmd}: {stderr}");
+        }
+    }
+}

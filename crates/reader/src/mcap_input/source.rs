@@ -419,10 +419,122 @@ pub(crate) fn parse_known(
 ) -> std::result::Result<records::Record<'_>, String> {
     match opcode {
         op::HEADER | op::SCHEMA | op::CHANNEL | op::CHUNK_INDEX | op::STATISTICS => {
+            check_lengths(opcode, body)?;
             mcap::parse_record(opcode, body).map_err(|e| e.to_string())
         }
         _ => Err(format!("record kind 0x{opcode:02X} is not parsed here")),
     }
+}
+
+/// Checks every length prefix of a record body against the bytes that enclose it, before the
+/// mcap crate's parser sees it: that parser allocates what a string's or a map's length says
+/// first (a 2 GB `Vec` for a damaged prefix), then finds the bytes missing. Layouts from the
+/// MCAP specification: a string or byte array is a u32 length and its bytes, a map a u32 byte
+/// length and its entries.
+fn check_lengths(opcode: u8, body: &[u8]) -> std::result::Result<(), String> {
+    struct Walk<'a> {
+        b: &'a [u8],
+        at: usize,
+        what: &'static str,
+    }
+    impl Walk<'_> {
+        fn skip(&mut self, n: usize, field: &str) -> std::result::Result<(), String> {
+            match self.at.checked_add(n) {
+                Some(end) if end <= self.b.len() => {
+                    self.at = end;
+                    Ok(())
+                }
+                _ => Err(format!(
+                    "{} record: its {field} at byte {} needs {n} bytes but {} remain",
+                    self.what,
+                    self.at,
+                    self.b.len().saturating_sub(self.at)
+                )),
+            }
+        }
+        /// A u32 length prefix and that many bytes.
+        fn prefixed(&mut self, field: &str) -> std::result::Result<usize, String> {
+            let n = le_u32(self.b, self.at).ok_or_else(|| {
+                format!(
+                    "{} record: its {field}'s length at byte {} is cut off",
+                    self.what, self.at
+                )
+            })? as usize;
+            self.skip(4, field)?;
+            let start = self.at;
+            self.skip(n, field)?;
+            Ok(start)
+        }
+        /// A map whose entries are strings (`key_string`) or fixed-size keys, all within its
+        /// byte length.
+        fn map(
+            &mut self,
+            field: &str,
+            key: Option<usize>,
+            value: Option<usize>,
+        ) -> std::result::Result<(), String> {
+            let start = self.prefixed(field)?;
+            let mut inner = Walk {
+                b: &self.b[start..self.at],
+                at: 0,
+                what: self.what,
+            };
+            while inner.at < inner.b.len() {
+                match key {
+                    Some(k) => inner.skip(k, field)?,
+                    None => inner.prefixed(field).map(|_| ())?,
+                }
+                match value {
+                    Some(v) => inner.skip(v, field)?,
+                    None => inner.prefixed(field).map(|_| ())?,
+                }
+            }
+            Ok(())
+        }
+    }
+    let what = match opcode {
+        op::HEADER => "header",
+        op::SCHEMA => "schema",
+        op::CHANNEL => "channel",
+        op::CHUNK_INDEX => "chunk index",
+        op::STATISTICS => "statistics",
+        _ => return Ok(()),
+    };
+    let mut w = Walk {
+        b: body,
+        at: 0,
+        what,
+    };
+    match opcode {
+        op::HEADER => {
+            w.prefixed("profile")?;
+            w.prefixed("library")?;
+        }
+        op::SCHEMA => {
+            w.skip(2, "id")?;
+            w.prefixed("name")?;
+            w.prefixed("encoding")?;
+            w.prefixed("data")?;
+        }
+        op::CHANNEL => {
+            w.skip(4, "ids")?;
+            w.prefixed("topic")?;
+            w.prefixed("message encoding")?;
+            w.map("metadata", None, None)?;
+        }
+        op::CHUNK_INDEX => {
+            w.skip(32, "times and offsets")?;
+            w.map("message index offsets", Some(2), Some(8))?;
+            w.skip(8, "message index length")?;
+            w.prefixed("compression")?;
+            w.skip(16, "sizes")?;
+        }
+        _ => {
+            w.skip(8 + 2 + 4 * 4 + 16, "counts and times")?;
+            w.map("channel message counts", Some(2), Some(8))?;
+        }
+    }
+    Ok(())
 }
 
 /// The fixed part of a message record.
@@ -474,5 +586,80 @@ fn sniff(head: &[u8]) -> String {
              check that this is an MCAP recording",
             hex.join(" ")
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn string(b: &mut Vec<u8>, s: &str) {
+        b.extend_from_slice(&(s.len() as u32).to_le_bytes());
+        b.extend_from_slice(s.as_bytes());
+    }
+
+    /// Valid bodies of every parsed record kind, and where each one's first length prefix is.
+    fn bodies() -> Vec<(u8, Vec<u8>, usize)> {
+        let mut header = Vec::new();
+        string(&mut header, "armcomfort");
+        string(&mut header, "test");
+        let mut schema = 7u16.to_le_bytes().to_vec();
+        string(&mut schema, "armcomfort.MarkerFrame");
+        string(&mut schema, "protobuf");
+        string(&mut schema, "data");
+        let mut channel = [1u16.to_le_bytes(), 7u16.to_le_bytes()].concat();
+        string(&mut channel, "/markers");
+        string(&mut channel, "protobuf");
+        let mut map = Vec::new();
+        string(&mut map, "key");
+        string(&mut map, "value");
+        channel.extend_from_slice(&(map.len() as u32).to_le_bytes());
+        channel.extend_from_slice(&map);
+        let mut index = vec![0u8; 32];
+        let offsets = [1u16.to_le_bytes().to_vec(), 40u64.to_le_bytes().to_vec()].concat();
+        index.extend_from_slice(&(offsets.len() as u32).to_le_bytes());
+        index.extend_from_slice(&offsets);
+        index.extend_from_slice(&0u64.to_le_bytes());
+        string(&mut index, "zstd");
+        index.extend_from_slice(&[0u8; 16]);
+        let mut stats = vec![0u8; 42];
+        stats.extend_from_slice(&(offsets.len() as u32).to_le_bytes());
+        stats.extend_from_slice(&offsets);
+        vec![
+            (op::HEADER, header, 0),
+            (op::SCHEMA, schema, 2),
+            (op::CHANNEL, channel, 4),
+            (op::CHUNK_INDEX, index, 32),
+            (op::STATISTICS, stats, 42),
+        ]
+    }
+
+    #[test]
+    fn valid_records_of_every_parsed_kind_pass_the_length_check_and_parse() {
+        for (opcode, body, _) in bodies() {
+            assert_eq!(check_lengths(opcode, &body), Ok(()), "0x{opcode:02X}");
+            assert!(parse_known(opcode, &body).is_ok(), "0x{opcode:02X}");
+        }
+    }
+
+    #[test]
+    fn a_hostile_length_prefix_is_refused_before_anything_is_allocated() {
+        // The mcap crate would allocate what the prefix says (2 GB here) before finding the
+        // bytes missing; the check names the record and the field instead.
+        for (opcode, mut body, at) in bodies() {
+            body[at..at + 4].copy_from_slice(&0x7FFF_FFFFu32.to_le_bytes());
+            let e = parse_known(opcode, &body).unwrap_err();
+            assert!(e.contains("record: its") && e.contains("remain"), "{e}");
+            // A body cut inside a later field is refused as well.
+            let (_, whole, _) = bodies().into_iter().find(|b| b.0 == opcode).unwrap();
+            let cut = &whole[..whole.len() - 1];
+            assert!(check_lengths(opcode, cut).is_err(), "0x{opcode:02X} cut");
+        }
+        // A string inside a channel's metadata map claiming more than the map holds.
+        let (_, mut channel, _) = bodies().into_iter().find(|b| b.0 == op::CHANNEL).unwrap();
+        let map_start = channel.len() - (4 + 3 + 4 + 5);
+        channel[map_start..map_start + 4].copy_from_slice(&0x7FFF_FFFFu32.to_le_bytes());
+        let e = check_lengths(op::CHANNEL, &channel).unwrap_err();
+        assert!(e.contains("metadata"), "{e}");
     }
 }
