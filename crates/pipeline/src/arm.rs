@@ -89,7 +89,7 @@ pub struct ArmTotals {
     /// Frames flagged `OUT_OF_REACH` (no posture inside the ranges puts the hand there).
     pub out_of_reach: u64,
     /// Tracked frames with the hand further than the solver's hand tolerance from its target
-    /// and not flagged out of reach: a hand the solver lost (0 is what the solver promises).
+    /// and not flagged out of reach: markers that fit no rigid arm, or a hand the solver lost.
     pub hand_off: u64,
     /// Per landmark (shoulder, elbow, wrist, hand): tracking errors against the measured
     /// landmark, over the frames where it was measured.

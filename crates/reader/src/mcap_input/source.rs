@@ -475,7 +475,7 @@ fn check_lengths(opcode: u8, body: &[u8]) -> std::result::Result<(), String> {
         ) -> std::result::Result<(), String> {
             let start = self.prefixed(field)?;
             let mut inner = Walk {
-                b: &self.b[start..self.at],
+                b: self.b.get(start..self.at).unwrap_or_default(),
                 at: 0,
                 what: self.what,
             };
