@@ -4,10 +4,6 @@
 use armcomfort_e2e::*;
 use std::path::Path;
 
-fn run(args: &[&str]) -> Run {
-    run_bin(env!("CARGO_BIN_EXE_armcomfort"), args)
-}
-
 const PLAIN: Layout = Layout {
     compression: None,
     chunked: true,
@@ -61,16 +57,9 @@ fn rotated(src: &Path, dst: &Path, r: &[[f64; 3]; 3]) {
 
 /// Per frame, every joint's angle and torque, and the summary's frame line.
 fn solve(input: &Path, out: &Path, extra: &[&str]) -> (Vec<Vec<f64>>, String) {
-    let mut args = vec![
-        "convert",
-        input.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--force",
-        "--no-viz",
-    ];
+    let mut args = vec!["--no-viz"];
     args.extend_from_slice(extra);
-    let r = run(&args);
+    let r = convert_with(env!("CARGO_BIN_EXE_armcomfort"), input, out, &args);
     assert_eq!(r.status, 0, "{}", r.stderr);
     let frame = r
         .stdout

@@ -13,10 +13,6 @@ const HAND_PREDICTED: u32 = 512;
 /// The solver's default hand tolerance, plus rounding.
 const TOLERANCE_M: f64 = 1e-3 + 1e-9;
 
-fn run(args: &[&str]) -> Run {
-    run_bin(env!("CARGO_BIN_EXE_armcomfort"), args)
-}
-
 /// Per frame: the hand's distance (m) from its filtered target and the frame's flags.
 fn hand_errors(out: &McapFile) -> Vec<(f64, u32)> {
     let solved = out.channels["/arm/landmarks"].decoded();
@@ -45,15 +41,7 @@ fn hand_errors(out: &McapFile) -> Vec<(f64, u32)> {
 /// largest error of an unflagged frame in m).
 fn check(input: &Path, dir: &Path, extra: &[&str]) -> (usize, usize, f64) {
     let out = dir.join("out.mcap");
-    let mut args = vec![
-        "convert",
-        input.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--force",
-    ];
-    args.extend_from_slice(extra);
-    let r = run(&args);
+    let r = convert_with(env!("CARGO_BIN_EXE_armcomfort"), input, &out, extra);
     assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
     let file = read_mcap(&out);
     let meta = &file.metadata["armcomfort"];

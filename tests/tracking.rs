@@ -3,10 +3,6 @@
 use armcomfort_e2e::*;
 use std::path::Path;
 
-fn run(args: &[&str]) -> Run {
-    run_bin(env!("CARGO_BIN_EXE_armcomfort"), args)
-}
-
 const MAP: &str = UE_ADL_MAP;
 const ELBOW_PREDICTED: u32 = 128;
 
@@ -42,20 +38,9 @@ fn convert(trc: &Path, dir: &Path, extra: &[&str]) -> McapFile {
     let mcap = dir.join("in.mcap");
     import(env!("CARGO_BIN_EXE_armcomfort"), trc, &mcap);
     let out = dir.join("out.mcap");
-    let mut args = vec![
-        "convert",
-        mcap.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--force",
-        "--no-viz",
-        "--map",
-        MAP,
-        "--forward",
-        "+Y",
-    ];
+    let mut args = vec!["--no-viz", "--map", MAP, "--forward", "+Y"];
     args.extend_from_slice(extra);
-    let r = run(&args);
+    let r = convert_with(env!("CARGO_BIN_EXE_armcomfort"), &mcap, &out, &args);
     assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
     read_mcap(&out)
 }

@@ -289,6 +289,15 @@ pub fn import(bin: &str, src: &Path, dst: &Path) {
     assert_eq!(r.status, 0, "import {}: {}", src.display(), r.stderr);
 }
 
+/// `armcomfort convert INPUT -o OUT --force EXTRA...` with the binary `bin`; the caller checks
+/// the status.
+pub fn convert_with(bin: &str, input: &Path, out: &Path, extra: &[&str]) -> Run {
+    let (input, out) = (input.to_string_lossy(), out.to_string_lossy());
+    let mut args = vec!["convert", &input, "-o", &out, "--force"];
+    args.extend_from_slice(extra);
+    run_bin(bin, &args)
+}
+
 /// The UE_ADL corpus map (its README's suggestion).
 pub const UE_ADL_MAP: &str = "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,\
     ij=STERNUM,elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,\

@@ -10,6 +10,20 @@ use std::time::Instant;
 
 const RATE: f64 = 240.0;
 
+/// An input recording's writer: zstd level 1, as `armcomfort import` writes.
+fn recording_writer(path: &Path) -> OutputWriter {
+    OutputWriter::create(
+        path,
+        &[],
+        &WriteOptions {
+            compression: Compression::Zstd { level: 1 },
+            force: true,
+            ..WriteOptions::default()
+        },
+    )
+    .expect("create")
+}
+
 /// A seated subject reaching in a slow figure-eight: Plug-in Gait arm and trunk markers plus
 /// 31 others, all in metres.
 fn write_recording(path: &Path, minutes: f64) {
@@ -23,16 +37,7 @@ fn write_recording(path: &Path, minutes: f64) {
     for k in names.len()..40 {
         names.push(format!("M{k:02}"));
     }
-    let mut w = OutputWriter::create(
-        path,
-        &[],
-        &WriteOptions {
-            compression: Compression::Zstd { level: 1 },
-            force: true,
-            ..WriteOptions::default()
-        },
-    )
-    .expect("create");
+    let mut w = recording_writer(path);
     let mut m = MarkerFrame {
         timestamp: None,
         frame_id: "lab".into(),
@@ -96,16 +101,7 @@ fn write_box_replay(path: &Path, frames: usize) {
         .map(|m| armcomfort_e2e::decode_marker_frame(&m.data))
         .collect();
     let n = src.len();
-    let mut w = OutputWriter::create(
-        path,
-        &[],
-        &WriteOptions {
-            compression: Compression::Zstd { level: 1 },
-            force: true,
-            ..WriteOptions::default()
-        },
-    )
-    .expect("create");
+    let mut w = recording_writer(path);
     // 0, 1, ..., n-1, n-2, ..., 1, 0, 1, ...
     let period = 2 * (n - 1);
     for k in 0..frames {
