@@ -193,7 +193,15 @@ pub(crate) fn marker_channel(
 ) -> Result<Arc<ChannelInfo>, PipelineError> {
     let mut f = std::fs::File::open(path)
         .map_err(|e| PipelineError::file(name, format!("cannot open: {e}")))?;
-    let ov = scan(&mut f, name)?;
+    marker_channel_in(&mut f, name, wanted)
+}
+
+fn marker_channel_in(
+    source: &mut (impl std::io::Read + std::io::Seek),
+    name: &str,
+    wanted: Option<&str>,
+) -> Result<Arc<ChannelInfo>, PipelineError> {
+    let ov = scan(source, name)?;
     let markers: Vec<&Arc<ChannelInfo>> = ov.marker_channels().map(|c| &c.channel).collect();
     if let Some(topic) = wanted {
         return markers
@@ -321,12 +329,42 @@ pub fn frame_line(p: &crate::setup::Prepared) -> String {
 const FIRST_PASS_MESSAGES: u64 = 12_000;
 
 /// The first pass: landmark map, rate, segment lengths, heading.
+type FirstPass = (ResolvedMap, Vec<String>, RecordingStats, String, u64);
+
+/// Convert's first pass over an MCAP file held in memory: the marker channel, the landmark
+/// map and the recording's figures, or the error `convert` would report. For tests and the
+/// fuzz harness; returns the number of messages.
+pub fn first_pass_bytes(
+    data: &[u8],
+    name: &str,
+    opts: &ConvertOptions,
+) -> Result<u64, PipelineError> {
+    let channel = marker_channel_in(
+        &mut std::io::Cursor::new(data),
+        name,
+        opts.channel.as_deref(),
+    )?;
+    let (.., total) = first_pass_in(std::io::Cursor::new(data), name, &channel, opts)?;
+    Ok(total)
+}
+
 pub(crate) fn first_pass(
     path: &Path,
     name: &str,
     channel: &Arc<ChannelInfo>,
     opts: &ConvertOptions,
-) -> Result<(ResolvedMap, Vec<String>, RecordingStats, String, u64), PipelineError> {
+) -> Result<FirstPass, PipelineError> {
+    let f = std::fs::File::open(path)
+        .map_err(|e| PipelineError::file(name, format!("cannot open: {e}")))?;
+    first_pass_in(f, name, channel, opts)
+}
+
+fn first_pass_in(
+    source: impl std::io::Read + std::io::Seek,
+    name: &str,
+    channel: &Arc<ChannelInfo>,
+    opts: &ConvertOptions,
+) -> Result<FirstPass, PipelineError> {
     // Segment lengths, rate and heading are medians and percentiles: a sample of the chunks
     // gives them, and this pass must end before the first frame is solved.
     let ro = ReadOptions {
@@ -334,7 +372,7 @@ pub(crate) fn first_pass(
         sample_messages: Some(FIRST_PASS_MESSAGES),
         ..ReadOptions::default()
     };
-    let mut reader = MessageReader::open_with_options(path, ro)?;
+    let mut reader = MessageReader::with_options(source, name, ro)?;
     let mut decoder = MarkerDecoder::new(name, channel)?;
     let mut msg = InputMessage::default();
     let mut resolved: Option<(ResolvedMap, Remap, String)> = None;
@@ -457,7 +495,15 @@ pub fn convert(
 
     // Encoding, compression and writing run on a second thread, so they overlap with
     // reading and solving; the bounded channel keeps memory flat.
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Cmd>(2048);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(2048 / BATCH);
+    let (back_tx, back) = std::sync::mpsc::sync_channel::<Batch>(2048 / BATCH + 2);
+    let mut out = ToWriter {
+        tx,
+        back,
+        batch: Batch::default(),
+        bytes: Vec::new(),
+        points: Vec::new(),
+    };
     let names_for_writer = (
         joint_names.clone(),
         landmark_names.clone(),
@@ -470,12 +516,9 @@ pub fn convert(
         rate_hz: opts.viz_rate_hz,
     };
     let result: Result<(), PipelineError> = std::thread::scope(|scope| {
-        let handle = scope.spawn(move || write_output(writer, rx, names_for_writer, viz_setup));
+        let handle =
+            scope.spawn(move || write_output(writer, rx, back_tx, names_for_writer, viz_setup));
         let mut run = || -> Result<(), PipelineError> {
-            let send = |c: Cmd| {
-                tx.send(c)
-                    .map_err(|_| PipelineError::file(&name, "the output writer stopped"))
-            };
             while reader.read_into(&mut msg)? {
                 done += 1;
                 if done.is_multiple_of(4096) {
@@ -505,13 +548,15 @@ pub fn convert(
                     !ours
                 });
                 if copy {
-                    send(Cmd::Copy {
+                    let data = out.bytes_of(&msg.data);
+                    out.push(Cmd::Copy {
                         channel: Arc::clone(&msg.channel),
                         sequence: msg.sequence,
                         log_time: msg.log_time,
                         publish_time: msg.publish_time,
-                        data: msg.data.clone(),
-                    })?;
+                        data,
+                    })
+                    .map_err(|e| PipelineError::file(&name, e))?;
                     summary.copied_messages += 1;
                 }
                 if msg.channel.id != channel.id {
@@ -533,22 +578,18 @@ pub fn convert(
                 }
                 let pts = remap.apply(&d.positions);
                 if opts.viz_rate_hz.is_some() {
-                    send(Cmd::Markers(msg.log_time, pts.to_vec()))?;
+                    let p = out.points_of(pts);
+                    out.push(Cmd::Markers(msg.log_time, p))
+                        .map_err(|e| PipelineError::file(&name, e))?;
                 }
                 let fid = Arc::clone(&frame_id);
-                let mut emit = |o: &ArmOutput| {
-                    tx.send(Cmd::Frame(Box::new(o.clone()), Arc::clone(&fid)))
-                        .map_err(|_| "the output writer stopped".to_string())
-                };
+                let mut emit = |o: &ArmOutput| out.push(Cmd::Frame(o.clone(), Arc::clone(&fid)));
                 pipeline
                     .push(msg.log_time, pts, &mut emit)
                     .map_err(|e| PipelineError::file(&name, e))?;
             }
             let fid = Arc::clone(&frame_id);
-            let mut emit = |o: &ArmOutput| {
-                tx.send(Cmd::Frame(Box::new(o.clone()), Arc::clone(&fid)))
-                    .map_err(|_| "the output writer stopped".to_string())
-            };
+            let mut emit = |o: &ArmOutput| out.push(Cmd::Frame(o.clone(), Arc::clone(&fid)));
             pipeline
                 .finish(&mut emit)
                 .map_err(|e| PipelineError::file(&name, e))?;
@@ -559,9 +600,10 @@ pub fn convert(
             .is_ok()
             .then(|| metadata(&name, &prepared, opts, &pipeline, &summary));
         if let Some(m) = meta {
-            let _ = tx.send(Cmd::Metadata(m));
+            let _ = out.push(Cmd::Metadata(m));
         }
-        drop(tx);
+        let _ = out.flush();
+        drop(out);
         let written = handle
             .join()
             .map_err(|_| PipelineError::file(&name, "the output writer panicked"))?;
@@ -642,7 +684,67 @@ fn marker_error_summary(names: &[String], t: &crate::arm::ArmTotals) -> Vec<Mark
         .collect()
 }
 
+/// Commands handed to the writer thread per batch, and the spare buffers coming back.
+const BATCH: usize = 64;
+
+/// Commands in order, and buffers the writer has finished with (for the reader to refill).
+#[derive(Default)]
+struct Batch {
+    cmds: Vec<Cmd>,
+    spare_bytes: Vec<Vec<u8>>,
+    spare_points: Vec<Vec<Option<[f64; 3]>>>,
+}
+
+/// The reading side's end of the hand-over: one wake-up of the writer per `BATCH` commands
+/// rather than per message, and no allocation per message once the buffers circulate.
+struct ToWriter {
+    tx: std::sync::mpsc::SyncSender<Batch>,
+    back: std::sync::mpsc::Receiver<Batch>,
+    batch: Batch,
+    bytes: Vec<Vec<u8>>,
+    points: Vec<Vec<Option<[f64; 3]>>>,
+}
+
+impl ToWriter {
+    fn push(&mut self, cmd: Cmd) -> Result<(), String> {
+        self.batch.cmds.push(cmd);
+        if self.batch.cmds.len() >= BATCH {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), String> {
+        if self.batch.cmds.is_empty() {
+            return Ok(());
+        }
+        let mut next = self.back.try_recv().unwrap_or_default();
+        self.bytes.append(&mut next.spare_bytes);
+        self.points.append(&mut next.spare_points);
+        let full = std::mem::replace(&mut self.batch, next);
+        self.tx
+            .send(full)
+            .map_err(|_| "the output writer stopped".to_string())
+    }
+
+    fn bytes_of(&mut self, data: &[u8]) -> Vec<u8> {
+        let mut v = self.bytes.pop().unwrap_or_default();
+        v.clear();
+        v.extend_from_slice(data);
+        v
+    }
+
+    fn points_of(&mut self, pts: &[Option<[f64; 3]>]) -> Vec<Option<[f64; 3]>> {
+        let mut v = self.points.pop().unwrap_or_default();
+        v.clear();
+        v.extend_from_slice(pts);
+        v
+    }
+}
+
 /// Work for the writer thread.
+// Commands live in recycled batches: boxing the large frame would allocate once per frame.
+#[allow(clippy::large_enum_variant)]
 enum Cmd {
     Copy {
         channel: Arc<ChannelInfo>,
@@ -651,7 +753,7 @@ enum Cmd {
         publish_time: u64,
         data: Vec<u8>,
     },
-    Frame(Box<ArmOutput>, Arc<str>),
+    Frame(ArmOutput, Arc<str>),
     /// The measured markers of an input frame (in the first frame's marker order), for the
     /// point cloud of the frame with this log time.
     Markers(u64, Vec<Option<[f64; 3]>>),
@@ -671,7 +773,8 @@ struct VizSetup {
 
 fn write_output(
     mut w: OutputWriter,
-    rx: std::sync::mpsc::Receiver<Cmd>,
+    rx: std::sync::mpsc::Receiver<Batch>,
+    back: std::sync::mpsc::SyncSender<Batch>,
     (joint_names, landmark_names, landmark_idx): (Vec<String>, Vec<String>, Vec<usize>),
     viz_setup: VizSetup,
 ) -> Result<(), PipelineError> {
@@ -706,135 +809,153 @@ fn write_output(
     let mut queue: VecDeque<(ChannelId, u32, u64, u64, Vec<u8>)> = VecDeque::new();
     let mut landmarks = vec![[0.0; 3]; landmark_names.len()];
     let mut meta = None;
-    for cmd in rx {
-        match cmd {
-            Cmd::Copy {
-                channel: c,
-                sequence,
-                log_time,
-                publish_time,
-                data,
-            } => {
-                let id = match channels.get(&c.id) {
-                    Some(id) => *id,
-                    None => {
-                        let id = w.copy_channel(
-                            &c.topic,
-                            &c.schema_name,
-                            &c.schema_encoding,
-                            &c.schema_data,
-                            &c.message_encoding,
-                            &c.metadata,
-                        )?;
-                        channels.insert(c.id, id);
-                        id
+    // Buffers finished with, returned to the reading side with the next empty batch.
+    let mut free_bytes: Vec<Vec<u8>> = Vec::new();
+    let mut free_points: Vec<Vec<Option<[f64; 3]>>> = Vec::new();
+    for mut batch in rx {
+        for cmd in batch.cmds.drain(..) {
+            match cmd {
+                Cmd::Copy {
+                    channel: c,
+                    sequence,
+                    log_time,
+                    publish_time,
+                    data,
+                } => {
+                    let id = match channels.get(&c.id) {
+                        Some(id) => *id,
+                        None => {
+                            let id = w.copy_channel(
+                                &c.topic,
+                                &c.schema_name,
+                                &c.schema_encoding,
+                                &c.schema_data,
+                                &c.message_encoding,
+                                &c.metadata,
+                            )?;
+                            channels.insert(c.id, id);
+                            id
+                        }
+                    };
+                    queue.push_back((id, sequence, log_time, publish_time, data));
+                }
+                Cmd::Frame(o, frame_id) => {
+                    while queue.front().is_some_and(|m| m.2 <= o.log_time_ns) {
+                        if let Some((ch, seq, lt, pt, data)) = queue.pop_front() {
+                            w.copy_message(ch, seq, lt, pt, &data)?;
+                            if free_bytes.len() < 4096 {
+                                free_bytes.push(data);
+                            }
+                        }
                     }
-                };
-                queue.push_back((id, sequence, log_time, publish_time, data));
-            }
-            Cmd::Frame(o, frame_id) => {
-                while queue.front().is_some_and(|m| m.2 <= o.log_time_ns) {
-                    if let Some((ch, seq, lt, pt, data)) = queue.pop_front() {
-                        w.copy_message(ch, seq, lt, pt, &data)?;
+                    measured_msg.timestamp =
+                        Some(armcomfort_schemas::timestamp_from_nanos(o.log_time_ns));
+                    measured_msg.frame_id.clear();
+                    measured_msg.frame_id.push_str(&frame_id);
+                    for (k, m) in o.measured.iter().enumerate() {
+                        measured_msg.positions[3 * k..3 * k + 3]
+                            .copy_from_slice(&m.unwrap_or([0.0; 3]));
+                        measured_msg.occluded[k] = m.is_none();
                     }
-                }
-                measured_msg.timestamp =
-                    Some(armcomfort_schemas::timestamp_from_nanos(o.log_time_ns));
-                measured_msg.frame_id.clear();
-                measured_msg.frame_id.push_str(&frame_id);
-                for (k, m) in o.measured.iter().enumerate() {
-                    measured_msg.positions[3 * k..3 * k + 3]
-                        .copy_from_slice(&m.unwrap_or([0.0; 3]));
-                    measured_msg.occluded[k] = m.is_none();
-                }
-                encoded.clear();
-                prost::Message::encode(&measured_msg, &mut encoded)
-                    .map_err(|e| PipelineError::file(&out_name, e.to_string()))?;
-                w.write_raw(measured_ch, o.log_time_ns, &encoded)?;
-                let s = &o.state;
-                let n = s.n;
-                for (k, &li) in landmark_idx.iter().enumerate() {
-                    landmarks[k] = s.landmarks[li].into();
-                }
-                w.write_arm_frame(&ArmFrame {
-                    log_time_ns: o.log_time_ns,
-                    joint_names: &joint_names,
-                    q: &s.q[..n],
-                    qd: &s.qd[..n],
-                    qdd: &s.qdd[..n],
-                    tau: &s.tau[..n],
-                    tau_max: &s.comfort.tau_max[..n],
-                    comfort: &s.comfort.cl[..n],
-                    arm_discomfort: s.comfort.dcl_star,
-                    limiting_joint: s.comfort.limiting,
-                    flags: s.flags,
-                    landmark_names: &landmark_names,
-                    landmarks: &landmarks,
-                    frame_id: &frame_id,
-                })?;
-                w.write_marker_errors(
-                    o.log_time_ns,
-                    &landmark_names,
-                    &o.marker_errors,
-                    &o.tracked,
-                )?;
-                while markers.front().is_some_and(|m| m.0 < o.log_time_ns) {
-                    markers.pop_front();
-                }
-                let raw = markers
-                    .front()
-                    .filter(|m| m.0 == o.log_time_ns)
-                    .map(|m| m.1.as_slice())
-                    .unwrap_or(&[]);
-                let raw_names: &[String] = if raw.is_empty() {
-                    &[]
-                } else {
-                    &viz_setup.marker_names
-                };
-                let due = match viz_period_ns {
-                    None => false,
-                    Some(p) => last_viz.is_none_or(|t| o.log_time_ns >= t.saturating_add(p)),
-                };
-                if !due {
-                    continue;
-                }
-                last_viz = Some(o.log_time_ns);
-                if viz.is_none() {
-                    let urdf =
-                        armcomfort_writer::urdf::arm_urdf(&viz_setup.model, &viz_setup.model.name);
-                    viz = Some(VizWriter::new(&mut w, &viz_setup.model, &urdf, &frame_id)?);
-                }
-                if let Some(v) = viz.as_mut() {
-                    let r = o.base_rotation;
-                    let predicted = [0, 1, 2, 3].map(|k| Some(landmarks[k]));
-                    v.write_frame(
-                        &mut w,
-                        &VizFrame {
-                            log_time_ns: o.log_time_ns,
-                            q: &s.q[..n],
-                            qd: &s.qd[..n],
-                            tau: &s.tau[..n],
-                            comfort: &s.comfort.cl[..n],
-                            limiting_joint: s.comfort.limiting,
-                            arm_discomfort: s.comfort.dcl_star,
-                            shoulder: landmarks[0],
-                            base_rotation: [
-                                [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
-                                [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
-                                [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
-                            ],
-                            up: viz_setup.up,
-                            predicted,
-                            measured: o.measured,
-                            marker_names: raw_names,
-                            markers: raw,
-                        },
+                    encoded.clear();
+                    prost::Message::encode(&measured_msg, &mut encoded)
+                        .map_err(|e| PipelineError::file(&out_name, e.to_string()))?;
+                    w.write_raw(measured_ch, o.log_time_ns, &encoded)?;
+                    let s = &o.state;
+                    let n = s.n;
+                    for (k, &li) in landmark_idx.iter().enumerate() {
+                        landmarks[k] = s.landmarks[li].into();
+                    }
+                    w.write_arm_frame(&ArmFrame {
+                        log_time_ns: o.log_time_ns,
+                        joint_names: &joint_names,
+                        q: &s.q[..n],
+                        qd: &s.qd[..n],
+                        qdd: &s.qdd[..n],
+                        tau: &s.tau[..n],
+                        tau_max: &s.comfort.tau_max[..n],
+                        comfort: &s.comfort.cl[..n],
+                        arm_discomfort: s.comfort.dcl_star,
+                        limiting_joint: s.comfort.limiting,
+                        flags: s.flags,
+                        landmark_names: &landmark_names,
+                        landmarks: &landmarks,
+                        frame_id: &frame_id,
+                    })?;
+                    w.write_marker_errors(
+                        o.log_time_ns,
+                        &landmark_names,
+                        &o.marker_errors,
+                        &o.tracked,
                     )?;
+                    while markers.front().is_some_and(|m| m.0 < o.log_time_ns) {
+                        if let Some((_, p)) = markers.pop_front()
+                            && free_points.len() < 256
+                        {
+                            free_points.push(p);
+                        }
+                    }
+                    let raw = markers
+                        .front()
+                        .filter(|m| m.0 == o.log_time_ns)
+                        .map(|m| m.1.as_slice())
+                        .unwrap_or(&[]);
+                    let raw_names: &[String] = if raw.is_empty() {
+                        &[]
+                    } else {
+                        &viz_setup.marker_names
+                    };
+                    let due = match viz_period_ns {
+                        None => false,
+                        Some(p) => last_viz.is_none_or(|t| o.log_time_ns >= t.saturating_add(p)),
+                    };
+                    if !due {
+                        continue;
+                    }
+                    last_viz = Some(o.log_time_ns);
+                    if viz.is_none() {
+                        let urdf = armcomfort_writer::urdf::arm_urdf(
+                            &viz_setup.model,
+                            &viz_setup.model.name,
+                        );
+                        viz = Some(VizWriter::new(&mut w, &viz_setup.model, &urdf, &frame_id)?);
+                    }
+                    if let Some(v) = viz.as_mut() {
+                        let r = o.base_rotation;
+                        let predicted = [0, 1, 2, 3].map(|k| Some(landmarks[k]));
+                        v.write_frame(
+                            &mut w,
+                            &VizFrame {
+                                log_time_ns: o.log_time_ns,
+                                q: &s.q[..n],
+                                qd: &s.qd[..n],
+                                tau: &s.tau[..n],
+                                comfort: &s.comfort.cl[..n],
+                                limiting_joint: s.comfort.limiting,
+                                arm_discomfort: s.comfort.dcl_star,
+                                shoulder: landmarks[0],
+                                base_rotation: [
+                                    [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+                                    [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+                                    [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+                                ],
+                                up: viz_setup.up,
+                                predicted,
+                                measured: o.measured,
+                                marker_names: raw_names,
+                                markers: raw,
+                            },
+                        )?;
+                    }
                 }
+                Cmd::Markers(t, p) => markers.push_back((t, p)),
+                Cmd::Metadata(m) => meta = Some(m),
             }
-            Cmd::Markers(t, p) => markers.push_back((t, p)),
-            Cmd::Metadata(m) => meta = Some(m),
         }
+        batch.spare_bytes.append(&mut free_bytes);
+        batch.spare_points.append(&mut free_points);
+        // A full return queue only loses the reuse.
+        let _ = back.try_send(batch);
     }
     let Some(meta) = meta else {
         return Ok(()); // the conversion failed; dropping `w` removes the temporary file

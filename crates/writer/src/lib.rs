@@ -14,7 +14,6 @@
 //! | `/arm/landmarks` | `armcomfort.MarkerFrame` |
 //! | `/markers` | `armcomfort.MarkerFrame` (import command) |
 
-use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
 use std::ffi::OsString;
 use std::fs;
@@ -25,7 +24,10 @@ use armcomfort_schemas::{
     Comfort, JointAngles, JointTorques, MarkerErrors, MarkerFrame, marker_frame_json_schema,
     marker_frame_to_json, names, schema_data, timestamp_from_nanos,
 };
-use tempfile::NamedTempFile;
+mod records;
+mod sink;
+use records::Records;
+use sink::TempSink;
 
 #[doc(no_inline)]
 pub use armcomfort_schemas::flags;
@@ -150,6 +152,8 @@ pub enum WriteError {
         expected: usize,
         actual: usize,
     },
+    #[error("writing the output failed: {0}")]
+    Thread(String),
     #[error("no protobuf schema data for {0}")]
     MissingSchema(&'static str),
     #[error("encoding {message} failed: {error}")]
@@ -185,7 +189,7 @@ fn io_err<'a>(context: &'static str, path: &'a Path) -> impl FnOnce(io::Error) -
     }
 }
 
-type Sink = BufWriter<NamedTempFile>;
+type Sink = BufWriter<TempSink>;
 
 #[derive(Clone, Copy)]
 struct ArmChannels {
@@ -202,7 +206,7 @@ struct ArmChannels {
 /// the temp file, then `NamedTempFile`'s drop deletes it. The wasted work
 /// only happens on error paths.
 pub struct OutputWriter {
-    mcap: mcap::Writer<Sink>,
+    records: Records,
     final_path: PathBuf,
     partial_path: PathBuf,
     force: bool,
@@ -355,10 +359,11 @@ impl OutputWriter {
                 mcap::LIBRARY_IDENTIFIER
             ));
         // On error `tmp` is dropped inside the sink, deleting the file.
-        let mcap = mcap_opts.create(BufWriter::with_capacity(1 << 16, tmp))?;
+        let mcap = mcap_opts.create(BufWriter::with_capacity(1 << 16, TempSink::new(tmp)))?;
+        let records = Records::start(mcap)?;
 
         Ok(Self {
-            mcap,
+            records,
             final_path: final_path.to_path_buf(),
             partial_path,
             force: opts.force,
@@ -420,14 +425,14 @@ impl OutputWriter {
         message_encoding: &str,
         channel_metadata: &BTreeMap<String, String>,
     ) -> Result<ChannelId, WriteError> {
-        let w = &mut self.mcap;
+        let w = &mut self.records;
         let schema_id =
             if schema_name.is_empty() && schema_encoding.is_empty() && schema_data.is_empty() {
                 0
             } else {
-                w.add_schema(schema_name, schema_encoding, schema_data)?
+                w.schema(schema_name, schema_encoding, schema_data)?
             };
-        let id = w.add_channel(schema_id, topic, message_encoding, channel_metadata)?;
+        let id = w.channel(schema_id, topic, message_encoding, channel_metadata)?;
         Ok(ChannelId(id))
     }
 
@@ -446,8 +451,7 @@ impl OutputWriter {
             log_time,
             publish_time,
         };
-        self.mcap.write_to_known_channel(&header, data)?;
-        Ok(())
+        self.records.message(header, data)
     }
 
     /// Writes pre-encoded bytes on a channel from
@@ -459,7 +463,13 @@ impl OutputWriter {
         log_time: u64,
         data: &[u8],
     ) -> Result<(), WriteError> {
-        emit(&mut self.mcap, &mut self.sequences, channel, log_time, data)
+        emit(
+            &mut self.records,
+            &mut self.sequences,
+            channel,
+            log_time,
+            data,
+        )
     }
 
     fn own_channel(&mut self, topic: &str, schema: &'static str) -> Result<ChannelId, WriteError> {
@@ -561,7 +571,7 @@ impl OutputWriter {
             lm.occluded.push(!ok);
         }
 
-        let w = &mut self.mcap;
+        let w = &mut self.records;
         let seqs = &mut self.sequences;
         let buf = &mut self.buf;
         encode_emit(
@@ -645,7 +655,7 @@ impl OutputWriter {
         };
         m.max = max;
         encode_emit(
-            &mut self.mcap,
+            &mut self.records,
             &mut self.sequences,
             &mut self.buf,
             ch,
@@ -671,7 +681,7 @@ impl OutputWriter {
             }
         };
         encode_emit(
-            &mut self.mcap,
+            &mut self.records,
             &mut self.sequences,
             &mut self.buf,
             ch,
@@ -713,24 +723,16 @@ impl OutputWriter {
         name: &str,
         metadata: BTreeMap<String, String>,
     ) -> Result<(), WriteError> {
-        self.mcap.write_metadata(&mcap::records::Metadata {
+        self.records.metadata(mcap::records::Metadata {
             name: name.to_owned(),
             metadata,
-        })?;
-        Ok(())
+        })
     }
 
     /// Attaches a file (e.g. the model config). Log and create times are 0
     /// so identical runs give identical bytes.
     pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<(), WriteError> {
-        self.mcap.attach(&mcap::Attachment {
-            log_time: 0,
-            create_time: 0,
-            name: name.to_owned(),
-            media_type: media_type.to_owned(),
-            data: Cow::Borrowed(data),
-        })?;
-        Ok(())
+        self.records.attachment(name, media_type, data)
     }
 
     /// Completes the file, syncs it to disk and renames it to the final
@@ -738,17 +740,19 @@ impl OutputWriter {
     /// replaced. On error nothing is left behind.
     pub fn finish(self) -> Result<Finished, WriteError> {
         let Self {
-            mut mcap,
+            mut records,
             final_path,
             partial_path,
             force,
             ..
         } = self;
+        let mut mcap = records.finish()?;
         let summary = mcap.finish()?;
         let tmp = mcap
             .into_inner()
             .into_inner()
-            .map_err(|e| io_err("cannot write", &partial_path)(e.into_error()))?;
+            .map_err(|e| io_err("cannot write", &partial_path)(e.into_error()))?
+            .into_inner();
         let file = tmp.as_file();
         file.sync_all()
             .map_err(io_err("cannot sync", &partial_path))?;
@@ -793,7 +797,7 @@ fn sync_dir(dir: &Path) {
 }
 
 fn emit(
-    w: &mut mcap::Writer<Sink>,
+    w: &mut Records,
     sequences: &mut HashMap<u16, u32>,
     channel: ChannelId,
     log_time: u64,
@@ -806,13 +810,13 @@ fn emit(
         log_time,
         publish_time: log_time,
     };
-    w.write_to_known_channel(&header, data)?;
+    w.message(header, data)?;
     *seq = seq.wrapping_add(1);
     Ok(())
 }
 
 fn encode_emit(
-    w: &mut mcap::Writer<Sink>,
+    w: &mut Records,
     sequences: &mut HashMap<u16, u32>,
     buf: &mut Vec<u8>,
     channel: ChannelId,

@@ -1,8 +1,10 @@
-//! `VizWriter::write_frame` reuses its buffers: in steady state it allocates nothing itself
-//! (what remains is the MCAP writer's amortised growth of its chunk and index buffers). Alone in
-//! its test binary so the counting allocator sees no other test.
+//! `VizWriter::write_frame` reuses its buffers: in steady state it allocates nothing on the
+//! calling thread (the MCAP records, their chunk and index buffers, grow on the writer's
+//! record thread, which is not counted). Alone in its test binary so the counting allocator
+//! sees no other test.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use armcomfort_solver::Model;
@@ -14,16 +16,27 @@ struct Counting;
 
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
 
+thread_local! {
+    /// Whether this thread's allocations are counted.
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.with(Cell::get) {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -76,10 +89,13 @@ fn steady_state_frames_do_not_allocate_per_frame() {
         viz.write_frame(&mut w, &frame(k)).unwrap();
     }
     let before = ALLOCS.load(Ordering::Relaxed);
+    COUNTED.with(|c| c.set(true));
     for k in WARM_UP..WARM_UP + FRAMES {
         viz.write_frame(&mut w, &frame(k)).unwrap();
     }
+    COUNTED.with(|c| c.set(false));
     let allocs = ALLOCS.load(Ordering::Relaxed) - before;
+    eprintln!("{allocs} allocations on the writing thread in {FRAMES} frames");
     // Five messages a frame; one allocation per frame anywhere would give >= FRAMES.
     assert!(
         allocs < FRAMES / 10,
