@@ -419,3 +419,80 @@ fn a_two_gigabyte_length_prefix_under_a_memory_cap_is_refused_not_an_abort() {
         }
     }
 }
+
+#[test]
+fn quiet_drops_the_summary_but_never_a_data_loss_warning() {
+    let d = tmp();
+    let full = std::fs::read(sample("box_transfer.mcap")).unwrap();
+    let cut = write(d.path(), "died.mcap", &full[..full.len() / 2]);
+    let out = d.path().join("o.mcap");
+    let r = convert(&cut, &out, &["--quiet"]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    assert!(r.stdout.is_empty(), "no summary: {}", r.stdout);
+    assert!(
+        r.stderr.contains("warning")
+            && r.stderr.contains("truncated")
+            && r.stderr.contains("died.mcap"),
+        "the truncation is still said: {}",
+        r.stderr
+    );
+}
+
+#[test]
+fn a_file_cut_before_its_first_message_is_called_truncated() {
+    let d = tmp();
+    let full = std::fs::read(sample("box_transfer.mcap")).unwrap();
+    for (name, len) in [("head.mcap", 600), ("first_chunk.mcap", full.len() / 40)] {
+        let cut = write(d.path(), name, &full[..len]);
+        let out = d.path().join("o.mcap");
+        fails(
+            &convert(&cut, &out, &[]),
+            name,
+            &["truncated", "no marker frames"],
+        );
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn inspect_on_a_marker_channel_without_messages_says_so() {
+    let d = tmp();
+    let p = d.path().join("nomsg.mcap");
+    let mut w =
+        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&p).unwrap())).unwrap();
+    let name = armcomfort_schemas::names::MARKER_FRAME;
+    let schema = armcomfort_schemas::schema_data(name).unwrap();
+    let sid = w.add_schema(name, "protobuf", &schema).unwrap();
+    w.add_channel(sid, "/markers", "protobuf", &Default::default())
+        .unwrap();
+    w.finish().unwrap();
+    drop(w);
+    let r = run(&["inspect", p.to_str().unwrap()]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    assert!(
+        r.stdout.contains("marker channel /markers: no messages"),
+        "{}",
+        r.stdout
+    );
+    let out = d.path().join("o.mcap");
+    fails(
+        &convert(&p, &out, &[]),
+        "nomsg.mcap",
+        &["/markers", "no messages"],
+    );
+}
+
+#[test]
+fn a_ten_kilobyte_marker_name_gives_a_short_error_line() {
+    let d = tmp();
+    let long = "X".repeat(10_000);
+    let p = edited(d.path(), "long_names.mcap", PLAIN, |_, m, _| {
+        for (k, n) in m.names.iter_mut().enumerate() {
+            *n = format!("{long}{k}");
+        }
+    });
+    let out = d.path().join("o.mcap");
+    let r = convert(&p, &out, &[]);
+    fails(&r, "long_names.mcap", &["bytes)", "more"]);
+    assert!(r.stderr.len() < 2_000, "{} bytes of error", r.stderr.len());
+}

@@ -266,6 +266,47 @@ pub fn rewrite(
     w.finish().expect("finish");
 }
 
+/// The box transfer sample's marker frames played forward and back until `frames` frames, at
+/// 100 Hz, zstd-compressed as `armcomfort import` writes: a long recording of real markers.
+pub fn box_replay(dst: &Path, frames: usize) {
+    let f = read_mcap(&sample("box_transfer.mcap"));
+    let src: Vec<armcomfort_schemas::MarkerFrame> = f.channels["/markers"]
+        .messages
+        .iter()
+        .map(|m| decode_marker_frame(&m.data))
+        .collect();
+    let n = src.len();
+    let file = std::io::BufWriter::new(std::fs::File::create(dst).expect("create"));
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_level(1)
+        .create(file)
+        .expect("writer");
+    let name = armcomfort_schemas::names::MARKER_FRAME;
+    let schema = armcomfort_schemas::schema_data(name).expect("schema");
+    let sid = w.add_schema(name, "protobuf", &schema).expect("schema");
+    let ch = w
+        .add_channel(sid, "/markers", "protobuf", &Default::default())
+        .expect("channel");
+    // 0, 1, ..., n-1, n-2, ..., 1, 0, 1, ...
+    let period = 2 * (n - 1);
+    for k in 0..frames {
+        let i = k % period;
+        let mut m = src[if i < n { i } else { period - i }].clone();
+        let ns = k as u64 * 10_000_000;
+        m.timestamp = Some(armcomfort_schemas::timestamp_from_nanos(ns));
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: k as u32,
+            log_time: ns,
+            publish_time: ns,
+        };
+        w.write_to_known_channel(&header, &encode(&m))
+            .expect("write");
+    }
+    w.finish().expect("finish");
+}
+
 pub fn decode_marker_frame(data: &[u8]) -> armcomfort_schemas::MarkerFrame {
     prost::Message::decode(data).expect("MarkerFrame")
 }

@@ -90,30 +90,6 @@ fn write_recording(path: &Path, minutes: f64) {
     w.finish().expect("finish");
 }
 
-/// The box transfer sample's marker frames played forward and back until `frames` frames, at
-/// 100 Hz: real markers, gaps and all, where recovery and gap filling run as on a recording.
-fn write_box_replay(path: &Path, frames: usize) {
-    let sample = armcomfort_e2e::sample("box_transfer.mcap");
-    let f = armcomfort_e2e::read_mcap(&sample);
-    let src: Vec<MarkerFrame> = f.channels["/markers"]
-        .messages
-        .iter()
-        .map(|m| armcomfort_e2e::decode_marker_frame(&m.data))
-        .collect();
-    let n = src.len();
-    let mut w = recording_writer(path);
-    // 0, 1, ..., n-1, n-2, ..., 1, 0, 1, ...
-    let period = 2 * (n - 1);
-    for k in 0..frames {
-        let i = k % period;
-        let mut m = src[if i < n { i } else { period - i }].clone();
-        let ns = k as u64 * 10_000_000;
-        m.timestamp = Some(timestamp_from_nanos(ns));
-        w.write_markers(ns, &m).expect("write");
-    }
-    w.finish().expect("finish");
-}
-
 /// Runs one conversion; returns (seconds, peak memory text, output MB).
 fn time_convert(bin: &str, input: &Path, out: &Path, args: &[&str]) -> (f64, String, f64) {
     let t0 = Instant::now();
@@ -160,7 +136,7 @@ fn main() {
     // not grow with the length).
     for frames in [36_000usize, 144_000] {
         let input = dir.join(format!("box_replay_{frames}.mcap"));
-        write_box_replay(&input, frames);
+        armcomfort_e2e::box_replay(&input, frames);
         for (viz, extra) in [("every frame", vec![]), ("none", vec!["--no-viz"])] {
             if only.as_deref().is_some_and(|o| o != format!("lz4:{viz}")) {
                 continue;

@@ -3,6 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use armcomfort_pipeline::convert::{ConvertOptions, ConvertSummary, convert};
+use armcomfort_pipeline::error::PipelineError;
 use armcomfort_pipeline::import::{ImportOptions, import_file};
 use armcomfort_pipeline::inspect::inspect;
 use armcomfort_pipeline::landmarks::{LandmarkMap, Preset};
@@ -15,6 +16,8 @@ use rayon::prelude::*;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 #[derive(Parser)]
 #[command(
@@ -254,7 +257,8 @@ struct ConvertArgs {
     /// Replace existing outputs.
     #[arg(long)]
     force: bool,
-    /// No progress bar and no summary.
+    /// No progress bar and no summary; warnings (data skipped or lost, doubtful input) are
+    /// still printed, to stderr.
     #[arg(short, long)]
     quiet: bool,
     /// Also write a Rerun recording (through `rerun mcap convert`; needs rerun on the PATH).
@@ -279,6 +283,12 @@ struct InspectArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Past a file-size limit (`ulimit -f`) the kernel kills the writer with SIGXFSZ, leaving
+    // its partial file and no message; handled, the write fails with EFBIG and is reported.
+    let _ = signal_hook::flag::register(
+        signal_hook::consts::SIGXFSZ,
+        Arc::new(AtomicBool::new(false)),
+    );
     let result = match cli.command {
         Command::Import(a) => run_import(a),
         Command::Convert(a) => run_convert(*a),
@@ -292,7 +302,15 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            // Interrupted: the shell's convention, 128 + the signal.
+            let signal = e.chain().find_map(|c| match c.downcast_ref() {
+                Some(PipelineError::Interrupted { signal, .. }) => Some(*signal),
+                _ => None,
+            });
+            match signal.and_then(|s| u8::try_from(128 + s).ok()) {
+                Some(code) => ExitCode::from(code),
+                None => ExitCode::FAILURE,
+            }
         }
     }
 }
@@ -472,7 +490,31 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
         },
         subject_source,
         profile_source,
+        interrupt: None,
     })
+}
+
+/// SIGINT, SIGTERM and SIGHUP set the returned flag to their number, so a conversion stops
+/// at its next message and removes its partial output; a second one ends the process at
+/// once (a later run to the same output removes what that leaves).
+fn stop_on_signals() -> Result<Arc<AtomicUsize>> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let which = Arc::new(AtomicUsize::new(0));
+    let armed = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM, SIGHUP] {
+        let code = 128 + sig;
+        signal_hook::flag::register_conditional_shutdown(sig, code, Arc::clone(&armed))?;
+        signal_hook::flag::register(sig, Arc::clone(&armed))?;
+        signal_hook::flag::register_usize(sig, Arc::clone(&which), sig as usize)?;
+    }
+    Ok(which)
+}
+
+/// What `--quiet` still says: every warning, on stderr, naming the input.
+fn print_warnings(s: &ConvertSummary) {
+    for w in &s.warnings {
+        eprintln!("warning: {}: {w}", s.input);
+    }
 }
 
 fn print_summary(s: &ConvertSummary) {
@@ -535,7 +577,8 @@ fn print_summary(s: &ConvertSummary) {
 }
 
 fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
-    let opts = build_options(&a)?;
+    let mut opts = build_options(&a)?;
+    opts.interrupt = Some(stop_on_signals()?);
     let show = !a.quiet && std::io::stderr().is_terminal();
     if a.inputs.len() == 1 && !a.output.is_dir() {
         let bar = progress_bar(show);
@@ -546,7 +589,9 @@ fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
         let s = convert(&a.inputs[0], &a.output, &opts, &tick)
             .with_context(|| format!("converting {}", a.inputs[0].display()))?;
         bar.finish_and_clear();
-        if !a.quiet {
+        if a.quiet {
+            print_warnings(&s);
+        } else {
             print_summary(&s);
         }
         if let Some(rrd) = &a.rrd {
@@ -584,7 +629,7 @@ fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
     for (input, r) in &results {
         match r {
             Ok(s) if !a.quiet => print_summary(s),
-            Ok(_) => {}
+            Ok(s) => print_warnings(s),
             Err(e) => {
                 failed += 1;
                 eprintln!("error: {}: {e:#}", input.display());

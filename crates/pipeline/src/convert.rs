@@ -15,6 +15,7 @@ use armcomfort_writer::{ArmFrame, ChannelId, OutputWriter, WriteOptions, topics}
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::Path;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 #[derive(Clone, Debug)]
@@ -33,6 +34,9 @@ pub struct ConvertOptions {
     /// Where the subject and strength profile came from, for the metadata.
     pub subject_source: String,
     pub profile_source: String,
+    /// Set to a signal number (by the binary's signal handler) to stop: the conversion
+    /// ends with [`PipelineError::Interrupted`] and leaves no output behind.
+    pub interrupt: Option<Arc<AtomicUsize>>,
 }
 
 impl ConvertOptions {
@@ -61,6 +65,7 @@ impl ConvertOptions {
             viz_rate_hz: Some(0.0),
             subject_source: "defaults (male, 75 kg, 1.75 m)".into(),
             profile_source: "built in (gymnast-quadratic)".into(),
+            interrupt: None,
         })
     }
 }
@@ -185,6 +190,14 @@ pub(crate) fn file_name(p: &Path) -> String {
     )
 }
 
+/// The signal that asked the conversion to stop, if one did.
+fn interrupted(opts: &ConvertOptions) -> Option<usize> {
+    opts.interrupt
+        .as_ref()
+        .map(|f| f.load(Ordering::Relaxed))
+        .filter(|&s| s != 0)
+}
+
 /// Picks the marker channel, or explains why there is none.
 pub(crate) fn marker_channel(
     path: &Path,
@@ -220,6 +233,22 @@ fn marker_channel_in(
     }
     match markers.as_slice() {
         [one] => Ok(Arc::clone(one)),
+        // Cut before a marker channel or any message: say so, not "no marker channel".
+        [] if !ov.has_footer && (ov.channels.is_empty() || ov.message_count == 0) => {
+            Err(PipelineError::file(
+                name,
+                format!(
+                    "truncated: the file ends at byte {} before its first complete {} (no \
+                     footer), so it holds no marker frames; copy it again, or record again",
+                    ov.file_size,
+                    if ov.channels.is_empty() {
+                        "channel"
+                    } else {
+                        "message"
+                    }
+                ),
+            ))
+        }
         [] => {
             let why: Vec<String> = ov
                 .channels
@@ -483,6 +512,13 @@ pub fn convert(
         .map_err(|e| PipelineError::file(&name, e))?;
 
     let writer = OutputWriter::create(output, &[input], &opts.write)?;
+    for (p, bytes) in writer.removed_partials() {
+        summary.warnings.push(format!(
+            "removed {} ({:.1} MB), a partial output left by an earlier run that was killed",
+            p.display(),
+            *bytes as f64 / 1e6
+        ));
+    }
     let mut reader = open_reader(input, opts)?;
     let mut decoder = MarkerDecoder::new(&name, &channel)?;
     let mut remap = Remap::new(&names);
@@ -521,6 +557,12 @@ pub fn convert(
         let mut run = || -> Result<(), PipelineError> {
             while reader.read_into(&mut msg)? {
                 done += 1;
+                if let Some(signal) = interrupted(opts) {
+                    return Err(PipelineError::Interrupted {
+                        file: name.clone(),
+                        signal,
+                    });
+                }
                 if done.is_multiple_of(4096) {
                     progress(done, total);
                 }
@@ -607,9 +649,11 @@ pub fn convert(
         let written = handle
             .join()
             .map_err(|_| PipelineError::file(&name, "the output writer panicked"))?;
+        // The writer fails only on its own errors (a failed read just closes its queue), and
+        // then the reading side's error is merely that the writer stopped: report the cause.
         match (r, written) {
-            (Err(e), _) => Err(e),
-            (Ok(()), Err(e)) => Err(e),
+            (_, Err(e)) => Err(e),
+            (Err(e), Ok(())) => Err(e),
             (Ok(()), Ok(())) => Ok(()),
         }
     });

@@ -65,7 +65,10 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
     for w in &ov.warnings {
         let _ = writeln!(out, "warning: {w}");
     }
-    let markers: Vec<_> = ov.marker_channels().map(|c| c.channel.id).collect();
+    let markers: Vec<_> = ov
+        .marker_channels()
+        .map(|c| (c.channel.id, c.channel.topic.clone(), c.message_count))
+        .collect();
     if markers.is_empty() {
         let _ = writeln!(
             out,
@@ -73,7 +76,14 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
         );
         return Ok(out);
     }
-    for id in markers {
+    for (id, topic, count) in markers {
+        if count == 0 {
+            let _ = writeln!(
+                out,
+                "\nmarker channel {topic}: no messages (nothing to convert)"
+            );
+            continue;
+        }
         let mut f = std::fs::File::open(path)
             .map_err(|e| PipelineError::file(&name, format!("cannot open: {e}")))?;
         let st = marker_channel_stats(&mut f, &name, id)?;

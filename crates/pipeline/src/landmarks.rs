@@ -123,12 +123,15 @@ impl fmt::Display for Landmark {
     }
 }
 
+use armcomfort_reader::shown;
+
 /// Errors of parsing a map and resolving it against a recording's labels.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum LandmarkError {
     #[error(
-        "landmark map item `{item}`: {problem}; write items as landmark=MARKER or \
+        "landmark map item `{}`: {problem}; write items as landmark=MARKER or \
          landmark=MARKER+MARKER separated by commas, landmarks: {}",
+        shown::name(item),
         key_list()
     )]
     BadItem { item: String, problem: String },
@@ -141,9 +144,9 @@ pub enum LandmarkError {
         "landmark `{landmark}` not found in the recording: looked for {}, missing {}{hint}. \
          The recording has: {}. Give the marker names with --map, e.g. --map \
          \"shoulder=M,elbow=M,wrist=M+M,hand=M\"",
-        looked_for.join(" + "),
-        missing.join(", "),
-        available.join(", ")
+        shown::list(looked_for, " + "),
+        shown::list(missing, ", "),
+        shown::list(available, ", ")
     )]
     NotFound {
         landmark: Landmark,
@@ -155,9 +158,10 @@ pub enum LandmarkError {
         hint: String,
     },
     #[error(
-        "landmark `{landmark}`: marker `{marker}` matches several labels ({}); write the full \
+        "landmark `{landmark}`: marker `{}` matches several labels ({}); write the full \
          label with its subject prefix in --map",
-        candidates.join(", ")
+        shown::name(marker),
+        shown::list(candidates, ", ")
     )]
     Ambiguous {
         landmark: Landmark,
@@ -167,8 +171,8 @@ pub enum LandmarkError {
     #[error(
         "no built-in marker set matches this recording ({}). The recording has: {}. Name the \
          markers with --map \"shoulder=M,elbow=M,wrist=M+M,hand=M\"",
-        lacking.iter().map(|(p, m)| format!("{p} lacks {}", m.join(", "))).collect::<Vec<_>>().join("; "),
-        available.join(", ")
+        lacking.iter().map(|(p, m)| format!("{p} lacks {}", shown::list(m, ", "))).collect::<Vec<_>>().join("; "),
+        shown::list(available, ", ")
     )]
     NoPresetMatches {
         /// (preset name, its required markers that are absent).
@@ -507,7 +511,7 @@ impl<'a> Labels<'a> {
                     .iter()
                     .map(|l| strip_prefix(l))
                     .find(|l| l.eq_ignore_ascii_case(bare))
-                    .map(|l| format!("`{l}` for `{m}`"))
+                    .map(|l| format!("`{}` for `{}`", shown::name(l), shown::name(m)))
             })
             .collect();
         if near.is_empty() {
@@ -515,7 +519,7 @@ impl<'a> Labels<'a> {
         } else {
             format!(
                 " (names are case-sensitive: did you mean {}?)",
-                near.join(", ")
+                shown::list(&near, ", ")
             )
         }
     }
@@ -571,7 +575,7 @@ pub fn resolve<S: AsRef<str>>(
         } else {
             warnings.push(format!(
                 "optional landmark `{l}` left out: marker(s) {} not in the recording{}",
-                missing.join(", "),
+                shown::list(&missing, ", "),
                 labels.case_hint(&missing)
             ));
         }

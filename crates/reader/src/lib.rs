@@ -21,6 +21,7 @@ mod cursor;
 pub mod error;
 pub mod mcap_input;
 pub mod recording;
+pub mod shown;
 pub mod trc;
 
 use std::path::Path;

@@ -138,7 +138,7 @@ pub enum WriteError {
     InvalidOutputPath { path: PathBuf },
     #[error("refusing to overwrite input file {} with output", .path.display())]
     OutputIsInput { path: PathBuf },
-    #[error("{context} {}: {error}", .path.display())]
+    #[error("{context} {}: {error}{}", .path.display(), io_hint(.error).map(|h| format!("; {h}")).unwrap_or_default())]
     Io {
         context: &'static str,
         path: PathBuf,
@@ -173,12 +173,30 @@ impl From<mcap::McapError> for WriteError {
 fn mcap_message(e: &mcap::McapError) -> String {
     let mut msg = e.to_string();
     let mut src = std::error::Error::source(e);
+    let mut hint = None;
     while let Some(s) = src {
         msg.push_str(": ");
         msg.push_str(&s.to_string());
+        hint = hint.or_else(|| s.downcast_ref::<io::Error>().and_then(io_hint));
         src = s.source();
     }
+    if let Some(h) = hint {
+        msg.push_str("; ");
+        msg.push_str(h);
+    }
     msg
+}
+
+/// What to do about the I/O errors a user can fix.
+fn io_hint(e: &io::Error) -> Option<&'static str> {
+    match e.kind() {
+        io::ErrorKind::FileTooLarge => Some(
+            "the output reached the file-size limit (`ulimit -f`); raise it, or write a smaller \
+             file (--no-viz, --viz-rate, --compression zstd)",
+        ),
+        io::ErrorKind::StorageFull => Some("the disk is full; free space or write elsewhere"),
+        _ => None,
+    }
 }
 
 fn io_err<'a>(context: &'static str, path: &'a Path) -> impl FnOnce(io::Error) -> WriteError + 'a {
@@ -209,6 +227,7 @@ pub struct OutputWriter {
     records: Records,
     final_path: PathBuf,
     partial_path: PathBuf,
+    removed_partials: Vec<(PathBuf, u64)>,
     force: bool,
     sequences: HashMap<u16, u32>,
     arm: Option<ArmChannels>,
@@ -336,9 +355,13 @@ impl OutputWriter {
             use std::os::unix::fs::PermissionsExt;
             builder.permissions(fs::Permissions::from_mode(0o666));
         }
+        let removed_partials = remove_stale_partials(dir, &prefix);
         let tmp = builder
             .tempfile_in(dir)
             .map_err(io_err("cannot create temporary file in", dir))?;
+        // Held until the file is closed: tells a later run that this partial is in use, not
+        // left by a killed run. Where locks are unsupported that run would skip nothing.
+        let _ = tmp.as_file().try_lock();
         let partial_path = tmp.path().to_path_buf();
 
         let (compression, level) = match opts.compression {
@@ -366,6 +389,7 @@ impl OutputWriter {
             records,
             final_path: final_path.to_path_buf(),
             partial_path,
+            removed_partials,
             force: opts.force,
             sequences: HashMap::new(),
             arm: None,
@@ -389,6 +413,13 @@ impl OutputWriter {
     /// The hidden temporary file currently being written.
     pub fn partial_path(&self) -> &Path {
         &self.partial_path
+    }
+
+    /// Partial files of earlier runs to this output that no process held (left by a run that
+    /// was killed outright, e.g. by SIGKILL or a power cut), removed by [`create`](Self::create),
+    /// with their sizes in bytes.
+    pub fn removed_partials(&self) -> &[(PathBuf, u64)] {
+        &self.removed_partials
     }
 
     /// Adds a channel for messages written with [`write_raw`](Self::write_raw).
@@ -784,6 +815,37 @@ impl OutputWriter {
             bytes,
         })
     }
+}
+
+/// Removes `dir/{prefix}XXXXXX` files that no writer holds locked; returns what it removed.
+fn remove_stale_partials(dir: &Path, prefix: &OsString) -> Vec<(PathBuf, u64)> {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let prefix = prefix.as_encoded_bytes();
+    let mut removed = Vec::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let bytes = name.as_encoded_bytes();
+        // tempfile's 6 random characters follow the prefix.
+        if bytes.len() != prefix.len() + 6 || !bytes.starts_with(prefix) {
+            continue;
+        }
+        let path = entry.path();
+        let Ok(file) = fs::File::open(&path) else {
+            continue;
+        };
+        let is_file = file.metadata().map(|m| (m.is_file(), m.len()));
+        // A running writer holds its partial locked: leave that one alone.
+        if let (Ok((true, len)), Ok(())) = (is_file, file.try_lock()) {
+            drop(file);
+            if fs::remove_file(&path).is_ok() {
+                removed.push((path, len));
+            }
+        }
+    }
+    removed.sort();
+    removed
 }
 
 // Makes the rename durable; failure only loses durability, not data.

@@ -48,9 +48,10 @@ pub enum MarkerDecodeErrorKind {
     )]
     OccludedLength { names: usize, found: usize },
     #[error(
-        "marker {marker:?} (#{marker_index}) in frame {frame}{at} has a non-finite coordinate \
+        "marker {:?} (#{marker_index}) in frame {frame}{at} has a non-finite coordinate \
          ({coords}) but is not marked occluded; mark missing markers as occluded in the \
-         recorder or exporter"
+         recorder or exporter",
+        crate::shown::name(marker)
     )]
     NonFinite {
         marker: String,
