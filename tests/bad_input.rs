@@ -496,3 +496,134 @@ fn a_ten_kilobyte_marker_name_gives_a_short_error_line() {
     fails(&r, "long_names.mcap", &["bytes)", "more"]);
     assert!(r.stderr.len() < 2_000, "{} bytes of error", r.stderr.len());
 }
+
+/// The box sample with every coordinate multiplied by `k`.
+fn scaled(dir: &Path, name: &str, k: f64) -> PathBuf {
+    edited(dir, name, PLAIN, |_, m, _| {
+        for c in &mut m.positions {
+            *c *= k;
+        }
+    })
+}
+
+#[test]
+fn markers_in_another_unit_are_refused_naming_the_unit_and_convert_with_units() {
+    let d = tmp();
+    let out = d.path().join("o.mcap");
+    for (name, k, unit, flag) in [
+        ("mm.mcap", 1e3, "millimetres", "--units mm"),
+        ("cm.mcap", 1e2, "centimetres", "--units cm"),
+        ("um.mcap", 1e6, "micrometres", "--units um"),
+    ] {
+        let p = scaled(d.path(), name, k);
+        fails(
+            &convert(&p, &out, &[]),
+            name,
+            &[unit, flag, "upper_arm measures"],
+        );
+        assert!(!out.exists());
+    }
+    // Given the unit, the result is the metre recording's, angle for angle.
+    let p = scaled(d.path(), "mm.mcap", 1e3);
+    let r = convert(&p, &out, &["--units", "mm", "--no-viz"]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    let metres = d.path().join("m.mcap");
+    let plain = edited(d.path(), "plain.mcap", PLAIN, |_, _, _| {});
+    assert_eq!(convert(&plain, &metres, &["--no-viz"]).status, 0);
+    let (a, b) = (read_mcap(&out), read_mcap(&metres));
+    let (a, b) = (
+        a.channels["/arm/joint_angles"].decoded(),
+        b.channels["/arm/joint_angles"].decoded(),
+    );
+    assert_eq!(a.len(), b.len());
+    let mut worst = 0.0f64;
+    for (x, y) in a.iter().zip(&b) {
+        let (x, y) = (joints(x, "angle"), joints(y, "angle"));
+        for (j, v) in &x {
+            worst = worst.max((v - y[j]).abs());
+        }
+    }
+    assert!(worst < 1e-6, "angles differ by {worst} rad");
+}
+
+#[test]
+fn absurd_coordinates_are_refused_without_printing_inf_or_nan() {
+    let d = tmp();
+    let out = d.path().join("o.mcap");
+    let p = scaled(d.path(), "huge.mcap", 1e300);
+    let r = convert(&p, &out, &[]);
+    fails(&r, "huge.mcap", &["no recording volume", "--units"]);
+    let said = format!("{}{}", r.stdout, r.stderr);
+    assert!(!said.contains("inf") && !said.contains("NaN"), "{said}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_hand_marker_far_from_the_wrist_is_refused_not_clamped() {
+    let d = tmp();
+    let out = d.path().join("o.mcap");
+    // The box sample's hand marker (its right index) moved 1.5 m along x.
+    let p = edited(d.path(), "far_hand.mcap", PLAIN, |_, m, _| {
+        let k = m.names.iter().position(|n| n.ends_with("INDEX")).unwrap();
+        m.positions[3 * k] += 1.5;
+    });
+    fails(
+        &convert(&p, &out, &[]),
+        "far_hand.mcap",
+        &["hand measures", "--map"],
+    );
+}
+
+#[test]
+fn markers_exactly_at_the_origin_are_taken_as_occluded() {
+    let d = tmp();
+    let out = d.path().join("o.mcap");
+    // The elbow markers at (0, 0, 0), unflagged, for 8 frames (an exporter's lost marker).
+    let p = edited(d.path(), "zeros.mcap", PLAIN, |k, m, _| {
+        if (200..208).contains(&k) {
+            for (i, n) in m.names.clone().iter().enumerate() {
+                if n.contains("EPIC") {
+                    m.positions[3 * i..3 * i + 3].fill(0.0);
+                }
+            }
+        }
+    });
+    let r = convert(&p, &out, &[]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    assert!(
+        r.stdout.contains("(0, 0, 0)") && r.stdout.contains("occluded"),
+        "{}",
+        r.stdout
+    );
+    // Filled as a short gap, so the written elbow stays on the arm: no 1 m jump to the origin.
+    let f = read_mcap(&out);
+    let e: Vec<[f64; 3]> = f.channels["/arm/landmarks"]
+        .decoded()
+        .iter()
+        .map(|m| points(m)["elbow"].unwrap())
+        .collect();
+    let jump = (199..209)
+        .map(|k| {
+            let (a, b) = (e[k], e[k + 1]);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max);
+    assert!(jump < 0.02, "the elbow jumps {jump} m between frames");
+
+    // Every marker at the origin on every frame: refused, and evaluate prints no NaN.
+    let all = edited(d.path(), "all_zeros.mcap", PLAIN, |_, m, _| {
+        m.positions.fill(0.0)
+    });
+    fails(
+        &convert(&all, &out, &["--force"]),
+        "all_zeros.mcap",
+        &["missing in every frame"],
+    );
+    let e = run(&["evaluate", all.to_str().unwrap()]);
+    fails(&e, "all_zeros.mcap", &["missing in every frame"]);
+    assert!(
+        !e.stdout.contains("NaN") && !e.stdout.contains("inf"),
+        "{}",
+        e.stdout
+    );
+}

@@ -19,6 +19,15 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
+/// `println!` that does not panic when stdout is closed (`armcomfort inspect f | head`): the
+/// rest of the output is dropped, as `cat` would.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
 #[derive(Parser)]
 #[command(
     name = "armcomfort",
@@ -157,6 +166,30 @@ enum TrackArg {
     Hand,
 }
 
+/// The unit the input's marker positions are in.
+#[derive(Clone, Copy, ValueEnum)]
+enum UnitsArg {
+    M,
+    Dm,
+    Cm,
+    Mm,
+    Um,
+    In,
+}
+
+impl UnitsArg {
+    fn metres(self) -> f64 {
+        match self {
+            UnitsArg::M => 1.0,
+            UnitsArg::Dm => 0.1,
+            UnitsArg::Cm => 0.01,
+            UnitsArg::Mm => 1e-3,
+            UnitsArg::Um => 1e-6,
+            UnitsArg::In => 0.0254,
+        }
+    }
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum SideArg {
     Right,
@@ -209,6 +242,11 @@ struct SetupArgs {
     /// hand's position under --track hand).
     #[arg(long)]
     no_hand_orientation: bool,
+    /// The unit of the input's marker positions, when a recorder wrote other than metres (the
+    /// marker message holds metres; imports convert). Without it, segment lengths no human
+    /// has are refused with the likely unit named.
+    #[arg(long, value_enum, default_value = "m")]
+    units: UnitsArg,
     /// The marker channel's topic, when the input has several.
     #[arg(long)]
     channel: Option<String>,
@@ -329,7 +367,7 @@ fn run_import(a: ImportArgs) -> Result<ExitCode> {
     for w in &s.warnings {
         eprintln!("warning: {w}");
     }
-    println!(
+    say!(
         "{}: {} frames, {} markers at {} Hz ({} -> m{}), {} missing samples -> {} ({} bytes)",
         a.input.display(),
         s.frames,
@@ -475,6 +513,7 @@ fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
                 .transpose()?,
             thorax: !a.setup.no_thorax,
             hand_orientation: !a.setup.no_hand_orientation,
+            units_m: a.setup.units.metres(),
         },
         channel: a.setup.channel.clone(),
         write: WriteOptions {
@@ -518,15 +557,15 @@ fn print_warnings(s: &ConvertSummary) {
 }
 
 fn print_summary(s: &ConvertSummary) {
-    println!("{} -> {}", s.input, s.output);
-    println!(
+    say!("{} -> {}", s.input, s.output);
+    say!(
         "  {} frames, {:.2} s; hand tracking error mean {:.3} mm, max {:.3} mm",
         s.frames,
         s.duration_s,
         s.hand_error_mean * 1e3,
         s.hand_error_max * 1e3
     );
-    println!(
+    say!(
         "  hand within {:.1} mm of its target on every frame but {} out of reach (no posture \
          inside the joint ranges gets there){}",
         s.hand_tolerance_m * 1e3,
@@ -541,7 +580,7 @@ fn print_summary(s: &ConvertSummary) {
             String::new()
         }
     );
-    println!(
+    say!(
         "  peak dcl* {:.3} ({}) at {:.2} s; {} frames beyond capacity; {} frames faster than \
          the strength data's speeds",
         s.peak_dcl,
@@ -550,29 +589,32 @@ fn print_summary(s: &ConvertSummary) {
         s.beyond_capacity_frames,
         s.outside_strength_frames
     );
-    println!(
+    say!(
         "  gaps: {} samples filled ({} frames), {} frames held; {} input messages copied",
-        s.filled_samples, s.filled_frames, s.held_frames, s.copied_messages
+        s.filled_samples,
+        s.filled_frames,
+        s.held_frames,
+        s.copied_messages
     );
     let lengths: Vec<String> = s.lengths.iter().map(|l| l.describe()).collect();
-    println!("  segments: {}", lengths.join(", "));
-    println!("  landmarks: {}", s.map);
-    println!("  frame: {}", s.frame);
+    say!("  segments: {}", lengths.join(", "));
+    say!("  landmarks: {}", s.map);
+    say!("  frame: {}", s.frame);
     let ends = s.range_end_line();
     if !ends.is_empty() {
-        println!("  at a joint range's end: {ends}");
+        say!("  at a joint range's end: {ends}");
     }
-    println!("  task: {} (--track {})", s.task, s.track);
-    println!(
+    say!("  task: {} (--track {})", s.task, s.track);
+    say!(
         "  marker errors (RMS/max against the measured landmarks): {}",
         s.marker_error_line()
     );
     match peak_memory_mb() {
-        Some(mb) => println!("  time taken {:.2} s, peak memory {mb:.1} MB", s.elapsed_s),
-        None => println!("  time taken {:.2} s", s.elapsed_s),
+        Some(mb) => say!("  time taken {:.2} s, peak memory {mb:.1} MB", s.elapsed_s),
+        None => say!("  time taken {:.2} s", s.elapsed_s),
     }
     for w in &s.warnings {
-        println!("  warning: {w}");
+        say!("  warning: {w}");
     }
 }
 
@@ -597,7 +639,7 @@ fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
         if let Some(rrd) = &a.rrd {
             write_rrd(&a.output, rrd, a.force)?;
             if !a.quiet {
-                println!("  Rerun recording: {}", rrd.display());
+                say!("  Rerun recording: {}", rrd.display());
             }
         }
         return Ok(ExitCode::SUCCESS);
@@ -637,7 +679,7 @@ fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
         }
     }
     if !a.quiet {
-        println!(
+        say!(
             "{} of {} files converted",
             results.len() - failed,
             results.len()
@@ -670,7 +712,8 @@ fn run_inspect(a: InspectArgs) -> Result<ExitCode> {
         .map(LandmarkMap::parse)
         .transpose()
         .map_err(|e| anyhow::anyhow!("--map: {e}"))?;
-    print!("{}", inspect(&a.input, map.as_ref())?);
+    let text = inspect(&a.input, map.as_ref())?;
+    say!("{}", text.trim_end_matches('\n'));
     Ok(ExitCode::SUCCESS)
 }
 
@@ -741,7 +784,7 @@ fn run_model(a: ModelArgs) -> Result<ExitCode> {
     ));
     std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, &a.urdf).with_context(|| format!("cannot write {}", a.urdf.display()))?;
-    println!(
+    say!(
         "{}: {} ({} joints, {} segments)",
         a.urdf.display(),
         model.name,
@@ -871,7 +914,7 @@ fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
     };
     if a.json {
         let v = serde_json::json!({ "files": all, "mean": mean });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        say!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         let format = if a.markdown {
             format_markdown
@@ -879,7 +922,7 @@ fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
             format_table
         };
         let blocks: Vec<String> = all.iter().chain(&mean).map(format).collect();
-        print!("{}", blocks.join("\n"));
+        say!("{}", blocks.join("\n").trim_end_matches('\n'));
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -899,7 +942,7 @@ struct ReportArgs {
 fn run_report(a: ReportArgs) -> Result<ExitCode> {
     let w = armcomfort_report::write_report(&a.input, &a.output, a.force)
         .with_context(|| format!("reporting on {}", a.input.display()))?;
-    println!(
+    say!(
         "{}: {} plots of {} frames ({:.2} s) from {}",
         w.path.display(),
         w.panels,

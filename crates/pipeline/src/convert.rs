@@ -58,6 +58,7 @@ impl ConvertOptions {
                 forward: None,
                 thorax: true,
                 hand_orientation: true,
+                units_m: 1.0,
             },
             channel: None,
             write: WriteOptions::default(),
@@ -190,6 +191,23 @@ pub(crate) fn file_name(p: &Path) -> String {
     )
 }
 
+/// An error about one frame of the marker channel.
+pub(crate) fn frame_error(
+    name: &str,
+    channel: &ChannelInfo,
+    log_time_ns: u64,
+    e: &str,
+) -> PipelineError {
+    PipelineError::file(
+        name,
+        format!(
+            "{}: frame at log time {:.3} s: {e}",
+            channel.topic,
+            log_time_ns as f64 * 1e-9
+        ),
+    )
+}
+
 /// The signal that asked the conversion to stop, if one did.
 fn interrupted(opts: &ConvertOptions) -> Option<usize> {
     opts.interrupt
@@ -298,18 +316,28 @@ fn list(it: impl Iterator<Item = String>) -> String {
     }
 }
 
+/// Largest coordinate taken as a position (m): a kilometre in micrometres, so that a wrong
+/// unit reaches the segment-length check, which names it.
+const MAX_COORD_M: f64 = 1e9;
+
 /// Marker positions in the index space of the first frame's names, whatever later frames
 /// name or order.
 pub(crate) struct Remap {
     names: Vec<String>,
+    /// Metres per unit of the input positions (`--units`).
+    scale: f64,
+    /// Samples exactly at the origin, taken as occluded.
+    pub(crate) zeros: u64,
     index: Vec<Option<usize>>,
     points: Vec<Option<[f64; 3]>>,
 }
 
 impl Remap {
-    pub(crate) fn new(names: &[String]) -> Remap {
+    pub(crate) fn new(names: &[String], scale: f64) -> Remap {
         Remap {
             names: names.to_vec(),
+            scale,
+            zeros: 0,
             index: (0..names.len()).map(Some).collect(),
             points: vec![None; names.len()],
         }
@@ -320,14 +348,35 @@ impl Remap {
             .map(|n| self.names.iter().position(|m| m == n))
             .collect();
     }
-    pub(crate) fn apply(&mut self, positions: &[Option<[f64; 3]>]) -> &[Option<[f64; 3]>] {
+    /// The frame's points in first-frame order, in metres; refuses a coordinate no recording
+    /// volume has (finite, but e.g. 1e300: every distance from it overflows).
+    pub(crate) fn apply(
+        &mut self,
+        positions: &[Option<[f64; 3]>],
+    ) -> Result<&[Option<[f64; 3]>], String> {
         self.points.iter_mut().for_each(|p| *p = None);
         for (k, p) in positions.iter().enumerate() {
             if let Some(Some(i)) = self.index.get(k) {
-                self.points[*i] = *p;
+                let v = match *p {
+                    // Exporters write a lost marker as the origin, unflagged.
+                    Some([0.0, 0.0, 0.0]) => {
+                        self.zeros += 1;
+                        None
+                    }
+                    Some(v) if self.scale != 1.0 => Some(v.map(|c| c * self.scale)),
+                    v => v,
+                };
+                if let Some(c) = v.and_then(|v| v.into_iter().find(|c| c.abs() > MAX_COORD_M)) {
+                    return Err(format!(
+                        "marker `{}` is at a coordinate of {c:.3e} m: no recording volume is \
+                         that large; check the exporter and the unit of the positions (--units)",
+                        armcomfort_reader::shown::name(self.names.get(*i).map_or("?", |n| n))
+                    ));
+                }
+                self.points[*i] = v;
             }
         }
-        &self.points
+        Ok(&self.points)
     }
 }
 
@@ -448,14 +497,16 @@ fn first_pass_in(
             let r = resolve(&map, &d.names)
                 .map_err(|e| PipelineError::file(name, format!("{}: {e}", channel.topic)))?;
             frame = Some(r.new_frame());
-            resolved = Some((r, Remap::new(&d.names), label));
+            resolved = Some((r, Remap::new(&d.names, opts.setup.units_m), label));
         } else if d.names_changed
             && let Some((_, remap, _)) = resolved.as_mut()
         {
             remap.update(&d.names);
         }
         if let (Some((r, remap, _)), Some(f)) = (resolved.as_mut(), frame.as_mut()) {
-            let pts = remap.apply(&d.positions);
+            let pts = remap
+                .apply(&d.positions)
+                .map_err(|e| frame_error(name, channel, msg.log_time, &e))?;
             r.compute(pts, f);
             stats.add(msg.log_time as f64 * 1e-9, f);
         }
@@ -521,7 +572,7 @@ pub fn convert(
     }
     let mut reader = open_reader(input, opts)?;
     let mut decoder = MarkerDecoder::new(&name, &channel)?;
-    let mut remap = Remap::new(&names);
+    let mut remap = Remap::new(&names, opts.setup.units_m);
     let mut seen: HashMap<u16, bool> = HashMap::new();
     let mut frame_id: Arc<str> = Arc::from("lab");
     let mut last: Option<u64> = None;
@@ -618,7 +669,9 @@ pub fn convert(
                 if !d.frame_id.is_empty() && *d.frame_id != *frame_id {
                     frame_id = Arc::from(d.frame_id.as_str());
                 }
-                let pts = remap.apply(&d.positions);
+                let pts = remap
+                    .apply(&d.positions)
+                    .map_err(|e| frame_error(&name, &channel, msg.log_time, &e))?;
                 if opts.viz_rate_hz.is_some() {
                     let p = out.points_of(pts);
                     out.push(Cmd::Markers(msg.log_time, p))
@@ -662,6 +715,13 @@ pub fn convert(
     if own_topics_skipped {
         summary.warnings.push(format!(
             "{name}: already had armcomfort output channels; they were replaced, not copied"
+        ));
+    }
+    if remap.zeros > 0 {
+        summary.warnings.push(format!(
+            "{name}: {} marker samples sat exactly at (0, 0, 0) without an occluded flag; they \
+             were taken as occluded (the usual exporter convention for a lost marker)",
+            remap.zeros
         ));
     }
     if summary.skipped_duplicates > 0 {

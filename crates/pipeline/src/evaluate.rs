@@ -269,7 +269,7 @@ fn solve(
         .map_err(|e| PipelineError::file(name, e))?;
     let mut reader = open_reader(input, opts)?;
     let mut decoder = MarkerDecoder::new(name, channel)?;
-    let mut remap = Remap::new(names);
+    let mut remap = Remap::new(names, opts.setup.units_m);
     let mut msg = InputMessage::default();
     let mut last: Option<u64> = None;
     let mut out = Vec::new();
@@ -284,7 +284,9 @@ fn solve(
         if d.names_changed {
             remap.update(&d.names);
         }
-        let pts = remap.apply(&d.positions);
+        let pts = remap
+            .apply(&d.positions)
+            .map_err(|e| crate::convert::frame_error(name, channel, msg.log_time, &e))?;
         pipeline
             .push(msg.log_time, pts, &mut |o| {
                 out.push(o.clone());

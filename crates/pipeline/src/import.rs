@@ -34,6 +34,41 @@ fn nanos(t: f64) -> u64 {
     (t * 1e9).round().max(0.0) as u64
 }
 
+/// Rates no motion capture has (C3D POINT:RATE, TRC DataRate), Hz.
+const RATES_HZ: (f64, f64) = (0.01, 1e6);
+
+/// Refuses a rate or frame times that would make the log times degenerate: every frame at 0,
+/// or at the end of time, or two frames at one nanosecond.
+fn check_times(rec: &Recording) -> Result<(), PipelineError> {
+    let bad = |m: String| PipelineError::file(&rec.source, m);
+    if !(rec.rate_hz.is_finite() && (RATES_HZ.0..=RATES_HZ.1).contains(&rec.rate_hz)) {
+        return Err(bad(format!(
+            "the frame rate is {:e} Hz (C3D POINT:RATE, TRC DataRate): no recording has that; \
+             the file's rate field is damaged",
+            rec.rate_hz
+        )));
+    }
+    let mut last: Option<u64> = None;
+    for (k, f) in rec.frames.iter().enumerate() {
+        let t = f.time_s;
+        if !(t.is_finite() && (0.0..1e9).contains(&t)) {
+            return Err(bad(format!(
+                "frame {k} is at {t:e} s: not a time within a recording"
+            )));
+        }
+        let ns = nanos(t);
+        if last.is_some_and(|l| ns <= l) {
+            return Err(bad(format!(
+                "frame {k} is at {t} s, not after the frame before it (at {:.9} s); the \
+                 frame times or the rate are damaged",
+                last.map_or(0.0, |l| l as f64 * 1e-9)
+            )));
+        }
+        last = Some(ns);
+    }
+    Ok(())
+}
+
 pub fn import_file(
     input: &Path,
     output: &Path,
@@ -59,6 +94,7 @@ pub fn write_recording(
             "has no frames; nothing to import",
         ));
     }
+    check_times(rec)?;
     let mut w = OutputWriter::create(output, &[input], &opts.write)?;
     let mut msg = MarkerFrame {
         timestamp: None,
@@ -119,4 +155,58 @@ pub fn write_recording(
         missing_samples: missing,
         warnings: rec.warnings.clone(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use armcomfort_reader::recording::MarkerFrameData;
+
+    fn rec(rate_hz: f64) -> Recording {
+        Recording {
+            source: "t.c3d".into(),
+            vendor: None,
+            format: "c3d",
+            rate_hz,
+            file_units: "mm".into(),
+            labels: vec!["A".into()],
+            frames: (0..5)
+                .map(|k| MarkerFrameData {
+                    time_s: k as f64 / rate_hz,
+                    points: vec![Some([0.1, 0.2, 0.3])],
+                    residuals: vec![None],
+                })
+                .collect(),
+            warnings: vec![],
+        }
+    }
+
+    fn import_error(r: &Recording) -> String {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("o.mcap");
+        let opts = ImportOptions {
+            strip_prefix: false,
+            json: false,
+            write: armcomfort_writer::WriteOptions::default(),
+        };
+        let e = write_recording(r, Path::new("t.c3d"), &out, &opts)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(!out.exists());
+        e
+    }
+
+    #[test]
+    fn rates_that_make_log_times_degenerate_are_refused_naming_the_field() {
+        for rate in [1e30, 1e-30, f64::INFINITY] {
+            let e = import_error(&rec(rate));
+            assert!(e.starts_with("t.c3d:") && e.contains("POINT:RATE"), "{e}");
+        }
+        // A plausible rate whose frames still collide at one nanosecond.
+        let mut r = rec(100.0);
+        r.frames[3].time_s = r.frames[2].time_s + 1e-12;
+        let e = import_error(&r);
+        assert!(e.contains("frame 3") && e.contains("not after"), "{e}");
+    }
 }

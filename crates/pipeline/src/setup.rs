@@ -24,6 +24,9 @@ pub struct SetupOptions {
     pub thorax: bool,
     /// Track the hand's orientation from the hand-frame markers (the 6-D task).
     pub hand_orientation: bool,
+    /// Metres per unit of the input's positions: 1 for metres (what MarkerFrame holds), 0.001
+    /// for a recorder that wrote millimetres (`--units mm`).
+    pub units_m: f64,
 }
 
 /// Where a segment length came from.
@@ -85,6 +88,93 @@ pub fn base_axes(forward: [f64; 3], up: [f64; 3]) -> Result<Matrix3<f64>, String
     Ok(Matrix3::from_columns(&[x, y, z]))
 }
 
+/// Heights the subject validation accepts (m): the bounds of the plausible segment lengths.
+const HEIGHTS_M: (f64, f64) = (0.5, 2.6);
+
+/// Refuses measured segment lengths no human arm has: the markers in another unit (the
+/// likely one is named, with the `--units` that fixes it) or a landmark map that pairs the
+/// wrong markers. The band is the de Leva length at the smallest and largest accepted
+/// heights, halved and doubled: markers sit on the skin, not at joint centres, and the
+/// screen is for errors of a factor 2.5 (inches) or 10 and more, not for measurement.
+fn check_lengths(
+    stats: &RecordingStats,
+    spec: &ModelSpec,
+    subject: &armcomfort_solver::Subject,
+    profile: &armcomfort_solver::StrengthProfile,
+) -> Result<(), String> {
+    let at_height = |h: f64| -> Result<Model, String> {
+        let mut s = subject.clone();
+        s.height_m = h;
+        s.segment_lengths.clear();
+        Model::build(spec, &s, profile).map_err(|e| e.to_string())
+    };
+    let (small, large) = (at_height(HEIGHTS_M.0)?, at_height(HEIGHTS_M.1)?);
+    let mut bad = Vec::new();
+    let mut bands = Vec::new();
+    for seg in &spec.segments {
+        if subject.segment_lengths.contains_key(&seg.name) {
+            continue;
+        }
+        let (Some(m), Some(lo), Some(hi)) = (
+            stats.length(&seg.name).filter(|m| m.frames >= 3),
+            small.segment(&seg.name).map(|s| 0.5 * s.length),
+            large.segment(&seg.name).map(|s| 2.0 * s.length),
+        ) else {
+            continue;
+        };
+        if !(lo..=hi).contains(&m.median) {
+            bad.push((seg.name.clone(), m.median, lo, hi));
+        }
+        bands.push((m.median, lo, hi));
+    }
+    if bad.is_empty() {
+        return Ok(());
+    }
+    let what = bad
+        .iter()
+        .map(|(n, m, lo, hi)| {
+            format!(
+                "{n} measures {} m (a human's is {:.2} to {:.2} m)",
+                sig(*m),
+                lo,
+                hi
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    // A unit that puts every measured segment inside its band.
+    const UNITS: [(&str, &str, f64); 5] = [
+        ("mm", "millimetres", 1e-3),
+        ("cm", "centimetres", 1e-2),
+        ("in", "inches", 0.0254),
+        ("dm", "decimetres", 0.1),
+        ("um", "micrometres", 1e-6),
+    ];
+    let fits = UNITS.iter().find(|(_, _, f)| {
+        bands
+            .iter()
+            .all(|(m, lo, hi)| (lo..=hi).contains(&&(m * f)))
+    });
+    Err(match fits {
+        Some((flag, unit, _)) => format!(
+            "the markers look like they are in {unit}, not metres: {what}; pass --units {flag}"
+        ),
+        None => format!(
+            "{what}: no human arm has that; check that the landmark map (--map) pairs the \
+             right markers and that the positions are in metres (--units)"
+        ),
+    })
+}
+
+/// `x` with 4 significant digits, in plain or scientific notation as its size needs.
+fn sig(x: f64) -> String {
+    if x.abs() >= 1e5 || (x != 0.0 && x.abs() < 1e-3) || !x.is_finite() {
+        format!("{x:.3e}")
+    } else {
+        format!("{x:.4}")
+    }
+}
+
 pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, String> {
     let mut warnings = Vec::new();
     let rate_hz = match stats.median_interval() {
@@ -100,6 +190,7 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
         .map_err(|e| e.to_string())?,
     };
     let mut subject = opts.subject.clone();
+    check_lengths(stats, &spec, &subject, &opts.profile)?;
     let mut lengths = Vec::new();
     for seg in &spec.segments {
         let measured = stats.length(&seg.name);

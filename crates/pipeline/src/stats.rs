@@ -4,12 +4,19 @@
 use crate::landmarks::LandmarkFrame;
 
 /// Median and spread of a distance, from a fixed-size histogram so memory does not grow with
-/// the recording (0.05 mm bins up to 1 m).
+/// the recording (0.05 mm bins up to 1 m). Distances past 1 m (no arm segment: markers in the
+/// wrong unit, a wrong map) keep their values in a bounded sample, so a length in millimetres
+/// read as metres is reported as such, not as 1 m.
 #[derive(Clone, Debug)]
 pub struct DistanceHistogram {
     bins: Vec<u32>,
     count: u64,
+    /// Distances of 1 m and more: how many, and the first `MAX_OVER` of them.
+    over_count: u64,
+    over: Vec<f64>,
 }
+
+const MAX_OVER: usize = 4096;
 
 const BIN_M: f64 = 5e-5;
 const MAX_INTERVALS: usize = 10_000;
@@ -20,6 +27,8 @@ impl Default for DistanceHistogram {
         DistanceHistogram {
             bins: vec![0; BINS],
             count: 0,
+            over_count: 0,
+            over: Vec::new(),
         }
     }
 }
@@ -27,8 +36,15 @@ impl Default for DistanceHistogram {
 impl DistanceHistogram {
     pub fn add(&mut self, d: f64) {
         if d.is_finite() && d >= 0.0 {
-            let k = ((d / BIN_M) as usize).min(BINS - 1);
-            self.bins[k] += 1;
+            let k = (d / BIN_M) as usize;
+            if k < BINS {
+                self.bins[k] += 1;
+            } else {
+                self.over_count += 1;
+                if self.over.len() < MAX_OVER {
+                    self.over.push(d);
+                }
+            }
             self.count += 1;
         }
     }
@@ -50,7 +66,12 @@ impl DistanceHistogram {
                 return Some((k as f64 + 0.5) * BIN_M);
             }
         }
-        None
+        // Past 1 m: the same rank within the kept sample of long distances.
+        let mut over = self.over.clone();
+        over.sort_by(f64::total_cmp);
+        let rank = (target - seen) as f64 / self.over_count.max(1) as f64;
+        let i = ((rank * over.len() as f64) as usize).min(over.len().saturating_sub(1));
+        over.get(i).copied()
     }
 }
 
@@ -139,6 +160,23 @@ impl RecordingStats {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lengths_past_a_metre_keep_their_value() {
+        let mut h = DistanceHistogram::default();
+        for k in 0..1001 {
+            h.add(300.0 + 0.01 * k as f64);
+        }
+        let m = h.quantile(0.5).unwrap();
+        assert!((m - 305.0).abs() < 0.02, "{m}");
+        let mut mixed = DistanceHistogram::default();
+        for k in 0..100 {
+            mixed.add(0.3);
+            mixed.add(if k < 60 { 0.31 } else { 2.0 + k as f64 });
+        }
+        assert!((mixed.quantile(0.25).unwrap() - 0.3).abs() < BIN_M);
+        assert!(mixed.quantile(0.95).unwrap() > 2.0);
+    }
 
     #[test]
     fn histogram_median_and_iqr_are_within_a_bin() {

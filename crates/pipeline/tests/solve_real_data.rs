@@ -43,6 +43,7 @@ fn run(
         forward: None,
         thorax: true,
         hand_orientation: false,
+        units_m: 1.0,
     };
     let prepared = prepare(&stats, &opts).unwrap();
     let mut p = ArmPipeline::new(resolved, rec.labels.len(), prepared.setup.clone()).unwrap();
