@@ -535,6 +535,111 @@ fn a_trc_file_imports_and_converts() {
     assert_eq!(read_mcap(&out).channels["/arm/comfort"].messages.len(), 580);
 }
 
+/// Names with counts or sizes.
+type Counted = Vec<(String, usize)>;
+
+/// Channel topics with their message counts, metadata record names and attachments.
+fn contents(path: &std::path::Path) -> (Counted, Vec<String>, Counted) {
+    let f = read_mcap(path);
+    (
+        f.channels
+            .iter()
+            .map(|(t, c)| (t.clone(), c.messages.len()))
+            .collect(),
+        f.metadata.keys().cloned().collect(),
+        f.attachments
+            .iter()
+            .map(|(n, d)| (n.clone(), d.len()))
+            .collect(),
+    )
+}
+
+#[test]
+fn attachments_and_metadata_are_carried_over_and_a_reconversion_equals_a_conversion() {
+    let dir = tempfile::tempdir().unwrap();
+    // The sample (with its import's provenance record) plus a calibration file and a video
+    // of 3 MB (copied in pieces) attached, and a session record, as a lab's file might have.
+    let src = dir.path().join("lab.mcap");
+    let video: Vec<u8> = (0..3_000_000u32).map(|i| (i % 251) as u8).collect();
+    {
+        let bytes = std::fs::read(sample("box_transfer.mcap")).unwrap();
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&src).unwrap(),
+        ))
+        .unwrap();
+        let mut ids = std::collections::HashMap::new();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            let id = *ids.entry(m.channel.id).or_insert_with(|| {
+                let s = m.channel.schema.as_ref().unwrap();
+                let sid = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
+                w.add_channel(
+                    sid,
+                    &m.channel.topic,
+                    &m.channel.message_encoding,
+                    &m.channel.metadata,
+                )
+                .unwrap()
+            });
+            let h = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            };
+            w.write_to_known_channel(&h, &m.data).unwrap();
+        }
+        let original = mcap::Summary::read(&bytes).unwrap().unwrap();
+        for idx in &original.metadata_indexes {
+            w.write_metadata(&mcap::read::metadata(&bytes, idx).unwrap())
+                .unwrap();
+        }
+        for (name, data) in [
+            ("calibration.xml", b"<cal/>".to_vec()),
+            ("video.bin", video.clone()),
+        ] {
+            w.attach(&mcap::Attachment {
+                log_time: 7,
+                create_time: 8,
+                name: name.into(),
+                media_type: "application/octet-stream".into(),
+                data: data.into(),
+            })
+            .unwrap();
+        }
+        w.write_metadata(&mcap::records::Metadata {
+            name: "session".into(),
+            metadata: [("subject".to_string(), "Daphnee".to_string())].into(),
+        })
+        .unwrap();
+        w.finish().unwrap();
+    }
+    let once = dir.path().join("once.mcap");
+    let twice = dir.path().join("twice.mcap");
+    for (from, to) in [(&src, &once), (&once, &twice)] {
+        let r = run(&[
+            "convert",
+            from.to_str().unwrap(),
+            "-o",
+            to.to_str().unwrap(),
+        ]);
+        assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+        assert!(r.stdout.contains("2 attachments"), "{}", r.stdout);
+    }
+    let f = read_mcap(&once);
+    assert_eq!(f.attachments["video.bin"], video, "the attachment's bytes");
+    assert_eq!(f.attachments["calibration.xml"], b"<cal/>");
+    assert_eq!(f.metadata["session"]["subject"], "Daphnee");
+    assert!(
+        f.metadata.contains_key("armcomfort.import"),
+        "{:?}",
+        f.metadata.keys()
+    );
+    assert!(f.metadata.contains_key("armcomfort"));
+    // Converting the converted file gives the same channels, counts, records and attachments.
+    assert_eq!(contents(&once), contents(&twice));
+}
+
 #[test]
 fn a_converted_file_converted_again_has_each_output_and_viewer_channel_once() {
     let dir = tempfile::tempdir().unwrap();
@@ -566,4 +671,68 @@ fn a_converted_file_converted_again_has_each_output_and_viewer_channel_once() {
     ] {
         assert_eq!(f.channels[topic].messages.len(), n, "{topic}");
     }
+}
+
+#[test]
+fn undecodable_schema_data_is_warned_and_the_marker_channel_gets_a_decodable_schema() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path().join("bad_schemas.mcap");
+    {
+        let bytes = std::fs::read(sample("box_transfer.mcap")).unwrap();
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&src).unwrap(),
+        ))
+        .unwrap();
+        // The marker channel's schema with empty data, a second channel's with garbage.
+        let sid = w
+            .add_schema(armcomfort_schemas::names::MARKER_FRAME, "protobuf", b"")
+            .unwrap();
+        let markers = w
+            .add_channel(sid, "/markers", "protobuf", &Default::default())
+            .unwrap();
+        let gid = w
+            .add_schema("lab.Note", "protobuf", b"\xff\xfe garbage")
+            .unwrap();
+        let notes = w
+            .add_channel(gid, "/notes", "protobuf", &Default::default())
+            .unwrap();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            let h = |channel_id| mcap::records::MessageHeader {
+                channel_id,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.log_time,
+            };
+            w.write_to_known_channel(&h(markers), &m.data).unwrap();
+            if m.sequence == 0 {
+                w.write_to_known_channel(&h(notes), b"\x0a\x02hi").unwrap();
+            }
+        }
+        w.finish().unwrap();
+    }
+    let out = dir.path().join("out.mcap");
+    let r = run(&[
+        "convert",
+        src.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+    assert!(
+        r.stdout
+            .contains("marker channel /markers: its schema data is empty")
+            && r.stdout.contains("so viewers decode it"),
+        "{}",
+        r.stdout
+    );
+    assert!(
+        r.stdout.contains("channel /notes (lab.Note)") && r.stdout.contains("copied as it is"),
+        "{}",
+        r.stdout
+    );
+    let f = read_mcap(&out);
+    // Decoded with the schema stored in the output, as a viewer would.
+    assert_eq!(f.channels["/markers"].decoded().len(), 580);
+    assert_eq!(f.channels["/notes"].messages[0].data, b"\x0a\x02hi");
 }

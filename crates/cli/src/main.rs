@@ -590,11 +590,14 @@ fn print_summary(s: &ConvertSummary) {
         s.outside_strength_frames
     );
     say!(
-        "  gaps: {} samples filled ({} frames), {} frames held; {} input messages copied",
+        "  gaps: {} samples filled ({} frames), {} frames held; copied from the input: {} \
+         messages, {} attachments, {} metadata records",
         s.filled_samples,
         s.filled_frames,
         s.held_frames,
-        s.copied_messages
+        s.copied_messages,
+        s.copied_attachments,
+        s.copied_metadata
     );
     let lengths: Vec<String> = s.lengths.iter().map(|l| l.describe()).collect();
     say!("  segments: {}", lengths.join(", "));

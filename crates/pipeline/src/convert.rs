@@ -97,6 +97,10 @@ pub struct ConvertSummary {
     /// That tolerance (m).
     pub hand_tolerance_m: f64,
     pub copied_messages: u64,
+    /// The input's attachments and metadata records carried into the output (the metadata
+    /// of an earlier conversion, `armcomfort`, is replaced, not counted).
+    pub copied_attachments: u64,
+    pub copied_metadata: u64,
     pub skipped_duplicates: u64,
     pub elapsed_s: f64,
     pub warnings: Vec<String>,
@@ -602,9 +606,9 @@ pub fn convert(
         marker_names: names.clone(),
         rate_hz: opts.viz_rate_hz,
     };
-    let result: Result<(), PipelineError> = std::thread::scope(|scope| {
-        let handle =
-            scope.spawn(move || write_output(writer, rx, back_tx, names_for_writer, viz_setup));
+    let result: Result<Carried, PipelineError> = std::thread::scope(|scope| {
+        let handle = scope
+            .spawn(move || write_output(writer, rx, back_tx, names_for_writer, viz_setup, input));
         let mut run = || -> Result<(), PipelineError> {
             while reader.read_into(&mut msg)? {
                 done += 1;
@@ -706,11 +710,14 @@ pub fn convert(
         // then the reading side's error is merely that the writer stopped: report the cause.
         match (r, written) {
             (_, Err(e)) => Err(e),
-            (Err(e), Ok(())) => Err(e),
-            (Ok(()), Ok(())) => Ok(()),
+            (Err(e), Ok(_)) => Err(e),
+            (Ok(()), Ok(c)) => Ok(c),
         }
     });
-    result?;
+    let carried = result?;
+    summary.copied_attachments = carried.attachments;
+    summary.copied_metadata = carried.metadata;
+    summary.warnings.extend(carried.warnings);
     summary.warnings.extend(reader.warnings().iter().cloned());
     if own_topics_skipped {
         summary.warnings.push(format!(
@@ -881,7 +888,8 @@ fn write_output(
     back: std::sync::mpsc::SyncSender<Batch>,
     (joint_names, landmark_names, landmark_idx): (Vec<String>, Vec<String>, Vec<usize>),
     viz_setup: VizSetup,
-) -> Result<(), PipelineError> {
+    input: &Path,
+) -> Result<Carried, PipelineError> {
     let mut viz: Option<VizWriter> = None;
     let mut last_viz: Option<u64> = None;
     let viz_period_ns = match viz_setup.rate_hz {
@@ -913,6 +921,7 @@ fn write_output(
     let mut queue: VecDeque<(ChannelId, u32, u64, u64, Vec<u8>)> = VecDeque::new();
     let mut landmarks = vec![[0.0; 3]; landmark_names.len()];
     let mut meta = None;
+    let mut schema_warnings: Vec<String> = Vec::new();
     // Buffers finished with, returned to the reading side with the next empty batch.
     let mut free_bytes: Vec<Vec<u8>> = Vec::new();
     let mut free_points: Vec<Vec<Option<[f64; 3]>>> = Vec::new();
@@ -929,11 +938,13 @@ fn write_output(
                     let id = match channels.get(&c.id) {
                         Some(id) => *id,
                         None => {
+                            let (schema, warning) = checked_schema(&c, input);
+                            schema_warnings.extend(warning);
                             let id = w.copy_channel(
                                 &c.topic,
                                 &c.schema_name,
                                 &c.schema_encoding,
-                                &c.schema_data,
+                                &schema,
                                 &c.message_encoding,
                                 &c.metadata,
                             )?;
@@ -1062,14 +1073,115 @@ fn write_output(
         let _ = back.try_send(batch);
     }
     let Some(meta) = meta else {
-        return Ok(()); // the conversion failed; dropping `w` removes the temporary file
+        // The conversion failed; dropping `w` removes the temporary file.
+        return Ok(Carried::default());
     };
     while let Some((ch, seq, lt, pt, data)) = queue.pop_front() {
         w.copy_message(ch, seq, lt, pt, &data)?;
     }
+    let mut carried = carry_side_records(&mut w, input)?;
+    carried.warnings.splice(0..0, schema_warnings);
     w.write_metadata("armcomfort", meta)?;
     w.finish()?;
-    Ok(())
+    Ok(carried)
+}
+
+/// The schema data to copy a channel with, and a warning when the input's cannot decode its
+/// messages: a marker channel gets armcomfort's own MarkerFrame schema (its messages were
+/// decoded with it), any other channel is copied as it is.
+fn checked_schema(c: &ChannelInfo, input: &Path) -> (Vec<u8>, Option<String>) {
+    let Some(problem) =
+        armcomfort_schemas::schema_problem(&c.schema_name, &c.schema_encoding, &c.schema_data)
+    else {
+        return (c.schema_data.to_vec(), None);
+    };
+    let name = file_name(input);
+    let marker = armcomfort_schemas::names::MARKER_FRAME;
+    if c.schema_name == marker
+        && c.schema_encoding == "protobuf"
+        && let Some(ours) = armcomfort_schemas::schema_data(marker)
+    {
+        return (
+            ours,
+            Some(format!(
+                "{name}: marker channel {}: {problem}; the output's copy carries armcomfort's \
+                 own {marker} schema, so viewers decode it",
+                c.topic
+            )),
+        );
+    }
+    (
+        c.schema_data.to_vec(),
+        Some(format!(
+            "{name}: channel {} ({}): {problem}; copied as it is, so viewers will not decode \
+             its messages",
+            c.topic, c.schema_name
+        )),
+    )
+}
+
+/// What [`carry_side_records`] copied.
+#[derive(Default)]
+struct Carried {
+    attachments: u64,
+    metadata: u64,
+    warnings: Vec<String>,
+}
+
+/// Copies the input's attachments (in 1 MiB pieces) and metadata records into the output. An
+/// earlier conversion's `armcomfort` metadata and URDF attachment are left out: this
+/// conversion writes its own.
+fn carry_side_records(w: &mut OutputWriter, input: &Path) -> Result<Carried, PipelineError> {
+    let name = file_name(input);
+    let open = || {
+        std::fs::File::open(input)
+            .map_err(|e| PipelineError::file(&name, format!("cannot open: {e}")))
+    };
+    let side = armcomfort_reader::mcap_input::side_records(open()?, &name)?;
+    let mut c = Carried {
+        warnings: side.warnings,
+        ..Carried::default()
+    };
+    for a in &side.attachments {
+        // An earlier conversion's own attachment: this one writes it afresh (when it has
+        // viewer channels).
+        if a.name == armcomfort_writer::viz::URDF_ATTACHMENT {
+            continue;
+        }
+        w.start_attachment(
+            &a.name,
+            &a.media_type,
+            a.log_time,
+            a.create_time,
+            a.data_len,
+        )?;
+        let copied = armcomfort_reader::mcap_input::copy_range(
+            open()?,
+            &name,
+            a.data_offset,
+            a.data_len,
+            1 << 20,
+            |piece| w.attachment_bytes(piece).map_err(|e| e.to_string()),
+        )?;
+        copied.map_err(|e| {
+            PipelineError::file(
+                &name,
+                format!(
+                    "copying attachment {}: {e}",
+                    armcomfort_reader::shown::name(&a.name)
+                ),
+            )
+        })?;
+        w.finish_attachment()?;
+        c.attachments += 1;
+    }
+    for m in side.metadata {
+        if m.name != "armcomfort" {
+            w.write_metadata(&m.name, m.metadata)?;
+            c.metadata += 1;
+        }
+    }
+    Ok(c)
 }
 
 fn metadata(

@@ -154,6 +154,41 @@ fn push_with_deps<'a>(
     Some(())
 }
 
+/// Why MCAP schema data cannot decode messages of `name`, for the encodings whose data can be
+/// checked (`protobuf`: a `FileDescriptorSet` defining `name`; `jsonschema`: JSON); `None`
+/// when it looks usable or the encoding is not one of these.
+///
+/// ```
+/// let good = armcomfort_schemas::schema_data("armcomfort.MarkerFrame").unwrap();
+/// assert_eq!(armcomfort_schemas::schema_problem("armcomfort.MarkerFrame", "protobuf", &good), None);
+/// assert!(armcomfort_schemas::schema_problem("armcomfort.MarkerFrame", "protobuf", b"").is_some());
+/// ```
+pub fn schema_problem(name: &str, encoding: &str, data: &[u8]) -> Option<String> {
+    match encoding {
+        "protobuf" => {
+            if data.is_empty() {
+                return Some("its schema data is empty".into());
+            }
+            let Ok(fds) = FileDescriptorSet::decode(data) else {
+                return Some("its schema data is not a protobuf FileDescriptorSet".into());
+            };
+            let full = name.strip_prefix('.').unwrap_or(name);
+            let defined = fds.file.iter().any(|f| {
+                let prefix = match f.package() {
+                    "" => String::new(),
+                    p => format!("{p}."),
+                };
+                defines_message(&prefix, &f.message_type, full)
+            });
+            (!defined).then(|| format!("its FileDescriptorSet does not define {full}"))
+        }
+        "jsonschema" => serde_json::from_slice::<serde_json::Value>(data)
+            .err()
+            .map(|e| format!("its JSON schema is not JSON ({e})")),
+        _ => None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -766,6 +766,38 @@ impl OutputWriter {
         self.records.attachment(name, media_type, data)
     }
 
+    /// Starts copying an attachment of `len` bytes (an input's, carried over), whose bytes
+    /// follow in pieces through [`attachment_bytes`](Self::attachment_bytes) and end with
+    /// [`finish_attachment`](Self::finish_attachment): a large one is never held whole.
+    pub fn start_attachment(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        log_time: u64,
+        create_time: u64,
+        len: u64,
+    ) -> Result<(), WriteError> {
+        self.records.attachment_start(
+            mcap::records::AttachmentHeader {
+                log_time,
+                create_time,
+                name: name.to_owned(),
+                media_type: media_type.to_owned(),
+            },
+            len,
+        )
+    }
+
+    /// The next piece of the attachment being copied.
+    pub fn attachment_bytes(&mut self, bytes: &[u8]) -> Result<(), WriteError> {
+        self.records.attachment_bytes(bytes)
+    }
+
+    /// Ends the attachment being copied (its length must have been reached).
+    pub fn finish_attachment(&mut self) -> Result<(), WriteError> {
+        self.records.attachment_end()
+    }
+
     /// Completes the file, syncs it to disk and renames it to the final
     /// path. Without `force`, a file that appeared there meanwhile is not
     /// replaced. On error nothing is left behind.

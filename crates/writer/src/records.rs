@@ -46,12 +46,23 @@ enum Rec {
         media_type: String,
         data: Vec<u8>,
     },
+    /// An attachment written in pieces: its header and length, then `Item::AttachmentBytes`.
+    AttachmentStart {
+        header: mcap::records::AttachmentHeader,
+        len: u64,
+    },
+    AttachmentEnd,
 }
 
 enum Item {
     /// A message whose bytes are `bytes[start..end]` of the batch.
     Message {
         header: mcap::records::MessageHeader,
+        start: usize,
+        end: usize,
+    },
+    /// A piece of the attachment in progress, `bytes[start..end]` of the batch.
+    AttachmentBytes {
         start: usize,
         end: usize,
     },
@@ -97,6 +108,14 @@ impl Batch {
                 }) => {
                     mcap.add_channel_with_id(id, schema_id, &topic, &encoding, &metadata)?;
                 }
+                Item::AttachmentBytes { start, end } => {
+                    let data = self.bytes.get(start..end).unwrap_or_default();
+                    mcap.put_attachment_bytes(data)?;
+                }
+                Item::Other(Rec::AttachmentStart { header, len }) => {
+                    mcap.start_attachment(len, header)?;
+                }
+                Item::Other(Rec::AttachmentEnd) => mcap.finish_attachment()?,
                 Item::Other(Rec::Metadata(m)) => mcap.write_metadata(&m)?,
                 Item::Other(Rec::Attachment {
                     name,
@@ -280,6 +299,29 @@ impl Records {
             media_type: media_type.to_owned(),
             data: data.to_vec(),
         })
+    }
+
+    /// Starts an attachment of `len` bytes, given with [`attachment_bytes`](Self::attachment_bytes).
+    pub(crate) fn attachment_start(
+        &mut self,
+        header: mcap::records::AttachmentHeader,
+        len: u64,
+    ) -> Result<(), WriteError> {
+        self.push(Rec::AttachmentStart { header, len })
+    }
+
+    pub(crate) fn attachment_bytes(&mut self, bytes: &[u8]) -> Result<(), WriteError> {
+        let start = self.batch.bytes.len();
+        self.batch.bytes.extend_from_slice(bytes);
+        self.batch.items.push(Item::AttachmentBytes {
+            start,
+            end: self.batch.bytes.len(),
+        });
+        self.send(false)
+    }
+
+    pub(crate) fn attachment_end(&mut self) -> Result<(), WriteError> {
+        self.push(Rec::AttachmentEnd)
     }
 
     /// Sends what is left, closes the queue and waits for the thread: the writer with every

@@ -46,6 +46,7 @@ mod linear;
 mod reader;
 mod registry;
 mod scan;
+mod side;
 mod source;
 
 use std::collections::BTreeMap;
@@ -56,6 +57,9 @@ pub use error::McapInputError;
 pub use reader::{BufferStats, MessageReader, ReadMode};
 pub use scan::{
     ChannelOverview, MarkerChannelStats, McapOverview, SchemaOverview, marker_channel_stats, scan,
+};
+pub use side::{
+    AttachmentRef, MAX_METADATA_BYTES, MetadataRecord, SideRecords, copy_range, side_records,
 };
 
 /// The schema name of marker channels.
