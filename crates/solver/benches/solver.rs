@@ -3,7 +3,7 @@
 use armcomfort_solver::kinematics::{Data, forward_kinematics, landmark_position};
 use armcomfort_solver::rnea::rnea;
 use armcomfort_solver::{FrameInput, MAX_DOF, MAX_LANDMARKS, Model, Objective, Settings, Solver};
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use std::hint::black_box;
 
@@ -117,15 +117,18 @@ fn frame_step_tracking(c: &mut Criterion) {
         solver.push(&frame(k)).expect("frame");
         k += 1;
     }
+    // The markers are made outside the timing (their forward kinematics is not the step's).
     c.bench_function(
         "frame step (comfort, tracking every landmark and the hand's orientation)",
         |b| {
-            b.iter(|| {
-                let f = frame(k);
-                let out = solver.push(black_box(&f)).expect("frame");
-                k += 1;
-                black_box(out)
-            })
+            b.iter_batched(
+                || {
+                    k += 1;
+                    frame(k)
+                },
+                |f| black_box(solver.push(black_box(&f)).expect("frame")),
+                BatchSize::SmallInput,
+            )
         },
     );
 }

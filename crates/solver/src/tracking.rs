@@ -328,6 +328,9 @@ impl NormalEquations {
 /// it the system's size, changes from solve to solve: nalgebra's static Cholesky would factor
 /// every one of the `NX` rows, identity rows included. `None` if not positive definite.
 fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Option<()> {
+    // One division per row (its inverse pivot), not one per element: the substitutions are
+    // chains of dependent operations, and a division's latency is many multiplications'.
+    let mut inv = [0.0; NX];
     for j in 0..m {
         let mut d = a[j][j];
         for k in 0..j {
@@ -336,14 +339,14 @@ fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Optio
         if !(d > 0.0 && d.is_finite()) {
             return None;
         }
-        let l = d.sqrt();
-        a[j][j] = l;
+        let il = 1.0 / d.sqrt();
+        inv[j] = il;
         for i in j + 1..m {
             let mut v = a[i][j];
             for k in 0..j {
                 v -= a[i][k] * a[j][k];
             }
-            a[i][j] = v / l;
+            a[i][j] = v * il;
         }
     }
     for i in 0..m {
@@ -351,14 +354,14 @@ fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Optio
         for k in 0..i {
             v -= a[i][k] * r[k];
         }
-        r[i] = v / a[i][i];
+        r[i] = v * inv[i];
     }
     for i in (0..m).rev() {
         let mut v = r[i];
         for k in i + 1..m {
             v -= a[k][i] * r[k];
         }
-        r[i] = v / a[i][i];
+        r[i] = v * inv[i];
     }
     Some(())
 }
