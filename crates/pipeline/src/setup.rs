@@ -171,7 +171,9 @@ fn sig(x: f64) -> String {
     if x.abs() >= 1e5 || (x != 0.0 && x.abs() < 1e-3) || !x.is_finite() {
         format!("{x:.3e}")
     } else {
-        format!("{x:.4}")
+        // Decimals for 4 significant digits: 310.3, 31.03, 0.3103.
+        let decimals = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+        format!("{x:.decimals$}")
     }
 }
 
@@ -253,4 +255,14 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
         heading_source: frame.heading_source,
         warnings,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn lengths_in_messages_have_four_significant_digits() {
+        assert_eq!(super::sig(310.27), "310.3");
+        assert_eq!(super::sig(0.31027), "0.3103");
+        assert_eq!(super::sig(3.1e6), "3.100e6");
+    }
 }
