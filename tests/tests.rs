@@ -1,0 +1,15 @@
+//! The end-to-end tests: the `armcomfort` binary run on real files and checked with their
+//! readers. One test binary with a module per area, so they link once.
+
+mod bad_input;
+mod convert_samples;
+mod evaluation;
+mod frames;
+mod input_layouts;
+mod peer_prediction;
+mod reach;
+mod report;
+mod signals;
+mod smooth_torques;
+mod tracking;
+mod viewers;
