@@ -9,7 +9,7 @@ use armcomfort_pipeline::inspect::inspect;
 use armcomfort_pipeline::landmarks::{LandmarkMap, Preset};
 use armcomfort_pipeline::setup::SetupOptions;
 use armcomfort_solver::{ModelSpec, Objective, Settings, Side, StrengthProfile, Subject, Track};
-use armcomfort_writer::{Compression, WriteOptions};
+use armcomfort_writer::{AtomicFile, Compression, WriteOptions};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -766,27 +766,11 @@ fn run_model(a: ModelArgs) -> Result<ExitCode> {
         None => StrengthProfile::default_profile()?,
     };
     let model = armcomfort_solver::Model::build(&load_spec(&a.model, a.side)?, &subject, &profile)?;
-    if a.urdf.exists() && !a.force {
-        bail!(
-            "{} already exists; pass --force to overwrite it",
-            a.urdf.display()
-        );
-    }
+    let mut out = AtomicFile::create(&a.urdf, &[], a.force)?;
     let text = armcomfort_writer::urdf::arm_urdf(&model, &model.name);
-    let dir = a
-        .urdf
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.partial",
-        a.urdf
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default()
-    ));
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, &a.urdf).with_context(|| format!("cannot write {}", a.urdf.display()))?;
+    std::io::Write::write_all(out.file(), text.as_bytes())
+        .with_context(|| format!("cannot write {}", out.path().display()))?;
+    out.finish()?;
     say!(
         "{}: {} ({} joints, {} segments)",
         a.urdf.display(),
@@ -816,38 +800,24 @@ fn write_rrd(mcap: &Path, rrd: &Path, force: bool) -> Result<()> {
             mcap.display()
         );
     };
-    if rrd.exists() && !force {
-        bail!(
-            "{} already exists; pass --force to overwrite it",
-            rrd.display()
-        );
-    }
-    let dir = rrd
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = rrd
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out.rrd".into());
-    let tmp = dir.join(format!(".{name}.partial"));
-    let out = std::process::Command::new(&bin)
+    let out = AtomicFile::create(rrd, &[mcap], force)?;
+    let run = std::process::Command::new(&bin)
         .args(["mcap", "convert"])
         .arg(mcap)
         .arg("-o")
-        .arg(&tmp)
+        .arg(out.path())
         .output()
         .with_context(|| format!("running {}", bin.display()))?;
-    if !out.status.success() {
-        let _ = std::fs::remove_file(&tmp);
-        let err = String::from_utf8_lossy(&out.stderr);
+    if !run.status.success() {
+        // Dropping `out` removes what rerun wrote.
+        let err = String::from_utf8_lossy(&run.stderr);
         bail!(
             "rerun mcap convert {} failed: {}",
             mcap.display(),
             err.lines().last().unwrap_or("no message")
         );
     }
-    std::fs::rename(&tmp, rrd).with_context(|| format!("cannot write {}", rrd.display()))?;
+    out.finish()?;
     Ok(())
 }
 

@@ -10,6 +10,7 @@
 //! (`<script type="application/json" id="armcomfort-report-data">`), so the numbers can be
 //! checked against the file.
 
+use armcomfort_writer::{AtomicFile, WriteError};
 use std::fs;
 use std::io::{self, Write as _};
 use std::path::{Path, PathBuf};
@@ -72,6 +73,8 @@ pub enum ReportError {
     },
     #[error("drawing the {plot} plot failed: {message}")]
     Draw { plot: String, message: String },
+    #[error("{0}")]
+    Output(String),
     #[error("{context} {}: {error}", .path.display())]
     Write {
         context: &'static str,
@@ -155,6 +158,26 @@ fn check_output(input: &Path, output: &Path, force: bool) -> Result<(), ReportEr
     Ok(())
 }
 
+/// The writer's refusals as this crate's errors (their messages are the same kind).
+fn output_error(e: WriteError) -> ReportError {
+    match e {
+        WriteError::OutputExists { path } => ReportError::OutputExists { path },
+        WriteError::OutputDirMissing { dir } => ReportError::OutputDirMissing { dir },
+        WriteError::OutputIsDirectory { path } => ReportError::OutputIsDirectory { path },
+        WriteError::OutputIsInput { path } => ReportError::OutputIsInput { path },
+        WriteError::Io {
+            context,
+            path,
+            error,
+        } => ReportError::Write {
+            context,
+            path,
+            error,
+        },
+        other => ReportError::Output(other.to_string()),
+    }
+}
+
 /// Reads the armcomfort output MCAP `input` and writes its report to `output` (HTML or SVG by
 /// the extension). The report is written to a hidden temporary file beside `output` and
 /// renamed into place when complete, so a failed run leaves nothing that looks like a report.
@@ -173,48 +196,15 @@ pub fn write_report(input: &Path, output: &Path, force: bool) -> Result<Written,
     let data = decode(&bytes, &name)?;
     let rendered = render(&data, format)?;
 
-    let dir = output_dir(output);
-    let write_err = |context: &'static str, path: &Path| {
-        let path = path.to_path_buf();
-        move |error| ReportError::Write {
-            context,
-            path,
+    let mut out = AtomicFile::create(output, &[input], force).map_err(output_error)?;
+    out.file()
+        .write_all(rendered.text.as_bytes())
+        .map_err(|error| ReportError::Write {
+            context: "cannot write",
+            path: out.path().to_path_buf(),
             error,
-        }
-    };
-    let mut prefix = std::ffi::OsString::from(".");
-    prefix.push(output.file_name().unwrap_or_default());
-    prefix.push(".partial-");
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(&prefix).rand_bytes(6);
-    // tempfile creates 0600 files; a report should get the usual umask-governed mode.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(fs::Permissions::from_mode(0o666));
-    }
-    let mut tmp = builder
-        .tempfile_in(dir)
-        .map_err(write_err("cannot create a temporary file in", dir))?;
-    tmp.write_all(rendered.text.as_bytes())
-        .and_then(|()| tmp.as_file().sync_all())
-        .map_err(write_err("cannot write", tmp.path()))?;
-    // Without --force, a file that appeared meanwhile is not replaced either.
-    let persisted = if force {
-        tmp.persist(output)
-    } else {
-        tmp.persist_noclobber(output)
-    };
-    if let Err(e) = persisted {
-        // Dropping `e.file` deletes the temporary file.
-        return Err(if e.error.kind() == io::ErrorKind::AlreadyExists {
-            ReportError::OutputExists {
-                path: output.to_path_buf(),
-            }
-        } else {
-            write_err("cannot rename the report to", output)(e.error)
-        });
-    }
+        })?;
+    out.finish().map_err(output_error)?;
     Ok(Written {
         path: output.to_path_buf(),
         format,

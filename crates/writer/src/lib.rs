@@ -15,8 +15,6 @@
 //! | `/markers` | `armcomfort.MarkerFrame` (import command) |
 
 use std::collections::{BTreeMap, HashMap};
-use std::ffi::OsString;
-use std::fs;
 use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
 
@@ -24,8 +22,10 @@ use armcomfort_schemas::{
     Comfort, JointAngles, JointTorques, MarkerErrors, MarkerFrame, marker_frame_json_schema,
     marker_frame_to_json, names, schema_data, timestamp_from_nanos,
 };
+mod atomic;
 mod records;
 mod sink;
+pub use atomic::{AtomicFile, check_output_path};
 use records::Records;
 use sink::TempSink;
 
@@ -228,7 +228,6 @@ pub struct OutputWriter {
     final_path: PathBuf,
     partial_path: PathBuf,
     removed_partials: Vec<(PathBuf, u64)>,
-    force: bool,
     sequences: HashMap<u16, u32>,
     arm: Option<ArmChannels>,
     markers: Option<ChannelId>,
@@ -243,90 +242,6 @@ pub struct OutputWriter {
     marker_errors: MarkerErrors,
 }
 
-/// Checks that `final_path` can be created as an output: its directory
-/// exists, it is not (a link to) one of `inputs`, and it does not exist
-/// unless `force`. [`OutputWriter::create`] runs this too; call it directly
-/// to fail before doing any work.
-pub fn check_output_path(
-    final_path: &Path,
-    inputs: &[&Path],
-    force: bool,
-) -> Result<(), WriteError> {
-    let invalid = || WriteError::InvalidOutputPath {
-        path: final_path.to_path_buf(),
-    };
-    if final_path.file_name().is_none() {
-        return Err(invalid());
-    }
-    let dir = output_dir(final_path);
-    match fs::metadata(dir) {
-        Ok(m) if m.is_dir() => {}
-        Ok(_) => {
-            return Err(WriteError::OutputDirNotDirectory {
-                dir: dir.to_path_buf(),
-            });
-        }
-        Err(e) if e.kind() == io::ErrorKind::NotFound => {
-            return Err(WriteError::OutputDirMissing {
-                dir: dir.to_path_buf(),
-            });
-        }
-        Err(e) => return Err(io_err("cannot access output directory", dir)(e)),
-    }
-    match fs::metadata(final_path) {
-        Ok(meta) => {
-            for input in inputs {
-                if same_file(final_path, &meta, input) {
-                    return Err(WriteError::OutputIsInput {
-                        path: final_path.to_path_buf(),
-                    });
-                }
-            }
-            if meta.is_dir() {
-                return Err(WriteError::OutputIsDirectory {
-                    path: final_path.to_path_buf(),
-                });
-            }
-            if !force {
-                return Err(WriteError::OutputExists {
-                    path: final_path.to_path_buf(),
-                });
-            }
-            Ok(())
-        }
-        // A nonexistent output cannot be an existing input.
-        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
-        Err(e) => Err(io_err("cannot access output file", final_path)(e)),
-    }
-}
-
-fn output_dir(final_path: &Path) -> &Path {
-    match final_path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    }
-}
-
-// Symlinks (and, on Unix, hard links) count as the same file; inputs that
-// cannot be examined are skipped (reading them fails loudly elsewhere).
-fn same_file(out: &Path, out_meta: &fs::Metadata, input: &Path) -> bool {
-    if let (Ok(a), Ok(b)) = (fs::canonicalize(out), fs::canonicalize(input))
-        && a == b
-    {
-        return true;
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        fs::metadata(input).is_ok_and(|m| m.dev() == out_meta.dev() && m.ino() == out_meta.ino())
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = out_meta;
-        false
-    }
-}
-
 impl OutputWriter {
     /// Starts writing `final_path` (see [`check_output_path`] for what is
     /// refused). Nothing appears at `final_path` until [`finish`](Self::finish).
@@ -335,34 +250,9 @@ impl OutputWriter {
         inputs: &[&Path],
         opts: &WriteOptions,
     ) -> Result<Self, WriteError> {
-        check_output_path(final_path, inputs, opts.force)?;
-        let file_name = final_path
-            .file_name()
-            .ok_or_else(|| WriteError::InvalidOutputPath {
-                path: final_path.to_path_buf(),
-            })?;
-        let dir = output_dir(final_path);
-
-        let mut prefix = OsString::from(".");
-        prefix.push(file_name);
-        prefix.push(".partial-");
-        let mut builder = tempfile::Builder::new();
-        builder.prefix(&prefix).rand_bytes(6);
-        // tempfile defaults to 0600; the output should get the usual
-        // umask-governed mode like any other new file.
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            builder.permissions(fs::Permissions::from_mode(0o666));
-        }
-        let removed_partials = remove_stale_partials(dir, &prefix);
-        let tmp = builder
-            .tempfile_in(dir)
-            .map_err(io_err("cannot create temporary file in", dir))?;
-        // Held until the file is closed: tells a later run that this partial is in use, not
-        // left by a killed run. Where locks are unsupported that run would skip nothing.
-        let _ = tmp.as_file().try_lock();
-        let partial_path = tmp.path().to_path_buf();
+        let atomic = AtomicFile::create(final_path, inputs, opts.force)?;
+        let partial_path = atomic.path().to_path_buf();
+        let removed_partials = atomic.removed_partials().to_vec();
 
         let (compression, level) = match opts.compression {
             Compression::Zstd { level } => (Some(mcap::Compression::Zstd), level),
@@ -382,7 +272,7 @@ impl OutputWriter {
                 mcap::LIBRARY_IDENTIFIER
             ));
         // On error `tmp` is dropped inside the sink, deleting the file.
-        let mcap = mcap_opts.create(BufWriter::with_capacity(1 << 16, TempSink::new(tmp)))?;
+        let mcap = mcap_opts.create(BufWriter::with_capacity(1 << 16, TempSink::new(atomic)))?;
         let records = Records::start(mcap)?;
 
         Ok(Self {
@@ -390,7 +280,6 @@ impl OutputWriter {
             final_path: final_path.to_path_buf(),
             partial_path,
             removed_partials,
-            force: opts.force,
             sequences: HashMap::new(),
             arm: None,
             markers: None,
@@ -806,40 +695,16 @@ impl OutputWriter {
             mut records,
             final_path,
             partial_path,
-            force,
             ..
         } = self;
         let mut mcap = records.finish()?;
         let summary = mcap.finish()?;
-        let tmp = mcap
+        let atomic = mcap
             .into_inner()
             .into_inner()
             .map_err(|e| io_err("cannot write", &partial_path)(e.into_error()))?
             .into_inner();
-        let file = tmp.as_file();
-        file.sync_all()
-            .map_err(io_err("cannot sync", &partial_path))?;
-        let bytes = file
-            .metadata()
-            .map_err(io_err("cannot stat", &partial_path))?
-            .len();
-
-        let persisted = if force {
-            tmp.persist(&final_path)
-        } else {
-            tmp.persist_noclobber(&final_path)
-        };
-        if let Err(e) = persisted {
-            // Dropping `e.file` deletes the partial file.
-            return Err(if e.error.kind() == io::ErrorKind::AlreadyExists {
-                WriteError::OutputExists {
-                    path: final_path.clone(),
-                }
-            } else {
-                io_err("cannot rename output to", &final_path)(e.error)
-            });
-        }
-        sync_dir(output_dir(&final_path));
+        let bytes = atomic.finish()?;
 
         Ok(Finished {
             path: final_path,
@@ -847,47 +712,6 @@ impl OutputWriter {
             bytes,
         })
     }
-}
-
-/// Removes `dir/{prefix}XXXXXX` files that no writer holds locked; returns what it removed.
-fn remove_stale_partials(dir: &Path, prefix: &OsString) -> Vec<(PathBuf, u64)> {
-    let Ok(entries) = fs::read_dir(dir) else {
-        return Vec::new();
-    };
-    let prefix = prefix.as_encoded_bytes();
-    let mut removed = Vec::new();
-    for entry in entries.flatten() {
-        let name = entry.file_name();
-        let bytes = name.as_encoded_bytes();
-        // tempfile's 6 random characters follow the prefix.
-        if bytes.len() != prefix.len() + 6 || !bytes.starts_with(prefix) {
-            continue;
-        }
-        let path = entry.path();
-        let Ok(file) = fs::File::open(&path) else {
-            continue;
-        };
-        let is_file = file.metadata().map(|m| (m.is_file(), m.len()));
-        // A running writer holds its partial locked: leave that one alone.
-        if let (Ok((true, len)), Ok(())) = (is_file, file.try_lock()) {
-            drop(file);
-            if fs::remove_file(&path).is_ok() {
-                removed.push((path, len));
-            }
-        }
-    }
-    removed.sort();
-    removed
-}
-
-// Makes the rename durable; failure only loses durability, not data.
-fn sync_dir(dir: &Path) {
-    #[cfg(unix)]
-    if let Ok(d) = fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    #[cfg(not(unix))]
-    let _ = dir;
 }
 
 fn emit(

@@ -9,14 +9,14 @@
 
 use std::io::{self, Seek, SeekFrom, Write};
 
-use tempfile::NamedTempFile;
+use crate::AtomicFile;
 
 /// Bytes between writeback requests.
 const WRITEBACK_BYTES: u64 = 8 << 20;
 
 /// A temporary file that starts writeback of every `WRITEBACK_BYTES` written.
 pub(crate) struct TempSink {
-    file: NamedTempFile,
+    file: AtomicFile,
     /// Current write position.
     pos: u64,
     /// End of the stretch last handed to writeback.
@@ -24,7 +24,7 @@ pub(crate) struct TempSink {
 }
 
 impl TempSink {
-    pub(crate) fn new(file: NamedTempFile) -> Self {
+    pub(crate) fn new(file: AtomicFile) -> Self {
         Self {
             file,
             pos: 0,
@@ -32,7 +32,7 @@ impl TempSink {
         }
     }
 
-    pub(crate) fn into_inner(self) -> NamedTempFile {
+    pub(crate) fn into_inner(self) -> AtomicFile {
         self.file
     }
 
@@ -54,7 +54,7 @@ impl TempSink {
             // loses the head start, so its result is ignored.
             unsafe {
                 libc::sync_file_range(
-                    self.file.as_file().as_raw_fd(),
+                    self.file.file().as_raw_fd(),
                     offset,
                     len,
                     libc::SYNC_FILE_RANGE_WRITE,
@@ -67,20 +67,20 @@ impl TempSink {
 
 impl Write for TempSink {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        let n = self.file.write(buf)?;
+        let n = self.file.file().write(buf)?;
         self.pos += n as u64;
         self.start_writeback();
         Ok(n)
     }
 
     fn flush(&mut self) -> io::Result<()> {
-        self.file.flush()
+        self.file.file().flush()
     }
 }
 
 impl Seek for TempSink {
     fn seek(&mut self, to: SeekFrom) -> io::Result<u64> {
-        self.pos = self.file.seek(to)?;
+        self.pos = self.file.file().seek(to)?;
         // A seek back (the header's rewrite) must not request a range twice or backwards.
         self.requested = self.requested.min(self.pos);
         Ok(self.pos)
@@ -94,7 +94,9 @@ mod tests {
 
     #[test]
     fn bytes_written_through_the_sink_are_the_files_bytes_after_seeks() {
-        let mut s = TempSink::new(NamedTempFile::new().expect("temp file"));
+        let dir = tempfile::tempdir().expect("temp dir");
+        let out = dir.path().join("o.bin");
+        let mut s = TempSink::new(AtomicFile::create(&out, &[], false).expect("temp file"));
         let chunk: Vec<u8> = (0..=255u8).cycle().take(3 << 20).collect();
         for _ in 0..4 {
             s.write_all(&chunk).expect("write");
@@ -105,9 +107,9 @@ mod tests {
         s.write_all(b"tail").expect("tail");
         s.flush().expect("flush");
         let mut bytes = Vec::new();
-        s.into_inner()
-            .reopen()
-            .expect("reopen")
+        s.into_inner().finish().expect("finish");
+        std::fs::File::open(&out)
+            .expect("open")
             .read_to_end(&mut bytes)
             .expect("read");
         assert_eq!(bytes.len(), 4 * chunk.len() + 4);
