@@ -6,7 +6,7 @@ use crate::filter::{Biquad, ZeroLagFilter};
 use crate::gaps::{GapFiller, max_gap_frames};
 use crate::hand_frame::HandFrameTracker;
 use crate::landmarks::{LandmarkFrame, ResolvedMap};
-use armcomfort_solver::comfort::{Comfort, comfort};
+use armcomfort_solver::comfort::{ComfortLevels, comfort};
 use armcomfort_solver::ik::LIMIT_MARGIN;
 use armcomfort_solver::kinematics::{Data, forward_kinematics};
 use armcomfort_solver::rnea::gravity_torques;
@@ -17,8 +17,8 @@ use armcomfort_solver::{
 use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
 
-/// Bit of `FrameState::flags` for frames whose markers were gap-filled (as in the schemas).
-pub const FILLED: u32 = 32;
+/// Bit of `FrameState::flags` for frames whose markers were gap-filled.
+pub const FILLED: u32 = flags::FILLED;
 
 /// The filter carries shoulder, elbow, wrist, hand, c7, t8, ij, px, in this order, then the
 /// elbow and wrist axes, then the hand-frame markers.
@@ -492,7 +492,7 @@ impl ArmPipeline {
         let g_base = self.base_rotation.transpose() * g;
         let tau = gravity_torques(model, &mut self.held_data, &g_base);
         h.tau[..n].copy_from_slice(tau);
-        let mut c = Comfort::default();
+        let mut c = ComfortLevels::default();
         comfort(model, &h.q[..n], &h.qd[..n], &h.tau[..n], &mut c);
         h.comfort = c;
         h.flags = flags::HELD
@@ -611,41 +611,6 @@ pub fn thorax_axes(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn solver_flag_bits_are_the_schema_flag_bits() {
-        // The solver cannot depend on the schemas (it knows no MCAP), so the bits are written
-        // twice; this keeps them equal.
-        use armcomfort_schemas::flags as s;
-        assert_eq!(
-            [
-                flags::BEYOND_CAPACITY,
-                flags::NEAR_SINGULAR,
-                flags::AT_JOINT_LIMIT,
-                flags::OUT_OF_REACH,
-                flags::HELD,
-                FILLED,
-                flags::REFITTED,
-                flags::ELBOW_PREDICTED,
-                flags::WRIST_PREDICTED,
-                flags::HAND_PREDICTED,
-                flags::OUTSIDE_STRENGTH_DATA,
-            ],
-            [
-                s::BEYOND_CAPACITY,
-                s::NEAR_SINGULAR,
-                s::AT_JOINT_LIMIT,
-                s::OUT_OF_REACH,
-                s::HELD,
-                s::FILLED,
-                s::REFITTED,
-                s::ELBOW_PREDICTED,
-                s::WRIST_PREDICTED,
-                s::HAND_PREDICTED,
-                s::OUTSIDE_STRENGTH_DATA,
-            ]
-        );
-    }
 
     #[test]
     fn thorax_axes_of_an_upright_trunk_facing_minus_x_are_the_rotated_lab_axes() {

@@ -342,11 +342,8 @@ impl fmt::Display for LandmarkMap {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Side {
-    Right,
-    Left,
-}
+/// The arm's side: the solver's, one definition.
+pub use armcomfort_solver::Side;
 
 /// Built-in marker sets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

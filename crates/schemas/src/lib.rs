@@ -53,44 +53,8 @@ pub mod topics {
     pub const MARKERS: &str = "/markers";
 }
 
-/// Bits of [`Comfort::flags`].
-pub mod flags {
-    /// Some joint torque exceeds its capacity.
-    pub const BEYOND_CAPACITY: u32 = 1;
-    /// The arm Jacobian is close to singular.
-    pub const NEAR_SINGULAR: u32 = 2;
-    /// Some joint sits at its range-of-motion limit.
-    pub const AT_JOINT_LIMIT: u32 = 4;
-    /// The target is outside the arm's reach.
-    pub const OUT_OF_REACH: u32 = 8;
-    /// The solver held its previous solution over an input gap.
-    pub const HELD: u32 = 16;
-    /// The input markers of this frame were gap-filled.
-    pub const FILLED: u32 = 32;
-    /// The solver refitted a stuck posture: q jumps here; rates around it are one-sided.
-    pub const REFITTED: u32 = 64;
-    /// The elbow landmark did not drive this frame: the objective placed the elbow.
-    pub const ELBOW_PREDICTED: u32 = 128;
-    /// The wrist landmark did not drive this frame: the objective placed the wrist.
-    pub const WRIST_PREDICTED: u32 = 256;
-    /// The hand landmark was missing: the other landmarks and the objective placed it.
-    pub const HAND_PREDICTED: u32 = 512;
-    /// Some joint moved faster than the strength data's tabulated speeds (tau_max held at the
-    /// fastest tabulated speed's).
-    pub const OUTSIDE_STRENGTH_DATA: u32 = 1024;
-    /// Every defined bit.
-    pub const ALL: u32 = BEYOND_CAPACITY
-        | NEAR_SINGULAR
-        | AT_JOINT_LIMIT
-        | OUT_OF_REACH
-        | HELD
-        | FILLED
-        | REFITTED
-        | ELBOW_PREDICTED
-        | WRIST_PREDICTED
-        | HAND_PREDICTED
-        | OUTSIDE_STRENGTH_DATA;
-}
+/// Bits of [`Comfort::flags`]: the solver's, where they are defined and set.
+pub use armcomfort_solver::flags;
 
 /// Converts nanoseconds since the Unix epoch to a protobuf timestamp.
 pub fn timestamp_from_nanos(ns: u64) -> Timestamp {

@@ -4,8 +4,10 @@
 
 use crate::model::{MAX_DOF, Model};
 
+/// One frame's torque capacities, discomforts and comfort levels per joint, and dcl* (named
+/// apart from the written `armcomfort.Comfort` message, which carries them).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Comfort {
+pub struct ComfortLevels {
     pub tau_max: [f64; MAX_DOF],
     /// `d tau_max / d q_i` of the active muscle group (0 where floored or out of the fit range).
     pub dtau_max_dq: [f64; MAX_DOF],
@@ -20,9 +22,9 @@ pub struct Comfort {
     pub outside_speeds: bool,
 }
 
-impl Default for Comfort {
+impl Default for ComfortLevels {
     fn default() -> Self {
-        Comfort {
+        ComfortLevels {
             tau_max: [0.0; MAX_DOF],
             dtau_max_dq: [0.0; MAX_DOF],
             dcl: [0.0; MAX_DOF],
@@ -35,7 +37,7 @@ impl Default for Comfort {
 }
 
 /// Fills `out` from the joint state and torques.
-pub fn comfort(model: &Model, q: &[f64], qd: &[f64], tau: &[f64], out: &mut Comfort) {
+pub fn comfort(model: &Model, q: &[f64], qd: &[f64], tau: &[f64], out: &mut ComfortLevels) {
     out.dcl_star = f64::NEG_INFINITY;
     out.limiting = 0;
     out.outside_speeds = false;

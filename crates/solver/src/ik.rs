@@ -13,7 +13,7 @@
 //! neighbours that give its zero-lag derivatives (central differences over possibly
 //! non-uniform time stamps) are known. `finish` returns the rest.
 
-use crate::comfort::{Comfort, comfort};
+use crate::comfort::{ComfortLevels, comfort};
 use crate::error::SolveError;
 use crate::fit::{FitDirection, FitOptions, FitTarget, fit_posture};
 use crate::kinematics::{
@@ -34,7 +34,8 @@ use std::collections::VecDeque;
 /// Landmarks a model may have (shoulder, elbow, wrist, hand and a few more).
 pub const MAX_LANDMARKS: usize = 8;
 
-/// Bits of `FrameState::flags`.
+/// Bits of `FrameState::flags`, and of the `flags` field of the written messages: their one
+/// definition (the schemas crate re-exports it).
 pub mod flags {
     /// dcl* > 1: some joint needs more than its maximum voluntary torque.
     pub const BEYOND_CAPACITY: u32 = 1;
@@ -46,6 +47,9 @@ pub mod flags {
     pub const OUT_OF_REACH: u32 = 8;
     /// No target: the solver held the previous posture.
     pub const HELD: u32 = 16;
+    /// The input markers of this frame were gap-filled (set by the pipeline's gap filler,
+    /// which runs before the solver).
+    pub const FILLED: u32 = 32;
     /// The local updates were stuck and the posture was refitted: q jumps here, and the rates
     /// on either side are one-sided differences.
     pub const REFITTED: u32 = 64;
@@ -59,6 +63,18 @@ pub mod flags {
     /// Some joint moved faster than its strength data's tabulated speeds: its `tau_max` is
     /// held at the fastest tabulated speed's, so dcl* there rests on an extrapolation.
     pub const OUTSIDE_STRENGTH_DATA: u32 = 1024;
+    /// Every defined bit.
+    pub const ALL: u32 = BEYOND_CAPACITY
+        | NEAR_SINGULAR
+        | AT_JOINT_LIMIT
+        | OUT_OF_REACH
+        | HELD
+        | FILLED
+        | REFITTED
+        | ELBOW_PREDICTED
+        | WRIST_PREDICTED
+        | HAND_PREDICTED
+        | OUTSIDE_STRENGTH_DATA;
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -265,7 +281,7 @@ pub struct FrameState {
     pub qdd: [f64; MAX_DOF],
     pub tau: [f64; MAX_DOF],
     /// tau_max, dcl, cl per joint, dcl* and the limiting joint.
-    pub comfort: Comfort,
+    pub comfort: ComfortLevels,
     /// Distance from the hand task point to its target (m).
     pub hand_error: f64,
     /// Angle between the hand frame and its target (rad; 0 without an orientation task).
@@ -2007,7 +2023,7 @@ impl Solver {
             &qdd[..n],
             &g_base,
         ));
-        let mut cm = Comfort::default();
+        let mut cm = ComfortLevels::default();
         comfort(&self.model, &c.q[..n], &qd[..n], &tau[..n], &mut cm);
         let mut flags = c.flags;
         if cm.dcl_star > 1.0 {

@@ -38,7 +38,7 @@ pub mod subject;
 pub mod swivel;
 pub mod tracking;
 
-pub use comfort::Comfort;
+pub use comfort::ComfortLevels;
 pub use error::{ModelError, SolveError};
 pub use ik::{FrameInput, FrameState, MAX_LANDMARKS, Settings, Solver, flags};
 pub use kinematics::Data;

@@ -14,7 +14,8 @@ pub const MAX_DOF: usize = 12;
 /// Most marker-measured directions (`[[axes]]`) a model may have.
 pub const MAX_AXES: usize = 4;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// Which arm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Side {
     Right,

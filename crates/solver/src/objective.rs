@@ -2,7 +2,7 @@
 //! `qd`, `qdd` (correction 3: the gradient is taken at the current frame, not from temporal
 //! differences, which divide by zero when a joint stands still).
 
-use crate::comfort::{Comfort, comfort};
+use crate::comfort::{ComfortLevels, comfort};
 use crate::kinematics::{Data, forward_kinematics};
 use crate::model::{MAX_DOF, Model};
 use crate::rnea::rnea;
@@ -78,7 +78,7 @@ pub fn value(
     match objective {
         Objective::MinTorque => tau[..n].iter().map(|t| t * t).sum(),
         _ => {
-            let mut c = Comfort::default();
+            let mut c = ComfortLevels::default();
             comfort(model, q, qd, &tau, &mut c);
             match aggregate {
                 Aggregate::Max => c.dcl_star,
@@ -138,7 +138,7 @@ pub fn gradient_at(
             tau[..n].iter().map(|t| t * t).sum()
         }
         _ => {
-            let mut c = Comfort::default();
+            let mut c = ComfortLevels::default();
             comfort(model, q, qd, &tau, &mut c);
             // dH/d dcl_i for the aggregate.
             let mut p = [0.0; MAX_DOF];

@@ -1,6 +1,6 @@
 #![allow(clippy::needless_range_loop)]
 mod common;
-use armcomfort_solver::comfort::{Comfort, comfort};
+use armcomfort_solver::comfort::{ComfortLevels, comfort};
 use armcomfort_solver::kinematics::{Data, forward_kinematics};
 use armcomfort_solver::rnea::gravity_torques;
 use armcomfort_solver::strength::{Direction, StrengthEntry, TAU_MAX_FLOOR};
@@ -200,12 +200,12 @@ fn strength_scales_with_lean_body_mass_unless_overridden() {
     assert_close(b / a, 2.0, 1e-12, "scaled tau_max");
 }
 
-fn static_comfort(m: &Model, q: &[f64; MAX_DOF]) -> Comfort {
+fn static_comfort(m: &Model, q: &[f64; MAX_DOF]) -> ComfortLevels {
     let mut d = Data::new(m);
     let n = m.dof();
     forward_kinematics(m, &mut d, &q[..n]);
     let tau = gravity_torques(m, &mut d, &Vector3::new(0.0, 0.0, -9.81)).to_vec();
-    let mut c = Comfort::default();
+    let mut c = ComfortLevels::default();
     comfort(m, &q[..n], &[0.0; MAX_DOF][..n], &tau, &mut c);
     c
 }
@@ -343,7 +343,7 @@ fn past_the_tabulated_speeds_tau_max_is_held_and_the_frame_says_so() {
     let q = [0.3, 0.2, 0.1, 1.0, 0.0, 0.0, 0.0, 0.0];
     let tau = [1.0; 8];
     let mut qd = [0.0; 8];
-    let mut c = Comfort::default();
+    let mut c = ComfortLevels::default();
     comfort(&m, &q[..n], &qd[..n], &tau[..n], &mut c);
     assert!(!c.outside_speeds);
     qd[j] = 15.0;
