@@ -1,0 +1,206 @@
+//! `armcomfort convert`.
+
+use anyhow::{Context, Result, bail};
+use armcomfort_pipeline::convert::{ConvertSummary, convert};
+use armcomfort_writer::AtomicFile;
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+
+use super::*;
+use crate::flags::*;
+use crate::hiargs::*;
+
+/// SIGINT, SIGTERM and SIGHUP set the returned flag to their number, so a conversion stops
+/// at its next message and removes its partial output; a second one ends the process at
+/// once (a later run to the same output removes what that leaves).
+pub(crate) fn stop_on_signals() -> Result<Arc<AtomicUsize>> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let which = Arc::new(AtomicUsize::new(0));
+    let armed = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM, SIGHUP] {
+        let code = 128 + sig;
+        signal_hook::flag::register_conditional_shutdown(sig, code, Arc::clone(&armed))?;
+        signal_hook::flag::register(sig, Arc::clone(&armed))?;
+        signal_hook::flag::register_usize(sig, Arc::clone(&which), sig as usize)?;
+    }
+    Ok(which)
+}
+
+/// What `--quiet` still says: every warning, on stderr, naming the input.
+pub(crate) fn print_warnings(s: &ConvertSummary) {
+    for w in &s.warnings {
+        eprintln!("warning: {}: {w}", s.input);
+    }
+}
+
+pub(crate) fn print_summary(s: &ConvertSummary) {
+    say!("{} -> {}", s.input, s.output);
+    say!(
+        "  {} frames, {:.2} s; hand tracking error mean {:.3} mm, max {:.3} mm",
+        s.frames,
+        s.duration_s,
+        s.hand_error_mean * 1e3,
+        s.hand_error_max * 1e3
+    );
+    say!(
+        "  hand within {:.1} mm of its target on every frame but {} out of reach (no posture \
+         inside the joint ranges gets there){}",
+        s.hand_tolerance_m * 1e3,
+        s.out_of_reach_frames,
+        if s.hand_off_frames > 0 {
+            format!(
+                "; {} frames further though a posture inside the ranges reaches it (markers \
+                 that fit no rigid arm, or a hand the solver lost)",
+                s.hand_off_frames
+            )
+        } else {
+            String::new()
+        }
+    );
+    say!(
+        "  peak dcl* {:.3} ({}) at {:.2} s; {} frames beyond capacity; {} frames faster than \
+         the strength data's speeds",
+        s.peak_dcl,
+        s.peak_joint,
+        s.peak_time_s,
+        s.beyond_capacity_frames,
+        s.outside_strength_frames
+    );
+    say!(
+        "  gaps: {} samples filled ({} frames), {} frames held; copied from the input: {} \
+         messages, {} attachments, {} metadata records",
+        s.filled_samples,
+        s.filled_frames,
+        s.held_frames,
+        s.copied_messages,
+        s.copied_attachments,
+        s.copied_metadata
+    );
+    let lengths: Vec<String> = s.lengths.iter().map(|l| l.describe()).collect();
+    say!("  segments: {}", lengths.join(", "));
+    say!("  landmarks: {}", s.map);
+    say!("  frame: {}", s.frame);
+    let ends = s.range_end_line();
+    if !ends.is_empty() {
+        say!("  at a joint range's end: {ends}");
+    }
+    say!("  task: {} (--track {})", s.task, s.track);
+    say!(
+        "  marker errors (RMS/max against the measured landmarks): {}",
+        s.marker_error_line()
+    );
+    match peak_memory_mb() {
+        Some(mb) => say!("  time taken {:.2} s, peak memory {mb:.1} MB", s.elapsed_s),
+        None => say!("  time taken {:.2} s", s.elapsed_s),
+    }
+    for w in &s.warnings {
+        say!("  warning: {w}");
+    }
+}
+
+pub(crate) fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
+    let mut opts = build_options(&a)?;
+    opts.interrupt = Some(stop_on_signals()?);
+    let show = !a.quiet && std::io::stderr().is_terminal();
+    if a.inputs.len() == 1 && !a.output.is_dir() {
+        let bar = progress_bar(show);
+        let tick = |done: u64, total: u64| {
+            bar.set_length(total.max(done));
+            bar.set_position(done);
+        };
+        let s = convert(&a.inputs[0], &a.output, &opts, &tick)
+            .with_context(|| format!("converting {}", a.inputs[0].display()))?;
+        bar.finish_and_clear();
+        if a.quiet {
+            print_warnings(&s);
+        } else {
+            print_summary(&s);
+        }
+        if let Some(rrd) = &a.rrd {
+            write_rrd(&a.output, rrd, a.force)?;
+            if !a.quiet {
+                say!("  Rerun recording: {}", rrd.display());
+            }
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    if !a.output.is_dir() {
+        bail!(
+            "{}: with several inputs -o must be an existing directory",
+            a.output.display()
+        );
+    }
+    if a.rrd.is_some() {
+        bail!("--rrd takes one input; convert the files one by one to get a recording of each");
+    }
+    let results: Vec<(PathBuf, Result<ConvertSummary>)> = a
+        .inputs
+        .par_iter()
+        .map(|input| {
+            let name = input
+                .file_name()
+                .map(PathBuf::from)
+                .unwrap_or_else(|| PathBuf::from("out.mcap"));
+            let out = a.output.join(name);
+            let r = convert(input, &out, &opts, &|_, _| {})
+                .with_context(|| format!("converting {}", input.display()));
+            (input.clone(), r)
+        })
+        .collect();
+    let mut failed = 0;
+    for (input, r) in &results {
+        match r {
+            Ok(s) if !a.quiet => print_summary(s),
+            Ok(s) => print_warnings(s),
+            Err(e) => {
+                failed += 1;
+                eprintln!("error: {}: {e:#}", input.display());
+            }
+        }
+    }
+    if !a.quiet {
+        say!(
+            "{} of {} files converted",
+            results.len() - failed,
+            results.len()
+        );
+    }
+    Ok(if failed > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// `rerun mcap convert MCAP -o RRD`, through a temporary file renamed when complete.
+pub(crate) fn write_rrd(mcap: &Path, rrd: &Path, force: bool) -> Result<()> {
+    let Some(bin) = rerun() else {
+        bail!(
+            "{}: written, but no Rerun recording: `rerun` is not on the PATH; {RERUN_HINT}",
+            mcap.display()
+        );
+    };
+    let out = AtomicFile::create(rrd, &[mcap], force)?;
+    let run = std::process::Command::new(&bin)
+        .args(["mcap", "convert"])
+        .arg(mcap)
+        .arg("-o")
+        .arg(out.path())
+        .output()
+        .with_context(|| format!("running {}", bin.display()))?;
+    if !run.status.success() {
+        // Dropping `out` removes what rerun wrote.
+        let err = String::from_utf8_lossy(&run.stderr);
+        bail!(
+            "rerun mcap convert {} failed: {}",
+            mcap.display(),
+            err.lines().last().unwrap_or("no message")
+        );
+    }
+    out.finish()?;
+    Ok(())
+}

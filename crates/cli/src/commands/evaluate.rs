@@ -1,0 +1,67 @@
+//! `armcomfort evaluate`.
+
+use anyhow::{Context, Result};
+use armcomfort_solver::Objective;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use crate::flags::*;
+use crate::hiargs::*;
+
+pub(crate) fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
+    let convert_args = ConvertArgs {
+        inputs: a.inputs.clone(),
+        output: PathBuf::new(),
+        objective: ObjectiveArg::Comfort,
+        track: TrackArg::Hand,
+        weights: None,
+        setup: a.setup.clone(),
+        skip_corrupt_chunks: false,
+        compression: CompressionArg::Lz4,
+        force: false,
+        quiet: true,
+        rrd: None,
+        no_viz: true,
+        viz_rate: None,
+    };
+    let opts = build_options(&convert_args)?;
+    let objectives: Vec<Objective> = match a.objective {
+        EvalObjective::All => vec![
+            Objective::Comfort,
+            Objective::MinTorque,
+            Objective::MinNorm,
+            Objective::Manipulability,
+        ],
+        EvalObjective::Comfort => vec![Objective::Comfort],
+        EvalObjective::MinTorque => vec![Objective::MinTorque],
+        EvalObjective::MinNorm => vec![Objective::MinNorm],
+        EvalObjective::Manipulability => vec![Objective::Manipulability],
+    };
+    use armcomfort_pipeline::evaluate::{
+        evaluate_file, format_markdown, format_table, mean_over_files,
+    };
+    let mut all = Vec::new();
+    for input in &a.inputs {
+        let e = evaluate_file(input, &opts, &objectives, a.setup.alpha)
+            .with_context(|| format!("evaluating {}", input.display()))?;
+        all.push(e);
+    }
+    let mean = if all.len() > 1 {
+        mean_over_files(&all)
+    } else {
+        None
+    };
+    if a.json {
+        let v = serde_json::json!({ "files": all, "mean": mean });
+        say!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        let format = if a.markdown {
+            format_markdown
+        } else {
+            format_table
+        };
+        let blocks: Vec<String> = all.iter().chain(&mean).map(format).collect();
+        say!("{}", blocks.join("\n").trim_end_matches('\n'));
+    }
+    Ok(ExitCode::SUCCESS)
+}

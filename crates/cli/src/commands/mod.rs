@@ -1,0 +1,44 @@
+//! One module per command; each calls a library function and prints its result.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+pub(crate) mod convert;
+pub(crate) mod evaluate;
+pub(crate) mod import;
+pub(crate) mod inspect;
+pub(crate) mod model;
+pub(crate) mod report;
+pub(crate) mod view;
+
+pub(crate) fn progress_bar(show: bool) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(0);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} messages ({eta})",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// Peak resident memory of this process (Linux `VmHWM`); `None` elsewhere.
+pub(crate) fn peak_memory_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+pub(crate) const RERUN_HINT: &str =
+    "install it with `pip install rerun-sdk` (then run `rerun analytics disable` once)";
+
+/// The `rerun` executable on the PATH.
+pub(crate) fn rerun() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join(format!("rerun{}", std::env::consts::EXE_SUFFIX)))
+        .find(|p| p.is_file())
+}
