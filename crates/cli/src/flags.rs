@@ -196,10 +196,10 @@ pub(crate) struct SetupArgs {
     #[arg(long)]
     pub(crate) model: Option<PathBuf>,
     /// Longest gap filled by interpolation, seconds.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = armcomfort_pipeline::gaps::DEFAULT_MAX_GAP_S)]
     pub(crate) max_gap: f64,
     /// Low-pass cutoff, Hz (zero-lag 4th-order Butterworth).
-    #[arg(long, default_value_t = 6.0)]
+    #[arg(long, default_value_t = armcomfort_pipeline::filter::DEFAULT_CUTOFF_HZ)]
     pub(crate) cutoff: f64,
     /// Do not low-pass filter the markers.
     #[arg(long)]
