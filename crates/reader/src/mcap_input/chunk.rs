@@ -1,21 +1,22 @@
 //! Decoding one chunk record (already in memory) into its messages.
 //!
-//! Compressed chunks (zstd, lz4) are decompressed and CRC-checked by the mcap crate's sans-io
-//! [`LinearReader`](mcap::sans_io::LinearReader), fed with just this chunk record. For a
-//! complete chunk it runs with `prevalidate_chunk_crcs`: the whole chunk is decompressed and
-//! its CRC checked before the first inner record comes out, so a corrupted chunk never yields a
-//! message. Uncompressed chunks are CRC-checked and split into records here, in place (the
-//! crate's reader can hit an arithmetic overflow on an uncompressed chunk whose records
-//! overrun its declared size). A partial chunk (a truncated file) is decoded without CRC
-//! checks, as far as the bytes go.
+//! A complete chunk is decompressed whole into a buffer that grows with what really comes out,
+//! never past one byte more than its declared uncompressed size: a chunk that decompresses to
+//! more or fewer bytes than it declares is corrupt, found without producing the excess. Its
+//! CRC is checked before any record is parsed, so a corrupted chunk never yields a message.
+//! Before anything is decompressed, the declared size must be plausible for the compressed
+//! bytes present (see [`MAX_CHUNK_RATIO`](super::MAX_CHUNK_RATIO)). A partial chunk (a
+//! truncated file) is decompressed as far as its bytes go, without CRC check, and yields its
+//! complete records.
 
-use mcap::McapError;
+use std::io::Read;
+
 use mcap::records::op;
-use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::error::McapInputError;
 use super::registry::Registry;
 use super::source::{PREFIX, le_u32, le_u64, parse_message};
+use super::{MAX_CHUNK_RATIO, RATIO_CHECKED_CHUNK_BYTES};
 use crate::error::thousands;
 
 type Result<T> = std::result::Result<T, McapInputError>;
@@ -118,10 +119,24 @@ fn inner_record(
     Ok(true)
 }
 
-/// An uncompressed chunk, parsed in place: CRC (when complete and set), then the records.
-fn decode_uncompressed(
+/// Checks the CRC of a complete chunk's records (0 = not set).
+fn check_crc(records: &[u8], saved: u32) -> std::result::Result<(), String> {
+    if saved == 0 {
+        return Ok(());
+    }
+    let calculated = crc32fast::hash(records);
+    if calculated != saved {
+        return Err(format!(
+            "CRC mismatch (the chunk says {saved:08X}, its data gives {calculated:08X})"
+        ));
+    }
+    Ok(())
+}
+
+/// Splits decompressed chunk records in place. A record cut short is corruption in a complete
+/// chunk and the end of what can be recovered in a partial one.
+fn parse_records(
     records: &[u8],
-    h: &ChunkHeader,
     complete: bool,
     out: &mut DecodedChunk,
     reg: &mut Registry,
@@ -133,15 +148,6 @@ fn decode_uncompressed(
         offset: thousands(offset),
         reason,
     };
-    if complete && h.uncompressed_crc != 0 {
-        let calculated = crc32fast::hash(records);
-        if calculated != h.uncompressed_crc {
-            return Err(corrupt(format!(
-                "CRC mismatch (the chunk says {:08X}, its data gives {calculated:08X})",
-                h.uncompressed_crc
-            )));
-        }
-    }
     let mut p = 0usize;
     let mut index = 0u64;
     while p < records.len() {
@@ -165,9 +171,12 @@ fn decode_uncompressed(
             return Ok(ChunkEnd::Truncated);
         };
         if !inner_record(opcode, data, out, reg, file, offset)? {
-            return Err(corrupt(format!(
-                "inner record {index} is a message shorter than a message header"
-            )));
+            if complete {
+                return Err(corrupt(format!(
+                    "inner record {index} is a message shorter than a message header"
+                )));
+            }
+            return Ok(ChunkEnd::Truncated);
         }
         p = end;
     }
@@ -176,6 +185,151 @@ fn decode_uncompressed(
     } else {
         ChunkEnd::Truncated
     })
+}
+
+/// Refuses, before anything is decompressed, a declared uncompressed size past the absolute
+/// `limit`, or above [`RATIO_CHECKED_CHUNK_BYTES`] and more than [`MAX_CHUNK_RATIO`] times
+/// the compressed bytes present.
+fn check_plausible(
+    h: &ChunkHeader,
+    present: usize,
+    limit: usize,
+    file: &str,
+    offset: u64,
+) -> Result<()> {
+    let declared = h.uncompressed_size;
+    let compressed = h.compressed_size.min(present as u64);
+    let reason = if declared > limit as u64 {
+        format!(
+            "more than the {}-byte limit for a decompressed chunk",
+            thousands(limit as u64)
+        )
+    } else if declared > RATIO_CHECKED_CHUNK_BYTES
+        && declared > compressed.saturating_mul(MAX_CHUNK_RATIO)
+    {
+        format!(
+            "more than {MAX_CHUNK_RATIO} times as many (real zstd and lz4 chunks of over {} MiB \
+             expand 2 to a few hundred times)",
+            RATIO_CHECKED_CHUNK_BYTES >> 20
+        )
+    } else {
+        return Ok(());
+    };
+    Err(McapInputError::ImplausibleChunk {
+        file: file.to_string(),
+        offset: thousands(offset),
+        compressed: thousands(compressed),
+        uncompressed: thousands(declared),
+        reason,
+    })
+}
+
+/// The first output allocation: enough for the usual ratios, so most chunks never regrow.
+const FIRST_OUTPUT: usize = 64 << 10;
+
+/// Makes room after `out.len()` bytes: doubling, capped at `cap`. `false` when at `cap`.
+fn grow(out: &mut Vec<u8>, cap: usize, src_len: usize) -> bool {
+    if out.len() >= cap {
+        return false;
+    }
+    let want = if out.is_empty() {
+        FIRST_OUTPUT.max(src_len.saturating_mul(8))
+    } else {
+        out.len().saturating_mul(2)
+    };
+    out.resize(want.min(cap), 0);
+    true
+}
+
+/// Decompresses `src` into `out` (cleared first), at most `cap` bytes; returns how many were
+/// written. For a complete chunk an error is the reason it does not decompress; for a partial
+/// one decompression stops at the first error (the bytes after the cut are missing).
+fn inflate(
+    compression: &str,
+    src: &[u8],
+    cap: usize,
+    complete: bool,
+    out: &mut Vec<u8>,
+) -> std::result::Result<usize, String> {
+    out.clear();
+    let r = match compression {
+        "zstd" => inflate_zstd(src, cap, out),
+        _ => inflate_lz4(src, cap, out),
+    };
+    match r {
+        Ok(n) | Err((n, _)) if !complete => Ok(n),
+        Ok(n) => Ok(n),
+        Err((_, reason)) => Err(reason),
+    }
+}
+
+type Inflated = std::result::Result<usize, (usize, String)>;
+
+fn inflate_zstd(src: &[u8], cap: usize, out: &mut Vec<u8>) -> Inflated {
+    use zstd::stream::raw::{Decoder, InBuffer, Operation, OutBuffer};
+    let fail = |n: usize, e: std::io::Error| (n, format!("it does not decompress (zstd: {e})"));
+    let mut dec = Decoder::new().map_err(|e| fail(0, e))?;
+    let mut input = InBuffer::around(src);
+    let mut written = 0usize;
+    if src.is_empty() {
+        return Ok(0);
+    }
+    loop {
+        if written >= out.len() && !grow(out, cap, src.len()) {
+            // `cap` bytes out and more to come.
+            return Ok(written);
+        }
+        let Some(dst) = out.get_mut(written..) else {
+            return Ok(written);
+        };
+        let before = input.pos;
+        let mut ob = OutBuffer::around(dst);
+        let hint = dec.run(&mut input, &mut ob).map_err(|e| fail(written, e))?;
+        let wrote = ob.pos();
+        written = written.saturating_add(wrote);
+        // 0: a frame ended and everything is flushed; the next bytes may start another.
+        if hint == 0 && input.pos >= src.len() {
+            return Ok(written);
+        }
+        if wrote == 0 && input.pos == before {
+            return Err((
+                written,
+                "its compressed data ends inside a zstd frame".to_string(),
+            ));
+        }
+    }
+}
+
+fn inflate_lz4(src: &[u8], cap: usize, out: &mut Vec<u8>) -> Inflated {
+    let fail = |n: usize, e: std::io::Error| (n, format!("it does not decompress (lz4: {e})"));
+    let mut rest = src;
+    let mut written = 0usize;
+    // A chunk may hold several frames back to back.
+    while !rest.is_empty() {
+        let mut dec = lz4::Decoder::new(rest).map_err(|e| fail(written, e))?;
+        loop {
+            if written >= out.len() && !grow(out, cap, src.len()) {
+                return Ok(written);
+            }
+            let Some(dst) = out.get_mut(written..) else {
+                return Ok(written);
+            };
+            let n = dec.read(dst).map_err(|e| fail(written, e))?;
+            if n == 0 {
+                break;
+            }
+            written = written.saturating_add(n);
+        }
+        let (after, end) = dec.finish();
+        if end.is_err() {
+            return Err((
+                written,
+                "its compressed data ends inside an lz4 frame".to_string(),
+            ));
+        }
+        rest = after;
+    }
+    Ok(written)
 }
 
 /// How a chunk decode ended.
@@ -188,7 +342,8 @@ pub(crate) enum ChunkEnd {
 
 /// Decodes the chunk record `rec` (prefix + body; the body may be cut short when `complete` is
 /// false) starting at byte `offset` of the file. Schema and channel records inside are added to
-/// `reg`; messages go to `out` (cleared first), in file order.
+/// `reg`; messages go to `out` (cleared first), in file order. `limit` caps the declared
+/// uncompressed size.
 pub(crate) fn decode_chunk(
     rec: &[u8],
     complete: bool,
@@ -210,15 +365,6 @@ pub(crate) fn decode_chunk(
         None if complete => return Err(corrupt("the chunk header is malformed".into())),
         None => return Ok(ChunkEnd::Truncated),
     };
-    if h.uncompressed_size > limit as u64 {
-        return Err(McapInputError::RecordTooLarge {
-            file: file.to_string(),
-            what: "decompressed chunk",
-            offset: thousands(offset),
-            size: thousands(h.uncompressed_size),
-            limit: thousands(limit as u64),
-        });
-    }
     let declared_end = h
         .records_start
         .saturating_add(usize::try_from(h.compressed_size).unwrap_or(usize::MAX));
@@ -228,12 +374,16 @@ pub(crate) fn decode_chunk(
             thousands(h.compressed_size)
         )));
     }
+    let data = body
+        .get(h.records_start..declared_end.min(body.len()))
+        .unwrap_or(&[]);
     match h.compression.as_str() {
+        // Parsed by its compressed size; the uncompressed size allocates nothing here.
         "" => {
-            let records = body
-                .get(h.records_start..declared_end.min(body.len()))
-                .unwrap_or(&[]);
-            return decode_uncompressed(records, &h, complete, out, reg, file, offset);
+            if complete {
+                check_crc(data, h.uncompressed_crc).map_err(corrupt)?;
+            }
+            return parse_records(data, complete, out, reg, file, offset);
         }
         "zstd" | "lz4" => {}
         other => {
@@ -243,74 +393,36 @@ pub(crate) fn decode_chunk(
             )));
         }
     }
-
-    // Compressed: the mcap crate's streaming reader decompresses and checks the CRC. Records
-    // inside cannot be larger than the decompressed chunk.
-    let inner_limit = usize::try_from(h.uncompressed_size)
-        .unwrap_or(usize::MAX)
-        .max(body.len())
-        .min(limit);
-    let mut opts = LinearReaderOptions::default()
-        .with_skip_start_magic(true)
-        .with_skip_end_magic(true)
-        .with_record_length_limit(inner_limit);
+    check_plausible(&h, data.len(), limit, file, offset)?;
+    // Within `limit`, so it fits.
+    let declared = usize::try_from(h.uncompressed_size).unwrap_or(limit);
+    let mut buf = Vec::new();
+    let written = inflate(
+        &h.compression,
+        data,
+        declared.saturating_add(1),
+        complete,
+        &mut buf,
+    )
+    .map_err(corrupt)?;
+    if complete && written != declared {
+        return Err(corrupt(if written > declared {
+            format!(
+                "it decompresses to more than the {} bytes it declares (decompression stopped \
+                 there)",
+                thousands(declared as u64)
+            )
+        } else {
+            format!(
+                "it decompresses to {} bytes, fewer than the {} it declares",
+                thousands(written as u64),
+                thousands(declared as u64)
+            )
+        }));
+    }
+    let records = buf.get(..written.min(declared)).unwrap_or(&[]);
     if complete {
-        opts = opts.with_prevalidate_chunk_crcs(true);
+        check_crc(records, h.uncompressed_crc).map_err(corrupt)?;
     }
-    let mut lr = LinearReader::new_with_options(opts);
-    let mut fed = 0usize;
-    let mut index = 0u64;
-    while let Some(event) = lr.next_event() {
-        match event {
-            Ok(LinearReadEvent::ReadRequest(n)) => {
-                let rest = rec.get(fed..).unwrap_or(&[]);
-                let dst = lr.insert(n.min(rest.len()));
-                let k = dst.len().min(rest.len());
-                if let (Some(d), Some(s)) = (dst.get_mut(..k), rest.get(..k)) {
-                    d.copy_from_slice(s);
-                }
-                lr.notify_read(k);
-                fed = fed.saturating_add(k);
-            }
-            Ok(LinearReadEvent::Record { opcode, data }) => {
-                index += 1;
-                if !inner_record(opcode, data, out, reg, file, offset)? {
-                    if complete {
-                        return Err(corrupt(format!(
-                            "inner record {index} is a message shorter than a message header"
-                        )));
-                    }
-                    return Ok(ChunkEnd::Truncated);
-                }
-            }
-            Err(e) => {
-                if !complete {
-                    return Ok(ChunkEnd::Truncated);
-                }
-                return Err(corrupt(describe(&e)));
-            }
-        }
-    }
-    Ok(if complete {
-        ChunkEnd::Complete
-    } else {
-        ChunkEnd::Truncated
-    })
-}
-
-fn describe(e: &McapError) -> String {
-    match e {
-        McapError::BadChunkCrc { saved, calculated } => {
-            format!("CRC mismatch (the chunk says {saved:08X}, its data gives {calculated:08X})")
-        }
-        McapError::DecompressionError(m) => format!("it does not decompress ({m})"),
-        McapError::UnexpectedEoc | McapError::UnexpectedEof => {
-            "its records run past the end of the chunk".into()
-        }
-        McapError::ChunkTooLarge(n) | McapError::RecordTooLarge { len: n, .. } => format!(
-            "it holds a record of {} bytes, larger than the decompressed chunk",
-            thousands(*n)
-        ),
-        other => other.to_string(),
-    }
+    parse_records(records, complete, out, reg, file, offset)
 }

@@ -48,6 +48,21 @@ pub enum McapInputError {
         limit: String,
     },
 
+    #[error(
+        "{file}: the chunk at byte {offset} declares {uncompressed} bytes of records in \
+         {compressed} compressed bytes, {reason}; its size field is damaged or the file is a \
+         decompression bomb, so it was not decompressed. To read the rest of the recording, \
+         skip such chunks (`armcomfort convert --skip-corrupt-chunks`; their messages are lost)"
+    )]
+    ImplausibleChunk {
+        file: String,
+        offset: String,
+        compressed: String,
+        uncompressed: String,
+        /// E.g. "more than 1000 times as many".
+        reason: String,
+    },
+
     #[error("{file}: damaged {what} record at byte {offset}: {reason}; the file is corrupt")]
     Malformed {
         file: String,
@@ -128,6 +143,27 @@ pub enum McapInputError {
 }
 
 impl McapInputError {
+    /// The warning for a chunk skipped because of this error (`skip_corrupt_chunks`), or
+    /// `None` if the error is not about one chunk's content.
+    pub(crate) fn skipped_chunk_warning(&self) -> Option<String> {
+        match self {
+            McapInputError::CorruptChunk { .. } => {
+                Some(format!("{self}; skipped it (its messages are lost)"))
+            }
+            McapInputError::ImplausibleChunk {
+                file,
+                offset,
+                compressed,
+                uncompressed,
+                reason,
+            } => Some(format!(
+                "{file}: skipped the chunk at byte {offset} (its messages are lost): it declares \
+                 {uncompressed} bytes of records in {compressed} compressed bytes, {reason}"
+            )),
+            _ => None,
+        }
+    }
+
     pub(crate) fn io(file: &str) -> impl FnOnce(std::io::Error) -> Self + '_ {
         move |source| McapInputError::Io {
             file: file.to_string(),

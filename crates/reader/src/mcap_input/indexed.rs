@@ -196,8 +196,8 @@ impl Indexed {
             offset,
         ) {
             Ok(ChunkEnd::Complete | ChunkEnd::Truncated) => {}
-            Err(e @ McapInputError::CorruptChunk { .. }) if opts.skip_corrupt_chunks => {
-                warnings.push(format!("{e}; skipped it (its messages are lost)"));
+            Err(e) if opts.skip_corrupt_chunks && e.skipped_chunk_warning().is_some() => {
+                warnings.extend(e.skipped_chunk_warning());
                 if let Some(c) = self.chunks.get_mut(i) {
                     let consumed = c.consumed;
                     c.total = Some(consumed);

@@ -155,10 +155,9 @@ impl<R: Read + Seek> RawLinear<R> {
                 self.cut(len, "");
                 Ok(())
             }
-            Err(e @ McapInputError::CorruptChunk { .. }) if self.skip_corrupt => {
+            Err(e) if self.skip_corrupt && e.skipped_chunk_warning().is_some() => {
                 self.chunk.clear();
-                self.warnings
-                    .push(format!("{e}; skipped it (its messages are lost)"));
+                self.warnings.extend(e.skipped_chunk_warning());
                 Ok(())
             }
             Err(e) => {

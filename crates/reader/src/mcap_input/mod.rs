@@ -34,6 +34,13 @@
 //! With [`ReadOptions::skip_corrupt_chunks`] the chunk is skipped with a warning instead:
 //! chunk records carry their own length, so the rest of the file is still read correctly.
 //!
+//! **Decompression bombs.** A compressed chunk whose declared uncompressed size is past
+//! [`ReadOptions::max_record_bytes`], or above [`RATIO_CHECKED_CHUNK_BYTES`] and more than
+//! [`MAX_CHUNK_RATIO`] times its compressed bytes, is an [`McapInputError::ImplausibleChunk`]
+//! error before anything is decompressed (skipped with a warning under
+//! [`ReadOptions::skip_corrupt_chunks`]). Decompression stops one byte past the declared
+//! size: a chunk that holds more, or less, than it declares is a corrupt chunk.
+//!
 //! **Memory.** Nothing reads the whole file, nothing maps it. Peak memory is one chunk record,
 //! the decompressed chunks in flight and the reorder window, each capped by [`ReadOptions`];
 //! [`MessageReader::buffer_stats`] reports the high-water marks.
@@ -71,11 +78,19 @@ pub const MAX_LOADED_CHUNKS: usize = 32;
 pub const MAX_LOADED_BYTES: usize = 256 << 20;
 /// Default [`ReadOptions::max_record_bytes`] (512 MiB).
 pub const MAX_RECORD_BYTES: usize = 512 << 20;
+/// A compressed chunk declaring more decompressed bytes than this (32 MiB) must also stay
+/// within [`MAX_CHUNK_RATIO`] of its compressed size.
+pub const RATIO_CHECKED_CHUNK_BYTES: u64 = 32 << 20;
+/// Most decompressed bytes per compressed byte of a chunk above [`RATIO_CHECKED_CHUNK_BYTES`].
+/// Real zstd and lz4 chunks expand 2 to 50 times, repetitive JSON a few hundred; a bomb (a
+/// few kB of zstd declaring hundreds of MB of zeros) tens of thousands.
+pub const MAX_CHUNK_RATIO: u64 = 1000;
 
 /// Limits and policies of [`MessageReader`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReadOptions {
-    /// Skip a corrupted chunk with a warning instead of failing (default `false`).
+    /// Skip a corrupted or implausible chunk with a warning instead of failing (default
+    /// `false`).
     pub skip_corrupt_chunks: bool,
     /// Linear reading (no chunk index): at most this many messages are held back for
     /// re-sorting; a message can arrive up to this many messages late. At least 1.
