@@ -134,13 +134,25 @@ impl Header {
 
 struct Param<'a> {
     ty: i8,
-    dims: Vec<usize>,
+    /// Borrowed: up to 255 dimensions per entry, and entries may overlap, so owned copies
+    /// could cost far more memory than the file.
+    dims: &'a [u8],
     data: &'a [u8],
 }
 
+/// `first` times the product of `dims`, 0 if any dimension is 0; `None` on overflow.
+fn dims_product(first: usize, dims: &[u8]) -> Option<usize> {
+    if dims.contains(&0) {
+        return Some(0);
+    }
+    dims.iter()
+        .try_fold(first, |acc, &d| acc.checked_mul(usize::from(d)))
+}
+
 impl Param<'_> {
+    /// Number of elements; saturating (the reads are bounded by `data` anyway).
     fn count(&self) -> usize {
-        self.dims.iter().product()
+        dims_product(1, self.dims).unwrap_or(usize::MAX)
     }
 
     /// Numbers as f64 whatever the stored type; int16 read as unsigned when `unsigned`
@@ -175,7 +187,7 @@ impl Param<'_> {
         }
         let (width, n) = match self.dims.split_first() {
             None => (1, 1),
-            Some((&w, rest)) => (w, rest.iter().product::<usize>()),
+            Some((&w, rest)) => (usize::from(w), dims_product(1, rest).unwrap_or(usize::MAX)),
         };
         if width == 0 {
             return vec![String::new(); n.min(self.data.len())];
@@ -243,16 +255,18 @@ impl<'a> Params<'a> {
             } else {
                 let ty = i8_at(data, off_pos + 2).ok_or_else(|| cut(off_pos, "parameter entry"))?;
                 let nd = u8_at(data, off_pos + 3).ok_or_else(|| cut(off_pos, "parameter entry"))?;
-                let dims: Vec<usize> = bytes(data, off_pos + 4, usize::from(nd))
-                    .ok_or_else(|| cut(off_pos, "parameter dimensions"))?
-                    .iter()
-                    .map(|&d| usize::from(d))
-                    .collect();
-                // At most 255^7 * 4 (< 2^59): no overflow on 64-bit; checked anyway.
-                let size = dims
-                    .iter()
-                    .try_fold(usize::from(ty.unsigned_abs()), |acc, &d| acc.checked_mul(d))
-                    .ok_or_else(|| cut(off_pos, "parameter data"))?;
+                let dims = bytes(data, off_pos + 4, usize::from(nd))
+                    .ok_or_else(|| cut(off_pos, "parameter dimensions"))?;
+                // Up to 255 dimensions of up to 255: the product can overflow.
+                let size = dims_product(usize::from(ty.unsigned_abs()), dims).ok_or_else(|| {
+                    ImportError::Parameters {
+                        file: file.to_string(),
+                        offset: thousands(off_pos as u64),
+                        reason: format!(
+                            "parameter {name} has {nd} dimensions whose product overflows"
+                        ),
+                    }
+                })?;
                 let body = bytes(data, off_pos + 4 + usize::from(nd), size)
                     .ok_or_else(|| cut(off_pos, &format!("data of parameter {name}")))?;
                 raw.push((
@@ -397,9 +411,18 @@ fn decode(
         None => u64::from(h.analog_total),
     };
 
-    // Layout.
+    // Layout. The analog count comes from parameters that may be any float, saturated to
+    // u64: checked here, so a frame size cannot wrap (to 0, say).
     let (point_size, analog_size) = if float { (16u64, 4u64) } else { (8, 2) };
-    let frame_size = n_points * point_size + analog_words * analog_size;
+    let frame_size = analog_words
+        .checked_mul(analog_size)
+        .and_then(|a| a.checked_add(n_points * point_size))
+        .ok_or_else(|| {
+            inconsistent(format!(
+                "the analog channels (ANALOG:USED x samples per frame) give {analog_words} \
+                 samples per frame, far more than any file holds"
+            ))
+        })?;
 
     let data_start = match (h.data_start, params.number("POINT", "DATA_START", p, true)) {
         (0, Some(b)) => b as u64,
@@ -418,7 +441,8 @@ fn decode(
             "the data start block is {data_start} (it must be 2 or more)"
         )));
     }
-    let data_off = (data_start - 1) * BLOCK as u64;
+    // A huge POINT:DATA_START saturates past the end: no frame, a truncation error.
+    let data_off = (data_start - 1).saturating_mul(BLOCK as u64);
     let available = (len as u64).saturating_sub(data_off) / frame_size;
 
     let n_frames = frame_count(h, params, p, available, file, warnings);
@@ -579,13 +603,14 @@ fn frame_count(
     let field = |name: &str| -> Option<u64> {
         let v = params.get("TRIAL", name)?.numbers(p, true);
         match v.as_slice() {
-            [lo, hi, ..] => Some(*lo as u64 + ((*hi as u64) << 16)),
+            // Saturating: the values may be floats of any size.
+            [lo, hi, ..] => Some((*lo as u64).saturating_add((*hi as u64).saturating_mul(1 << 16))),
             [lo] => Some(*lo as u64),
             [] => None,
         }
     };
     let trial = match (field("ACTUAL_START_FIELD"), field("ACTUAL_END_FIELD")) {
-        (Some(s), Some(e)) if e >= s && e > 0 => Some(e - s + 1),
+        (Some(s), Some(e)) if e >= s && e > 0 => Some((e - s).saturating_add(1)),
         _ => None,
     };
 

@@ -1,6 +1,7 @@
 //! Decompression bombs and chunks whose declared uncompressed size is wrong (issue 12, item
 //! 1). Files are built byte by byte: the zstd frames are hand-written RLE blocks, so a
 //! 300 MB bomb costs 9 kB to build and nothing to compress.
+mod alloc_peak;
 mod mcap_util;
 
 use std::time::{Duration, Instant};
@@ -8,7 +9,17 @@ use std::time::{Duration, Instant};
 use armcomfort_reader::mcap_input::{McapInputError, ReadMode, ReadOptions};
 use mcap_util::*;
 
+#[global_allocator]
+static A: alloc_peak::Counting = alloc_peak::Counting;
+
 const RLE_BLOCK: usize = 128 << 10;
+
+/// `read_all`, asserting that it allocated at most `mib` MiB at once.
+fn read_capped(bytes: &[u8], name: &str, opts: ReadOptions, mib: usize) -> ReadAll {
+    let (r, peak) = alloc_peak::peak_during(|| read_all(bytes, name, opts));
+    assert!(peak <= mib << 20, "{peak} bytes allocated reading {name}");
+    r
+}
 
 /// A zstd frame that decompresses to `n` copies of `byte`: RLE blocks of 128 KiB, 4 bytes
 /// each (no content size, no checksum, window 128 KiB).
@@ -168,7 +179,7 @@ fn bomb_is_refused_fast_naming_the_file_the_chunk_both_sizes_and_the_way_out() {
         let bytes = file(&[bomb()], indexed);
         assert!(bytes.len() < 12_000, "{}", bytes.len());
         let t = Instant::now();
-        let r = read_all(&bytes, "bomb.mcap", ReadOptions::default());
+        let r = read_capped(&bytes, "bomb.mcap", ReadOptions::default(), 2);
         let took = t.elapsed();
         assert_eq!(r.mode, mode(indexed));
         assert!(took < Duration::from_millis(500), "{took:?}");
@@ -201,7 +212,7 @@ fn bomb_is_skipped_with_a_warning_when_corrupt_chunks_are_skipped() {
     for indexed in [false, true] {
         let bytes = file(&[bomb()], indexed);
         let t = Instant::now();
-        let r = read_all(&bytes, "bomb.mcap", skipping());
+        let r = read_capped(&bytes, "bomb.mcap", skipping(), 2);
         assert!(
             t.elapsed() < Duration::from_millis(500),
             "{:?}",
@@ -247,7 +258,7 @@ fn declared_size_smaller_than_the_output_is_refused_without_decompressing_the_re
         for crc in [0, crc32(&vec![0u8; declared])] {
             let bytes = file(&[chunk_body(declared as u64, crc, "zstd", &data)], indexed);
             let t = Instant::now();
-            let r = read_all(&bytes, "short.mcap", ReadOptions::default());
+            let r = read_capped(&bytes, "short.mcap", ReadOptions::default(), 4);
             assert!(
                 t.elapsed() < Duration::from_millis(500),
                 "{:?}",
@@ -350,7 +361,7 @@ fn absolute_cap_refuses_a_huge_declared_size_whatever_the_ratio() {
     let data = vec![0u8; 629_146];
     for indexed in [false, true] {
         let bytes = file(&[chunk_body(declared, 0, "zstd", &data)], indexed);
-        let e = read_all(&bytes, "cap.mcap", ReadOptions::default())
+        let e = read_capped(&bytes, "cap.mcap", ReadOptions::default(), 4)
             .error
             .expect("accepted");
         let msg = e.to_string();
@@ -374,16 +385,4 @@ fn uncompressed_chunk_is_read_by_its_records_whatever_its_declared_uncompressed_
             assert_eq!(r.messages.len(), 2, "declared {declared}");
         }
     }
-}
-
-fn thousands(n: u64) -> String {
-    let d = n.to_string();
-    let mut out = String::new();
-    for (i, c) in d.chars().enumerate() {
-        if i > 0 && (d.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
 }

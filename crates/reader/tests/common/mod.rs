@@ -46,6 +46,9 @@ pub struct C3dSpec {
     pub analog_channels: u16,
     pub analog_per_frame: u16,
     pub manufacturer: Option<(String, String, String)>,
+    /// Parameters written as float arrays instead of what the writer would write (or added):
+    /// (group POINT, ANALOG or TRIAL, name, values).
+    pub float_params: Vec<(&'static str, &'static str, Vec<f32>)>,
     pub frames: Vec<Vec<RawPoint>>,
 }
 
@@ -64,6 +67,7 @@ impl C3dSpec {
             analog_channels: 0,
             analog_per_frame: 0,
             manufacturer: None,
+            float_params: Vec::new(),
             frames,
         }
     }
@@ -209,6 +213,21 @@ pub fn write_c3d(s: &C3dSpec) -> Vec<u8> {
             entries.push(param(p, 3, "COMPANY", &Val::Chars(vec![c.clone()])));
             entries.push(param(p, 3, "SOFTWARE", &Val::Chars(vec![sw.clone()])));
             entries.push(param(p, 3, "VERSION_LABEL", &Val::Chars(vec![v.clone()])));
+        }
+        for (g, name, v) in &s.float_params {
+            let gid = match *g {
+                "POINT" => 1,
+                "ANALOG" => 2,
+                _ => 4,
+            };
+            // Drop the writer's own parameter of that name in that group.
+            let prefix = param(p, gid, name, &Val::Int(vec![0]));
+            let head = &prefix[..2 + name.len()];
+            entries.retain(|e| e.len() < head.len() || &e[..head.len()] != head);
+            if gid == 4 && !entries.iter().any(|e| e[1] == (-4i8) as u8) {
+                entries.push(group(p, 4, "TRIAL"));
+            }
+            entries.push(param(p, gid, name, &Val::Float(v.clone())));
         }
         // Offset 0 in the last entry ends the chain.
         let last = entries.len() - 1;
