@@ -25,7 +25,8 @@ const SLOTS_FREE: usize = 100_000;
 /// Blank cells, NaN/inf and rows with fewer cells than markers give missing points (a point is
 /// missing when any of x, y, z is); all-zero points are missing too, as in C3D. `time_s` is the
 /// Time column, or row index / DataRate where that cell is blank. CRLF and a UTF-8 BOM are
-/// accepted. TRC has no residuals: they are all `None`.
+/// accepted. TRC has no residuals: they are all `None`. A file without data rows is an
+/// [`ImportError::NoFrames`].
 pub fn read_trc(text_bytes: &[u8], source: &str) -> Result<Recording, ImportError> {
     let file = source.to_string();
     if text_bytes.is_empty() {
@@ -215,6 +216,16 @@ pub fn read_trc(text_bytes: &[u8], source: &str) -> Result<Recording, ImportErro
             time_s,
             points,
             residuals: vec![None; m],
+        });
+    }
+    if frames.is_empty() {
+        // As for C3D: a recording without frames is refused here, not by each caller.
+        return Err(ImportError::NoFrames {
+            file,
+            detail: format!(
+                "no data rows after the header{}",
+                declared_frames.map_or(String::new(), |n| format!(", though NumFrames says {n}"))
+            ),
         });
     }
     if let Some(nf) = declared_frames.filter(|&nf| nf != frames.len()) {

@@ -302,3 +302,19 @@ fn trc_numbers_at_the_edges_of_f64() {
         assert_eq!(trc(&t, 64).unwrap().frames.len(), 1);
     }
 }
+
+#[test]
+fn trc_without_data_rows_is_an_error_naming_the_file() {
+    // Found by the fuzz harness: NumFrames said 24, the rows were cut or blank, and an empty
+    // recording came back as if read.
+    for rows in [&[][..], &["", "\t\t"][..]] {
+        let t = trc_file("100\t100\t24\t1\tmm", "\tA\t\t", rows);
+        let e = trc(&t, 64).unwrap_err();
+        assert!(matches!(e, ImportError::NoFrames { .. }), "{e:?}");
+        assert!(
+            e.to_string()
+                .contains("no data rows after the header, though NumFrames says 24"),
+            "{e}"
+        );
+    }
+}

@@ -217,9 +217,9 @@ fn check_plausible(
     };
     Err(McapInputError::ImplausibleChunk {
         file: file.to_string(),
-        offset: thousands(offset),
-        compressed: thousands(compressed),
-        uncompressed: thousands(declared),
+        offset,
+        compressed,
+        uncompressed: declared,
         reason,
     })
 }

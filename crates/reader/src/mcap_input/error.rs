@@ -4,6 +4,7 @@
 use thiserror::Error;
 
 use super::decode::MarkerDecodeError;
+use crate::error::thousands;
 
 /// Why an MCAP file (or a channel in it) could not be read.
 #[derive(Debug, Error)]
@@ -49,16 +50,19 @@ pub enum McapInputError {
     },
 
     #[error(
-        "{file}: the chunk at byte {offset} declares {uncompressed} bytes of records in \
-         {compressed} compressed bytes, {reason}; its size field is damaged or the file is a \
-         decompression bomb, so it was not decompressed. To read the rest of the recording, \
-         skip such chunks (`armcomfort convert --skip-corrupt-chunks`; their messages are lost)"
+        "{file}: the chunk at byte {} declares {} bytes of records in {} compressed bytes, \
+         {reason}; its size field is damaged or the file is a decompression bomb, so it was \
+         not decompressed. To read the rest of the recording, skip such chunks \
+         (`armcomfort convert --skip-corrupt-chunks`; their messages are lost)",
+        thousands(*.offset),
+        thousands(*.uncompressed),
+        thousands(*.compressed)
     )]
     ImplausibleChunk {
         file: String,
-        offset: String,
-        compressed: String,
-        uncompressed: String,
+        offset: u64,
+        compressed: u64,
+        uncompressed: u64,
         /// E.g. "more than 1000 times as many".
         reason: String,
     },
@@ -157,8 +161,11 @@ impl McapInputError {
                 uncompressed,
                 reason,
             } => Some(format!(
-                "{file}: skipped the chunk at byte {offset} (its messages are lost): it declares \
-                 {uncompressed} bytes of records in {compressed} compressed bytes, {reason}"
+                "{file}: skipped the chunk at byte {} (its messages are lost): it declares {} \
+                 bytes of records in {} compressed bytes, {reason}",
+                thousands(*offset),
+                thousands(*uncompressed),
+                thousands(*compressed)
             )),
             _ => None,
         }
