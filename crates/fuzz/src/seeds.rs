@@ -1,0 +1,243 @@
+//! The seed corpus: the repository's sample recordings, cut short for speed, and MCAP files
+//! rewritten from them in the layouts a reader must handle (chunked zstd with a summary, lz4,
+//! uncompressed chunks, no chunks, no summary, no chunk CRCs, JSON marker messages).
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+use armcomfort_reader::mcap_input::{InputMessage, MessageReader};
+use armcomfort_schemas::{MarkerFrame, marker_frame_json_schema, marker_frame_to_json, names};
+use prost::Message as _;
+use thiserror::Error;
+
+use crate::{c3d_mut, mcap_mut, trc_mut};
+
+#[derive(Debug, Error)]
+pub enum SeedError {
+    #[error("{path}: cannot read a seed: {source}; run from a checkout of the repository")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{name}: cannot derive seeds from it: {reason}")]
+    Bad { name: String, reason: String },
+}
+
+/// One seed input.
+#[derive(Debug, Clone)]
+pub struct Seed {
+    pub name: String,
+    pub bytes: Vec<u8>,
+}
+
+/// Seeds by format, with what the mutators need parsed once.
+#[derive(Debug, Clone)]
+pub struct Seeds {
+    pub mcap: Vec<(Seed, mcap_mut::McapFile)>,
+    pub c3d: Vec<(Seed, c3d_mut::Layout)>,
+    pub trc: Vec<Seed>,
+    /// Records of every MCAP seed, for splicing into others.
+    pub donors: Vec<mcap_mut::Rec>,
+}
+
+/// Messages kept from each sample MCAP, frames from each C3D, rows from each TRC.
+const MCAP_MESSAGES: usize = 60;
+const C3D_FRAMES: usize = 12;
+const TRC_ROWS: usize = 24;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, SeedError> {
+    std::fs::read(path).map_err(|source| SeedError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+fn bad(name: &str, reason: impl std::fmt::Display) -> SeedError {
+    SeedError::Bad {
+        name: name.to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+/// The first `n` messages of an MCAP file, with their channels.
+fn first_messages(bytes: &[u8], name: &str, n: usize) -> Result<Vec<InputMessage>, SeedError> {
+    let r = MessageReader::new(Cursor::new(bytes), name).map_err(|e| bad(name, e))?;
+    let mut out = Vec::new();
+    for m in r.take(n) {
+        out.push(m.map_err(|e| bad(name, e))?);
+    }
+    Ok(out)
+}
+
+/// Writes `msgs` again with `o`; marker channels re-encoded as JSON when `json`.
+fn rewrite(
+    msgs: &[InputMessage],
+    o: mcap::WriteOptions,
+    json: bool,
+    name: &str,
+) -> Result<Vec<u8>, SeedError> {
+    let e = |e: mcap::McapError| bad(name, e);
+    let mut w = o
+        .compression_threads(0)
+        .create(Cursor::new(Vec::new()))
+        .map_err(e)?;
+    let mut ids: BTreeMap<u16, (u16, bool)> = BTreeMap::new();
+    for m in msgs {
+        let c = &m.channel;
+        let marker =
+            json && c.schema_name == names::MARKER_FRAME && c.message_encoding == "protobuf";
+        if let std::collections::btree_map::Entry::Vacant(v) = ids.entry(c.id) {
+            let schema = if marker {
+                w.add_schema(
+                    names::MARKER_FRAME,
+                    "jsonschema",
+                    marker_frame_json_schema().as_bytes(),
+                )
+                .map_err(e)?
+            } else if c.schema_id == 0 {
+                0
+            } else {
+                w.add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data)
+                    .map_err(e)?
+            };
+            let enc = if marker { "json" } else { &c.message_encoding };
+            let id = w
+                .add_channel(schema, &c.topic, enc, &c.metadata)
+                .map_err(e)?;
+            v.insert((id, marker));
+        }
+        let (id, marker) = ids.get(&c.id).copied().unwrap_or((0, false));
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        if marker {
+            let f = MarkerFrame::decode(m.data.as_slice()).map_err(|x| bad(name, x))?;
+            w.write_to_known_channel(&header, marker_frame_to_json(&f).as_bytes())
+                .map_err(e)?;
+        } else {
+            w.write_to_known_channel(&header, &m.data).map_err(e)?;
+        }
+    }
+    w.finish().map_err(e)?;
+    Ok(w.into_inner().into_inner())
+}
+
+impl Seeds {
+    /// Loads and derives every seed from the repository (`sample_logs`, `tests/data`).
+    pub fn load() -> Result<Seeds, SeedError> {
+        let root = repo();
+        let mut mcap = Vec::new();
+        for file in ["box_transfer.mcap", "tennis_serve.mcap"] {
+            let bytes = read(&root.join("sample_logs").join(file))?;
+            let msgs = first_messages(&bytes, file, MCAP_MESSAGES)?;
+            let stem = file.trim_end_matches(".mcap");
+            let zstd = Some(mcap::Compression::Zstd);
+            let base = mcap::WriteOptions::new;
+            let variants: [(&str, mcap::WriteOptions, bool); 7] = [
+                (
+                    "zstd",
+                    base().compression(zstd).chunk_size(Some(16 << 10)),
+                    false,
+                ),
+                (
+                    "lz4",
+                    base()
+                        .compression(Some(mcap::Compression::Lz4))
+                        .chunk_size(Some(16 << 10)),
+                    false,
+                ),
+                (
+                    "plain",
+                    base().compression(None).chunk_size(Some(16 << 10)),
+                    false,
+                ),
+                ("unchunked", base().use_chunks(false), false),
+                (
+                    "no-summary",
+                    base()
+                        .compression(zstd)
+                        .chunk_size(Some(16 << 10))
+                        .emit_summary_records(false)
+                        .emit_summary_offsets(false),
+                    false,
+                ),
+                (
+                    "no-crc",
+                    base()
+                        .compression(zstd)
+                        .chunk_size(Some(16 << 10))
+                        .calculate_chunk_crcs(false),
+                    false,
+                ),
+                (
+                    "json",
+                    base().compression(zstd).chunk_size(Some(32 << 10)),
+                    true,
+                ),
+            ];
+            for (v, o, json) in variants {
+                let name = format!("{stem}-{v}.mcap");
+                let bytes = rewrite(&msgs, o, json, &name)?;
+                let parsed =
+                    mcap_mut::parse(&bytes).ok_or_else(|| bad(&name, "does not parse back"))?;
+                mcap.push((Seed { name, bytes }, parsed));
+            }
+        }
+        let mut c3d = Vec::new();
+        for file in [
+            "pyomeca_markers_analogs_box_transfer.c3d",
+            "ktk_kinematics_tennis_serve.c3d",
+        ] {
+            let full = read(&root.join("tests/data").join(file))?;
+            let bytes =
+                c3d_mut::shorten(&full, C3D_FRAMES).ok_or_else(|| bad(file, "no C3D layout"))?;
+            let layout = c3d_mut::layout(&bytes).ok_or_else(|| bad(file, "no C3D layout"))?;
+            c3d.push((
+                Seed {
+                    name: file.to_string(),
+                    bytes,
+                },
+                layout,
+            ));
+        }
+        let mut trc = Vec::new();
+        let dir = root.join("tests/data/ue_adl");
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .map_err(|source| SeedError::Io {
+                path: dir.display().to_string(),
+                source,
+            })?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("trc")))
+            .collect();
+        files.sort();
+        for p in files {
+            let full = read(&p)?;
+            trc.push(Seed {
+                name: p
+                    .file_name()
+                    .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+                bytes: trc_mut::shorten(&full, TRC_ROWS),
+            });
+        }
+        if trc.is_empty() {
+            return Err(bad("tests/data/ue_adl", "no .trc files"));
+        }
+        let donors = mcap.iter().flat_map(|(_, f)| mcap_mut::donors(f)).collect();
+        Ok(Seeds {
+            mcap,
+            c3d,
+            trc,
+            donors,
+        })
+    }
+}

@@ -1,0 +1,280 @@
+//! The fuzz harness in the test suite: a short fixed-seed run per target, every kept
+//! regression input through every target (without catching panics), and proof that the
+//! failure paths work (a panicking target, an insane result, a hang, the memory cap).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use armcomfort_fuzz::runner::{exec_rng, generate, seeds};
+use armcomfort_fuzz::targets::check_recording;
+use armcomfort_fuzz::{
+    CappedAlloc, Config, FailureKind, Outcome, Target, hash, regressions_dir, run,
+    run_with_executor,
+};
+
+#[global_allocator]
+static A: CappedAlloc = CappedAlloc;
+
+/// Executions per target in the suite (about 15 s in all on the project's 2-core machine).
+fn short_run(t: Target) -> u64 {
+    match t {
+        Target::Mcap => 5_000,
+        Target::FirstPass => 8_000,
+        Target::C3d | Target::Trc => 40_000,
+    }
+}
+
+#[test]
+fn short_fixed_seed_run_per_target_has_no_failures() {
+    for t in Target::ALL {
+        let r = run(t, 12, short_run(t));
+        eprintln!("{r}");
+        for f in &r.failures {
+            eprintln!("  exec {} {:?}: {}", f.exec, f.kind, f.message);
+        }
+        assert!(r.failures.is_empty(), "{r}");
+        assert_eq!(r.execs, short_run(t));
+        // The mutations make both readable and refused inputs.
+        assert!(r.accepted > r.execs / 20, "{r}");
+        assert!(r.refused > r.execs / 20, "{r}");
+        // The memory cap's allocator is installed and measured something.
+        assert!(r.peak_bytes > 0, "{r}");
+    }
+}
+
+#[test]
+fn inputs_depend_only_on_the_seed_and_the_execution_index() {
+    for t in Target::ALL {
+        for i in [0u64, 1, 999, 123_456] {
+            let a = generate(t, seeds(), &mut exec_rng(5, i));
+            let b = generate(t, seeds(), &mut exec_rng(5, i));
+            assert_eq!(hash(&a), hash(&b), "{} exec {i}", t.name());
+        }
+        let a = generate(t, seeds(), &mut exec_rng(5, 1));
+        let b = generate(t, seeds(), &mut exec_rng(6, 1));
+        assert_ne!(a, b, "{}", t.name());
+    }
+}
+
+#[test]
+fn every_seed_is_read_by_its_target() {
+    let s = seeds();
+    for (seed, _) in &s.mcap {
+        for t in [Target::Mcap, Target::FirstPass] {
+            assert_eq!(
+                t.execute(&seed.bytes),
+                Ok(Outcome::Accepted),
+                "{} {}",
+                t.name(),
+                seed.name
+            );
+        }
+    }
+    for (seed, _) in &s.c3d {
+        assert_eq!(
+            Target::C3d.execute(&seed.bytes),
+            Ok(Outcome::Accepted),
+            "{}",
+            seed.name
+        );
+    }
+    for seed in &s.trc {
+        assert_eq!(
+            Target::Trc.execute(&seed.bytes),
+            Ok(Outcome::Accepted),
+            "{}",
+            seed.name
+        );
+    }
+    assert_eq!(s.mcap.len(), 14);
+    assert_eq!(s.c3d.len(), 2);
+    assert_eq!(s.trc.len(), 8);
+}
+
+#[test]
+fn every_kept_regression_input_goes_through_every_target_without_panicking() {
+    let dir = regressions_dir();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "bin"))
+        .collect();
+    files.sort();
+    assert!(
+        !files.is_empty(),
+        "no regression inputs in {}",
+        dir.display()
+    );
+    for p in &files {
+        let data = std::fs::read(p).unwrap();
+        for t in Target::ALL {
+            // Not caught: a panic fails this test with its own message.
+            let r = t.execute(&data);
+            assert!(r.is_ok(), "{} on {}: {r:?}", t.name(), p.display());
+        }
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("armcomfort-fuzz-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn saved(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .map(|rd| rd.map(|e| e.unwrap().path()).collect())
+        .unwrap_or_default()
+}
+
+#[test]
+fn a_panicking_target_is_caught_reported_and_its_input_saved() {
+    let dir = temp_dir("panic");
+    let cfg = Config {
+        crash_dir: Some(dir.clone()),
+        ..Config::new(Target::Trc, 3, 300)
+    };
+    let r = run_with_executor(&cfg, &|data| {
+        if data.len() % 5 == 0 {
+            panic!("deliberate panic on {} bytes", data.len());
+        }
+        Ok(Outcome::Accepted)
+    });
+    assert_eq!(r.execs, 300, "the run goes on after a panic");
+    assert!(!r.failures.is_empty() && r.failures.len() < 150, "{r}");
+    for f in &r.failures {
+        assert_eq!(f.kind, FailureKind::Panic);
+        assert!(f.message.contains("deliberate panic"), "{}", f.message);
+        let path = f.saved.as_ref().expect("saved");
+        assert_eq!(std::fs::read(path).unwrap(), f.input);
+        assert_eq!(hash(&f.input), f.hash);
+        assert!(
+            path.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("trc-"),
+            "{}",
+            path.display()
+        );
+    }
+    assert_eq!(r.accepted as usize + r.failures.len(), 300);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_insane_result_is_a_failure() {
+    let r = run_with_executor(&Config::new(Target::C3d, 3, 100), &|data| {
+        if data.first() == Some(&0) {
+            Err("insane".into())
+        } else {
+            Ok(Outcome::Refused)
+        }
+    });
+    assert!(
+        r.failures
+            .iter()
+            .all(|f| f.kind == FailureKind::Insane && f.saved.is_none())
+    );
+    assert_eq!(r.refused as usize + r.failures.len(), 100);
+}
+
+#[test]
+fn the_recording_oracle_rejects_visible_nan_markers_and_ragged_frames() {
+    let (seed, _) = &seeds().c3d[0];
+    let mut rec = armcomfort_reader::read_c3d(&seed.bytes, "x.c3d").unwrap();
+    assert_eq!(check_recording(&rec, "x.c3d"), Ok(()));
+    let good = rec.clone();
+    rec.frames[3].points[1] = Some([f64::NAN, 0.0, 0.0]);
+    assert!(
+        check_recording(&rec, "x.c3d")
+            .unwrap_err()
+            .contains("visible marker")
+    );
+    let mut rec = good.clone();
+    rec.frames[2].points.pop();
+    assert!(
+        check_recording(&rec, "x.c3d")
+            .unwrap_err()
+            .contains("labels")
+    );
+    let mut rec = good;
+    rec.warnings.push("a warning without the file name".into());
+    assert!(
+        check_recording(&rec, "x.c3d")
+            .unwrap_err()
+            .contains("file name")
+    );
+}
+
+/// Runs this test binary again with only `child_process_entry`, in mode `mode`.
+fn child(mode: &str, dir: &Path) -> std::process::Output {
+    Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "child_process_entry",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env("ARMCOMFORT_FUZZ_CHILD", mode)
+        .env("ARMCOMFORT_FUZZ_DIR", dir)
+        .output()
+        .unwrap()
+}
+
+/// Does nothing unless started by [`child`]: then hangs or allocates past the cap.
+#[test]
+fn child_process_entry() {
+    let Ok(mode) = std::env::var("ARMCOMFORT_FUZZ_CHILD") else {
+        return;
+    };
+    let dir = PathBuf::from(std::env::var("ARMCOMFORT_FUZZ_DIR").unwrap());
+    let cfg = Config {
+        crash_dir: Some(dir),
+        timeout: Duration::from_millis(300),
+        memory_cap: 64 << 20,
+        ..Config::new(Target::Trc, 1, 10)
+    };
+    run_with_executor(&cfg, &|_| {
+        if mode == "hang" {
+            std::thread::sleep(Duration::from_secs(30));
+        } else {
+            let v = vec![1u8; 128 << 20];
+            std::hint::black_box(&v);
+        }
+        Ok(Outcome::Accepted)
+    });
+    unreachable!("the child should have been stopped");
+}
+
+#[test]
+fn a_hang_is_stopped_by_the_watchdog_and_its_input_saved() {
+    let dir = temp_dir("hang");
+    let out = child("hang", &dir);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains("hang: one execution has run for"),
+        "{stderr}"
+    );
+    let files = saved(&dir);
+    assert_eq!(files.len(), 1, "{files:?}");
+    let first = generate(Target::Trc, seeds(), &mut exec_rng(1, 0));
+    assert_eq!(std::fs::read(&files[0]).unwrap(), first);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_memory_cap_aborts_and_saves_the_input() {
+    let dir = temp_dir("cap");
+    let out = child("alloc", &dir);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("memory cap exceeded: an allocation of 134217728 bytes"),
+        "{stderr}"
+    );
+    let files = saved(&dir);
+    assert_eq!(files.len(), 1, "{files:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
