@@ -15,9 +15,10 @@ use std::collections::HashMap;
 use crate::error::ImportError;
 use crate::recording::{MarkerFrameData, Recording, metres_per_unit};
 
-/// Cap on marker slots (rows x markers, ~40 bytes of memory each): one per input byte plus a
-/// margin. Rows may be shorter than the marker list, so without it a small file with a long
-/// name line could claim a huge table; a written-out row needs >= 3 bytes per marker.
+/// Cap on marker slots (rows x markers, ~40 bytes of memory each): one per byte of the data
+/// rows (the header lines, the marker names among them, hold no slots) plus this margin.
+/// Rows may be shorter than the marker list, so without it a small file with a long name line
+/// could claim a huge table; a written-out row needs >= 3 bytes per marker.
 const SLOTS_FREE: usize = 100_000;
 
 /// Decodes a TRC file held in memory.
@@ -70,8 +71,11 @@ pub fn read_trc(text_bytes: &[u8], source: &str) -> Result<Recording, ImportErro
             ),
         ));
     }
-    let keys = cells(header_line(2, "header keys")?);
-    let values = cells(header_line(3, "header values")?);
+    let l2 = header_line(2, "header keys")?;
+    let l3 = header_line(3, "header values")?;
+    let (keys_len, values_len) = (l2.len(), l3.len());
+    let keys = cells(l2);
+    let values = cells(l3);
     if values.iter().all(|v| v.is_empty()) {
         return Err(err(
             3,
@@ -123,9 +127,8 @@ pub fn read_trc(text_bytes: &[u8], source: &str) -> Result<Recording, ImportErro
         .and_then(|v| v.parse::<usize>().ok());
 
     let l4 = header_line(4, "Frame#, Time and marker names")?;
-    let c4 = cells(l4);
-    if !c4
-        .first()
+    if !cell_iter(l4)
+        .next()
         .is_some_and(|c| c.to_ascii_lowercase().starts_with("frame"))
     {
         return Err(err(
@@ -136,11 +139,12 @@ pub fn read_trc(text_bytes: &[u8], source: &str) -> Result<Recording, ImportErro
             ),
         ));
     }
-    let labels: Vec<String> = c4
-        .iter()
+    // Straight from the line: a vector of its cells would cost 16 bytes per byte of a line of
+    // empty cells.
+    let labels: Vec<String> = cell_iter(l4)
         .skip(2)
         .filter(|c| !c.is_empty())
-        .map(|c| c.to_string())
+        .map(str::to_string)
         .collect();
     if labels.is_empty() {
         return Err(err(4, "no marker names after Frame# and Time".to_string()));
@@ -155,7 +159,11 @@ pub fn read_trc(text_bytes: &[u8], source: &str) -> Result<Recording, ImportErro
     let m = labels.len();
 
     let mut frames: Vec<MarkerFrameData> = Vec::new();
-    let max_slots = text_bytes.len().saturating_add(SLOTS_FREE);
+    let header_bytes = [l1.len(), keys_len, values_len, l4.len()]
+        .iter()
+        .fold(4usize, |a, &n| a.saturating_add(n));
+    let data_bytes = text.len().saturating_sub(header_bytes);
+    let max_slots = data_bytes.saturating_add(SLOTS_FREE);
     for (n, line) in lines {
         if line.trim().is_empty() {
             continue;
@@ -172,10 +180,10 @@ pub fn read_trc(text_bytes: &[u8], source: &str) -> Result<Recording, ImportErro
             return Err(err(
                 n,
                 format!(
-                    "{m} markers x {} rows is far more than a file of {} bytes can hold; \
+                    "{m} markers x {} rows is far more than {} bytes of data rows can hold; \
                      the marker-name line is damaged",
                     frames.len() + 1,
-                    text_bytes.len()
+                    data_bytes
                 ),
             ));
         }
@@ -248,10 +256,14 @@ pub fn read_trc(text_bytes: &[u8], source: &str) -> Result<Recording, ImportErro
 }
 
 fn cells(line: &str) -> Vec<&str> {
+    cell_iter(line).collect()
+}
+
+fn cell_iter(line: &str) -> Box<dyn Iterator<Item = &str> + '_> {
     if line.contains('\t') {
-        line.split('\t').map(str::trim).collect()
+        Box::new(line.split('\t').map(str::trim))
     } else {
-        line.split_whitespace().collect()
+        Box::new(line.split_whitespace())
     }
 }
 

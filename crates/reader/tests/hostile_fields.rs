@@ -318,3 +318,18 @@ fn trc_without_data_rows_is_an_error_naming_the_file() {
         );
     }
 }
+
+#[test]
+fn trc_marker_list_with_short_rows_costs_memory_in_proportion_to_the_file() {
+    // Found by the fuzz harness under its 256 MiB cap: 680,400 names (8.6 MB of name line)
+    // and 24 rows of 330 bytes took over 256 MiB before the slot cap refused the 13th row,
+    // because the name line counted towards the data the slots are checked against.
+    let names: String = "\tSHOULDER\t\t\tELBOW\t\t".repeat(100_000);
+    let rows: Vec<String> = (1..=24).map(|i| format!("{i}\t0.01\t1\t2\t3")).collect();
+    let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
+    let t = trc_file("100\t100\t24\t200000\tmm", &names, &rows);
+    let e = trc(&t, 8).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("line 6:"), "{msg}");
+    assert!(msg.contains("200000 markers x 1 rows"), "{msg}");
+}
