@@ -209,7 +209,7 @@ pub fn generate(target: Target, seeds: &Seeds, rng: &mut StdRng) -> Vec<u8> {
         target
     };
     let plain = rng.random_bool(0.02);
-    match target {
+    let mut input = match target {
         Target::Mcap | Target::FirstPass => {
             let (s, f) = &seeds.mcap[rng.random_range(0..seeds.mcap.len())];
             if plain {
@@ -234,7 +234,9 @@ pub fn generate(target: Target, seeds: &Seeds, rng: &mut StdRng) -> Vec<u8> {
                 trc_mut::mutate(rng, &s.bytes)
             }
         }
-    }
+    };
+    input.truncate(crate::bytes::MAX_INPUT);
+    input
 }
 
 /// The generator of execution `i` of a run with `seed`.

@@ -9,7 +9,7 @@ use std::time::Duration;
 use armcomfort_fuzz::runner::{exec_rng, generate, seeds};
 use armcomfort_fuzz::targets::check_recording;
 use armcomfort_fuzz::{
-    CappedAlloc, Config, FailureKind, Outcome, Target, hash, regressions_dir, run,
+    CappedAlloc, Config, FailureKind, Outcome, Target, alloc, hash, regressions_dir, run,
     run_with_executor,
 };
 
@@ -110,8 +110,18 @@ fn every_kept_regression_input_goes_through_every_target_without_panicking() {
         let data = std::fs::read(p).unwrap();
         for t in Target::ALL {
             // Not caught: a panic fails this test with its own message.
+            let base = alloc::live();
+            alloc::reset_peak();
             let r = t.execute(&data);
+            let peak = alloc::peak().saturating_sub(base);
             assert!(r.is_ok(), "{} on {}: {r:?}", t.name(), p.display());
+            // Within the long run's cap, with room for the other tests running alongside.
+            assert!(
+                peak < 192 << 20,
+                "{} on {}: {peak} bytes at once",
+                t.name(),
+                p.display()
+            );
         }
     }
 }
