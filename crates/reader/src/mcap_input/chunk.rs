@@ -257,8 +257,8 @@ fn inflate(
         _ => inflate_lz4(src, cap, out),
     };
     match r {
-        Ok(n) | Err((n, _)) if !complete => Ok(n),
         Ok(n) => Ok(n),
+        Err((n, _)) if !complete => Ok(n),
         Err((_, reason)) => Err(reason),
     }
 }
@@ -268,12 +268,12 @@ type Inflated = std::result::Result<usize, (usize, String)>;
 fn inflate_zstd(src: &[u8], cap: usize, out: &mut Vec<u8>) -> Inflated {
     use zstd::stream::raw::{Decoder, InBuffer, Operation, OutBuffer};
     let fail = |n: usize, e: std::io::Error| (n, format!("it does not decompress (zstd: {e})"));
-    let mut dec = Decoder::new().map_err(|e| fail(0, e))?;
-    let mut input = InBuffer::around(src);
-    let mut written = 0usize;
     if src.is_empty() {
         return Ok(0);
     }
+    let mut dec = Decoder::new().map_err(|e| fail(0, e))?;
+    let mut input = InBuffer::around(src);
+    let mut written = 0usize;
     loop {
         if written >= out.len() && !grow(out, cap, src.len()) {
             // `cap` bytes out and more to come.
