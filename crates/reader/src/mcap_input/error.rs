@@ -4,6 +4,7 @@
 use thiserror::Error;
 
 use super::decode::MarkerDecodeError;
+use crate::error::thousands;
 
 /// Why an MCAP file (or a channel in it) could not be read.
 #[derive(Debug, Error)]
@@ -46,6 +47,24 @@ pub enum McapInputError {
         offset: String,
         size: String,
         limit: String,
+    },
+
+    #[error(
+        "{file}: the chunk at byte {} declares {} bytes of records in {} compressed bytes, \
+         {reason}; its size field is damaged or the file is a decompression bomb, so it was \
+         not decompressed. To read the rest of the recording, skip such chunks \
+         (`armcomfort convert --skip-corrupt-chunks`; their messages are lost)",
+        thousands(*.offset),
+        thousands(*.uncompressed),
+        thousands(*.compressed)
+    )]
+    ImplausibleChunk {
+        file: String,
+        offset: u64,
+        compressed: u64,
+        uncompressed: u64,
+        /// E.g. "more than 1000 times as many".
+        reason: String,
     },
 
     #[error("{file}: damaged {what} record at byte {offset}: {reason}; the file is corrupt")]
@@ -128,6 +147,30 @@ pub enum McapInputError {
 }
 
 impl McapInputError {
+    /// The warning for a chunk skipped because of this error (`skip_corrupt_chunks`), or
+    /// `None` if the error is not about one chunk's content.
+    pub(crate) fn skipped_chunk_warning(&self) -> Option<String> {
+        match self {
+            McapInputError::CorruptChunk { .. } => {
+                Some(format!("{self}; skipped it (its messages are lost)"))
+            }
+            McapInputError::ImplausibleChunk {
+                file,
+                offset,
+                compressed,
+                uncompressed,
+                reason,
+            } => Some(format!(
+                "{file}: skipped the chunk at byte {} (its messages are lost): it declares {} \
+                 bytes of records in {} compressed bytes, {reason}",
+                thousands(*offset),
+                thousands(*uncompressed),
+                thousands(*compressed)
+            )),
+            _ => None,
+        }
+    }
+
     pub(crate) fn io(file: &str) -> impl FnOnce(std::io::Error) -> Self + '_ {
         move |source| McapInputError::Io {
             file: file.to_string(),
