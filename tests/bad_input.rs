@@ -101,8 +101,20 @@ fn a_corrupted_chunk_is_an_error_naming_the_chunk() {
     }
     let bad = write(d.path(), "corrupt.mcap", &bytes);
     let out = d.path().join("o.mcap");
-    fails(&convert(&bad, &out, &[]), "corrupt.mcap", &["chunk"]);
+    fails(
+        &convert(&bad, &out, &[]),
+        "corrupt.mcap",
+        &["chunk", "--skip-corrupt-chunks"],
+    );
     assert!(!out.exists());
+    // Skipping, the warning says what was lost, not to skip.
+    let r = convert(&bad, &out, &["--skip-corrupt-chunks"]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    assert!(
+        r.stdout.contains("skipped the corrupted chunk") && !r.stdout.contains("--skip-corrupt"),
+        "{}",
+        r.stdout
+    );
 }
 
 #[test]

@@ -6,13 +6,11 @@
 
 use std::collections::HashMap;
 use std::io::Cursor;
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
 
 use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::landmarks::{Preset, resolve};
-use armcomfort_pipeline::setup::prepare;
-use armcomfort_pipeline::stats::RecordingStats;
-use armcomfort_reader::mcap_input::{ChannelInfo, InputMessage, ReadOptions};
+use armcomfort_pipeline::convert::first_pass_bytes;
+use armcomfort_reader::mcap_input::{InputMessage, ReadOptions};
 use armcomfort_reader::{
     MarkerDecoder, MessageReader, Recording, marker_channel_stats, read_c3d, read_trc, scan,
 };
@@ -266,119 +264,14 @@ fn convert_options() -> Option<&'static ConvertOptions> {
         .as_ref()
 }
 
-/// Marker positions in the index space of the first frame's names (convert's `Remap`).
-struct Remap {
-    names: Vec<String>,
-    index: Vec<Option<usize>>,
-    points: Vec<Option<[f64; 3]>>,
-}
-
-impl Remap {
-    fn new(names: &[String]) -> Remap {
-        Remap {
-            names: names.to_vec(),
-            index: (0..names.len()).map(Some).collect(),
-            points: vec![None; names.len()],
-        }
-    }
-    fn update(&mut self, names: &[String]) {
-        self.index = names
-            .iter()
-            .map(|n| self.names.iter().position(|m| m == n))
-            .collect();
-    }
-    fn apply(&mut self, positions: &[Option<[f64; 3]>]) -> &[Option<[f64; 3]>] {
-        self.points.iter_mut().for_each(|p| *p = None);
-        for (k, p) in positions.iter().enumerate() {
-            if let Some(Some(i)) = self.index.get(k)
-                && let Some(slot) = self.points.get_mut(*i)
-            {
-                *slot = *p;
-            }
-        }
-        &self.points
-    }
-}
-
-/// Convert's first pass and set-up, step by step as `convert::first_pass` and `prepare` run
-/// them (this checkout has no `first_pass_bytes`): the one marker channel from `scan`, a
-/// sampled read, the preset and landmark map from the first frame, the statistics, then the
-/// arm set-up from them.
+/// Convert's first pass and set-up (`convert::first_pass_bytes`: the one marker channel, a
+/// sampled read, the preset and landmark map from the first frame, the statistics, the
+/// plausibility checks, then the arm set-up), with the set-up's figures checked.
 fn first_pass(data: &[u8], file: &str) -> Result<Outcome, String> {
-    let refused = |msg: String| -> Result<Outcome, String> {
-        named("error", &msg, file)?;
-        Ok(Outcome::Refused)
-    };
     let Some(opts) = convert_options() else {
         return Err("ConvertOptions::defaults() failed".into());
     };
-    let ov = match scan(&mut Cursor::new(data), file) {
-        Ok(ov) => ov,
-        Err(e) => return refused(e.to_string()),
-    };
-    let markers: Vec<&Arc<ChannelInfo>> = ov.marker_channels().map(|c| &c.channel).collect();
-    let [channel] = markers.as_slice() else {
-        return Ok(Outcome::Refused);
-    };
-    let ro = ReadOptions {
-        sample_messages: Some(12_000),
-        ..ReadOptions::default()
-    };
-    let mut reader = match MessageReader::with_options(Cursor::new(data), file, ro) {
-        Ok(r) => r,
-        Err(e) => return refused(e.to_string()),
-    };
-    let mut decoder = match MarkerDecoder::new(file, channel) {
-        Ok(d) => d,
-        Err(e) => return refused(e.to_string()),
-    };
-    let mut msg = InputMessage::default();
-    let mut resolved = None;
-    let mut stats = RecordingStats::default();
-    let mut last: Option<u64> = None;
-    let mut n = 0usize;
-    loop {
-        match reader.read_into(&mut msg) {
-            Ok(true) => {}
-            Ok(false) => break,
-            Err(e) => return refused(e.to_string()),
-        }
-        n += 1;
-        if n > MAX_MESSAGES {
-            break;
-        }
-        if msg.channel.id != channel.id || last.is_some_and(|l| msg.log_time <= l) {
-            continue;
-        }
-        last = Some(msg.log_time);
-        let d = match decoder.decode(&msg.data) {
-            Ok(d) => d,
-            Err(e) => return refused(e.to_string()),
-        };
-        if resolved.is_none() {
-            let Ok(p) = Preset::detect(&d.names) else {
-                return Ok(Outcome::Refused);
-            };
-            let Ok(r) = resolve(&p.map(), &d.names) else {
-                return Ok(Outcome::Refused);
-            };
-            let frame = r.new_frame();
-            resolved = Some((r, Remap::new(&d.names), frame));
-        } else if d.names_changed
-            && let Some((_, remap, _)) = resolved.as_mut()
-        {
-            remap.update(&d.names);
-        }
-        if let Some((r, remap, f)) = resolved.as_mut() {
-            let pts = remap.apply(&d.positions);
-            r.compute(pts, f);
-            stats.add(msg.log_time as f64 * 1e-9, f);
-        }
-    }
-    if resolved.is_none() {
-        return Ok(Outcome::Refused);
-    }
-    match prepare(&stats, &opts.setup) {
+    match first_pass_bytes(data, file, opts) {
         Ok(p) => {
             let unit = |v: [f64; 3]| {
                 v.iter().all(|c| c.is_finite())
@@ -399,7 +292,9 @@ fn first_pass(data: &[u8], file: &str) -> Result<Outcome, String> {
             }
             Ok(Outcome::Accepted)
         }
-        // `convert` reports these with the file name in front.
-        Err(_) => Ok(Outcome::Refused),
+        Err(e) => {
+            named("error", &e.to_string(), file)?;
+            Ok(Outcome::Refused)
+        }
     }
 }

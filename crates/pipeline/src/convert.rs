@@ -413,21 +413,21 @@ const FIRST_PASS_MESSAGES: u64 = 12_000;
 /// The first pass: landmark map, rate, segment lengths, heading.
 type FirstPass = (ResolvedMap, Vec<String>, RecordingStats, String, u64);
 
-/// Convert's first pass over an MCAP file held in memory: the marker channel, the landmark
-/// map and the recording's figures, or the error `convert` would report. For tests and the
-/// fuzz harness; returns the number of messages.
+/// Convert's first pass and set-up over an MCAP file held in memory: the marker channel, the
+/// landmark map, the recording's figures and the arm set-up from them, or the error `convert`
+/// would report. For tests and the fuzz harness (`crates/fuzz`).
 pub fn first_pass_bytes(
     data: &[u8],
     name: &str,
     opts: &ConvertOptions,
-) -> Result<u64, PipelineError> {
+) -> Result<Prepared, PipelineError> {
     let channel = marker_channel_in(
         &mut std::io::Cursor::new(data),
         name,
         opts.channel.as_deref(),
     )?;
-    let (.., total) = first_pass_in(std::io::Cursor::new(data), name, &channel, opts)?;
-    Ok(total)
+    let (_, _, stats, _, _) = first_pass_in(std::io::Cursor::new(data), name, &channel, opts)?;
+    prepare(&stats, &opts.setup).map_err(|e| PipelineError::file(name, e))
 }
 
 pub(crate) fn first_pass(

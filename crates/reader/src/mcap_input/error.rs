@@ -27,8 +27,8 @@ pub enum McapInputError {
 
     #[error(
         "{file}: corrupted chunk at byte {offset}: {reason}; the messages in this chunk cannot \
-         be read. If the file was damaged in transfer, copy it again; otherwise read it with \
-         corrupt chunks skipped to keep the rest of the recording"
+         be read. If the file was damaged in transfer, copy it again; otherwise convert it with \
+         --skip-corrupt-chunks to keep the rest of the recording"
     )]
     CorruptChunk {
         file: String,
@@ -151,9 +151,15 @@ impl McapInputError {
     /// `None` if the error is not about one chunk's content.
     pub(crate) fn skipped_chunk_warning(&self) -> Option<String> {
         match self {
-            McapInputError::CorruptChunk { .. } => {
-                Some(format!("{self}; skipped it (its messages are lost)"))
-            }
+            // Said without the advice to skip: skipping is what happened.
+            McapInputError::CorruptChunk {
+                file,
+                offset,
+                reason,
+            } => Some(format!(
+                "{file}: skipped the corrupted chunk at byte {offset} (its messages are lost): \
+                 {reason}"
+            )),
             McapInputError::ImplausibleChunk {
                 file,
                 offset,
