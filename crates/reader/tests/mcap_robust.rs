@@ -252,7 +252,12 @@ fn corrupted_chunk_is_an_error_naming_the_file_and_chunk_offset() {
             "{c:?} {layout}"
         );
         assert_eq!(r.warnings.len(), 1, "{:?}", r.warnings);
-        assert!(r.warnings[0].contains("skipped it"), "{}", r.warnings[0]);
+        assert!(
+            r.warnings[0].contains("skipped the corrupted chunk")
+                && !r.warnings[0].contains("--skip-corrupt-chunks"),
+            "{}",
+            r.warnings[0]
+        );
     }
 }
 
