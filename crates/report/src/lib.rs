@@ -122,40 +122,10 @@ pub struct Written {
     pub frames: usize,
     pub duration_s: f64,
 }
-
-fn output_dir(path: &Path) -> &Path {
-    match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    }
-}
-
-/// Refuses outputs that cannot or must not be written, before any work is done.
+/// Refuses outputs that cannot or must not be written, before any work is done: the writer's
+/// checks, which [`AtomicFile::create`] repeats when the report is written.
 fn check_output(input: &Path, output: &Path, force: bool) -> Result<(), ReportError> {
-    let dir = output_dir(output);
-    if !dir.is_dir() {
-        return Err(ReportError::OutputDirMissing {
-            dir: dir.to_path_buf(),
-        });
-    }
-    if output.is_dir() {
-        return Err(ReportError::OutputIsDirectory {
-            path: output.to_path_buf(),
-        });
-    }
-    if let (Ok(a), Ok(b)) = (fs::canonicalize(input), fs::canonicalize(output))
-        && a == b
-    {
-        return Err(ReportError::OutputIsInput {
-            path: output.to_path_buf(),
-        });
-    }
-    if output.exists() && !force {
-        return Err(ReportError::OutputExists {
-            path: output.to_path_buf(),
-        });
-    }
-    Ok(())
+    armcomfort_writer::check_output_path(output, &[input], force).map_err(output_error)
 }
 
 /// The writer's refusals as this crate's errors (their messages are the same kind).
