@@ -122,6 +122,7 @@ pub struct Written {
     pub frames: usize,
     pub duration_s: f64,
 }
+
 /// Refuses outputs that cannot or must not be written, before any work is done: the writer's
 /// checks, which [`AtomicFile::create`] repeats when the report is written.
 fn check_output(input: &Path, output: &Path, force: bool) -> Result<(), ReportError> {
