@@ -8,11 +8,12 @@ fn run(args: &[&str]) -> Run {
     run_bin(env!("CARGO_BIN_EXE_armcomfort"), args)
 }
 
-const METHODS: [&str; 5] = [
+const METHODS: [&str; 6] = [
     "comfort",
     "min-torque",
     "min-norm",
     "manipulability",
+    "learned",
     "first-frame floor",
 ];
 

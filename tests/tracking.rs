@@ -117,3 +117,31 @@ fn an_elbow_hidden_for_a_second_is_filled_from_the_other_landmarks() {
     assert!(tracked < 0.006, "tracked elbow {tracked} m");
     assert!(tracked < rms);
 }
+
+#[test]
+fn the_learned_elbow_fills_an_occluded_elbow_of_a_subject_it_was_not_fitted_on() {
+    // Combing (ADL007CR1: subject 7, outside the fit's subjects 1-6), both epicondyle markers
+    // hidden for frames 300-399 while the hand is at the head.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(test_data("ue_adl/ADL007CR1.trc")).unwrap();
+    let (edited, truth) = hide(&text, &[1, 2], 300..400);
+    let trc = dir.path().join("ADL007CR1_hidden.trc");
+    std::fs::write(&trc, edited).unwrap();
+    let mut fills = Vec::new();
+    for objective in ["learned", "comfort", "min-norm", "manipulability"] {
+        let f = convert(&trc, dir.path(), &["--objective", objective]);
+        let (rms, max) = elbow_errors(&f, &truth, 300);
+        println!(
+            "filled elbow ({objective}): RMS {:.1} mm, max {:.1} mm",
+            rms * 1e3,
+            max * 1e3
+        );
+        fills.push(rms);
+    }
+    // Today: learned 68.0 mm RMS (86.7 at worst); comfort, min-norm and manipulability
+    // 163-164 mm (278-279 at worst), the clamped wrist turning the arm to follow the hand.
+    assert!(fills[0] < 0.08, "{fills:?}");
+    for other in &fills[1..] {
+        assert!(fills[0] < 0.5 * other, "{fills:?}");
+    }
+}

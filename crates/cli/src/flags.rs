@@ -44,6 +44,8 @@ pub(crate) enum EvalObjective {
     MinNorm,
     /// The hand kept mobile toward the head (Kim, Rosen et al. 2012), beyond the paper.
     Manipulability,
+    /// The elbow where a regression fitted to measured arms (UE_ADL subjects 1-6) puts it.
+    Learned,
 }
 
 #[derive(clap::Args)]
@@ -134,6 +136,8 @@ pub(crate) enum ObjectiveArg {
     MinNorm,
     /// The hand kept mobile toward the head (Kim, Rosen et al. 2012), beyond the paper.
     Manipulability,
+    /// The elbow where a regression fitted to measured arms (UE_ADL subjects 1-6) puts it.
+    Learned,
 }
 
 #[derive(Clone, Copy, ValueEnum)]

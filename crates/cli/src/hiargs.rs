@@ -34,6 +34,7 @@ pub(crate) fn build_options(a: &ConvertArgs) -> Result<ConvertOptions> {
         ObjectiveArg::MinTorque => Objective::MinTorque,
         ObjectiveArg::MinNorm => Objective::MinNorm,
         ObjectiveArg::Manipulability => Objective::Manipulability,
+        ObjectiveArg::Learned => Objective::Learned,
     };
     let mut settings = Settings::for_objective(objective);
     if let Some(x) = a.setup.alpha {

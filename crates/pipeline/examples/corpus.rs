@@ -65,6 +65,7 @@ fn fill_study(
         Objective::MinTorque,
         Objective::MinNorm,
         Objective::Manipulability,
+        Objective::Learned,
     ];
     // Per objective, per task (TASKS order), the trials' fill RMS (mm).
     let mut rms: Vec<Vec<Vec<f64>>> = vec![vec![Vec::new(); TASKS.len()]; objectives.len()];
@@ -207,8 +208,17 @@ fn wide_spec(side: Side) -> Result<ModelSpec, Box<dyn std::error::Error>> {
     };
     let open = OPEN.get().map(Vec::as_slice).unwrap_or_default();
     for j in &mut spec.joints {
-        if open.is_empty() || open.contains(&j.name) {
+        let named = |o: &String| o == &j.name || o.starts_with(&format!("{}=", j.name));
+        if open.is_empty() || open.iter().any(named) {
             j.range_deg = [-179.0, 179.0];
+            // `--open name=deg`: +-deg about neutral instead.
+            if let Some(deg) = open
+                .iter()
+                .find_map(|o| o.strip_prefix(&format!("{}=", j.name)))
+                .and_then(|d| d.parse::<f64>().ok())
+            {
+                j.range_deg = [-deg, deg];
+            }
         }
     }
     Ok(spec)
@@ -414,6 +424,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Objective::MinTorque,
             Objective::MinNorm,
             Objective::Manipulability,
+            Objective::Learned,
         ];
         let mut evals = Vec::new();
         for t in &list {

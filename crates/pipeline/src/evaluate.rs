@@ -303,6 +303,29 @@ fn solve(
     Ok((out, elbow, wrist, pipeline.task()))
 }
 
+/// Solves `input` with `opts` as they are (`convert`'s solve, nothing written): every finished
+/// frame, and the subject's model it was solved with. For studies over a corpus, such as the
+/// fit of `Objective::Learned` (`examples/fit_learned.rs`).
+pub fn solve_file(
+    input: &Path,
+    opts: &ConvertOptions,
+) -> Result<(Vec<ArmOutput>, armcomfort_solver::Model), PipelineError> {
+    let name = file_name(input);
+    let channel = marker_channel(input, &name, opts.channel.as_deref())?;
+    let (resolved, names, stats, _, _) = first_pass(input, &name, &channel, opts)?;
+    let first = FirstPass {
+        name,
+        channel,
+        resolved,
+        names,
+        stats,
+    };
+    let prepared =
+        prepare(&first.stats, &opts.setup).map_err(|e| PipelineError::file(&first.name, e))?;
+    let (frames, _, _, _) = solve(input, opts, &first)?;
+    Ok((frames, prepared.setup.model))
+}
+
 /// Evaluates one file for each objective and the floor. Each objective runs with
 /// `opts.setup.settings` (damping, iterations, ...) and its own default alpha unless `alpha`
 /// is given (the objectives' H have different units, so one alpha cannot serve all).

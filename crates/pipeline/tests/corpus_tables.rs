@@ -65,6 +65,7 @@ fn the_readme_prediction_table_is_what_the_corpus_runner_prints() {
         Objective::MinTorque,
         Objective::MinNorm,
         Objective::Manipulability,
+        Objective::Learned,
     ];
     let evals: Vec<_> = trials(&shipped())
         .unwrap()
@@ -74,6 +75,30 @@ fn the_readme_prediction_table_is_what_the_corpus_runner_prints() {
             (t, e)
         })
         .collect();
+    // The learned elbow predicts the two trials of subjects it was not fitted on (7 and 8:
+    // combing) better than every other objective and the floor.
+    for (t, e) in evals.iter().filter(|(t, _)| t.subject >= 7) {
+        let mre = |m: &str| {
+            e.methods
+                .iter()
+                .find(|x| x.method == m)
+                .map(|x| armcomfort_pipeline::evaluate::headline(x).2)
+                .unwrap()
+        };
+        for other in [
+            "comfort",
+            "min-torque",
+            "min-norm",
+            "manipulability",
+            "first-frame floor",
+        ] {
+            assert!(
+                mre("learned") < mre(other),
+                "{}: learned against {other}",
+                t.name
+            );
+        }
+    }
     assert_eq!(
         prediction_table(&evals).trim(),
         readme_block("prediction-sample"),

@@ -4,7 +4,8 @@
 //! One test in this binary, so no other thread allocates while counting.
 
 use armcomfort_solver::{
-    FrameInput, MAX_LANDMARKS, Model, ModelSpec, Settings, Side, Solver, Subject, Track, flags,
+    FrameInput, MAX_LANDMARKS, Model, ModelSpec, Objective, Settings, Side, Solver, Subject, Track,
+    flags,
 };
 use nalgebra::{Matrix3, Vector3};
 
@@ -65,10 +66,15 @@ fn solver_push_and_finish_allocate_nothing_per_frame_refits_included() {
         let model = Model::build(&spec, &Subject::default(), &profile).unwrap();
         let frames = inputs(trial, &model);
         assert!(frames.len() > 500, "{trial}: {} frames", frames.len());
-        for track in [Track::Hand, Track::All] {
+        let runs = [
+            (Track::Hand, Objective::Comfort),
+            (Track::All, Objective::Comfort),
+            (Track::Hand, Objective::Learned),
+        ];
+        for (track, objective) in runs {
             let settings = Settings {
                 track,
-                ..Settings::default()
+                ..Settings::for_objective(objective)
             };
             let mut solver = Solver::new(model.clone(), settings)
                 .with_angle_filter(6.0, 100.0)
@@ -94,10 +100,10 @@ fn solver_push_and_finish_allocate_nothing_per_frame_refits_included() {
             assert_eq!(
                 n,
                 0,
-                "{trial} {track:?}: {n} allocations over {} frames",
+                "{trial} {track:?} {objective:?}: {n} allocations over {} frames",
                 frames.len()
             );
-            if track == Track::Hand {
+            if track == Track::Hand && objective == Objective::Comfort {
                 refits += flagged;
             }
         }

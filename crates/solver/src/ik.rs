@@ -19,6 +19,7 @@ use crate::fit::{FitDirection, FitOptions, FitTarget, fit_posture};
 use crate::kinematics::{
     Data, angular_jacobian, forward_kinematics, hand_rotation, point_jacobian, point_position,
 };
+use crate::learned::{ElbowRegression, FirstFrame, Normalisation};
 use crate::manipulability;
 use crate::model::{MAX_AXES, MAX_DOF, Model};
 use crate::objective::{Aggregate, Objective, gradient_at};
@@ -173,6 +174,10 @@ pub struct Settings {
     /// (`check_reach`). 0 leaves the weights alone. Measured (`examples/corpus.rs`, 320 UE_ADL
     /// trials): see the README's tracking section.
     pub hand_tolerance: f64,
+    /// `Objective::Learned` under `Track::Hand`: the weight of the hand's orientation against
+    /// the learned elbow (which has the tracking elbow's weight). Chosen on the UE_ADL corpus,
+    /// subjects 1-6 (README, "Does comfort predict the arm?").
+    pub learned_orientation: f64,
 }
 
 impl Default for Settings {
@@ -206,6 +211,7 @@ impl Default for Settings {
             tracking_limits: true,
             neutral_wrist_start: false,
             hand_tolerance: 0.001,
+            learned_orientation: 0.3,
         }
     }
 }
@@ -223,6 +229,9 @@ impl Settings {
             Objective::MinNorm => 0.0,
             // Its gradient is O(10) per rad: at the speed cap whenever it is not small.
             Objective::Manipulability => 1.0,
+            // H is (elbow error / arm length)^2 / 2, its Hessian about J^T J / L^2 ~ 0.25 per
+            // rad^2: 200 takes half the remaining error per 100 Hz frame, inside the speed cap.
+            Objective::Learned => 200.0,
         };
         Settings {
             objective,
@@ -322,6 +331,9 @@ struct Targets {
     shoulder: f64,
     /// Measured axis directions by model axis index (unit, base frame), when weighted.
     axis: [Option<Vector3<f64>>; MAX_AXES],
+    /// Weight of the hand's orientation (`TrackWeights::orientation`, or
+    /// `Settings::learned_orientation` for the learned elbow's frames).
+    orientation: f64,
 }
 
 impl Targets {
@@ -454,6 +466,10 @@ pub struct Solver {
     /// The closed form over the swivel (`swivel.rs`) when the model has the arm's structure
     /// and the hand point sits in the last joint's frame.
     swivel: Option<SwivelIk>,
+    /// `Objective::Learned`'s fit, the model's lengths and side for it, the elbow landmark,
+    /// and what the first frame's fit gave it (`learned.rs`).
+    learned: Option<(ElbowRegression, Normalisation, usize)>,
+    first: Option<FirstFrame>,
 }
 
 /// Joints stop this far (rad) inside their ranges: a straight elbow at exactly 0 is an exact
@@ -521,6 +537,15 @@ impl Solver {
             angle_filter: None,
             swivel: SwivelIk::new(&model)
                 .filter(|_| model.landmarks[model.hand].joint == Some(model.dof() - 1)),
+            // The embedded fit is checked by a test; a model without an elbow landmark or the
+            // two arm segments leaves the null space alone, as Manipulability without a head.
+            learned: (settings.objective == Objective::Learned)
+                .then(|| {
+                    let reg = ElbowRegression::embedded().ok()?;
+                    Some((reg, Normalisation::of(&model)?, model.landmark("elbow")?))
+                })
+                .flatten(),
+            first: None,
             model,
             settings,
             data,
@@ -697,6 +722,15 @@ impl Solver {
                 let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
                 let target = to_base(&hand) - self.base_offset;
                 track = self.check_reach(&target, orient, tracking.then_some(&targets), track);
+                if let Some(elbow) = self.learned.as_ref().map(|l| l.2) {
+                    self.ensure_fk();
+                    let joint = self.model.landmarks[elbow].joint;
+                    self.first = Some(FirstFrame {
+                        hand: target,
+                        rotation: orient,
+                        elbow: point_position(&self.data, joint, &self.points[elbow]),
+                    });
+                }
             }
             (Some(prev), hand) => {
                 if input.hand_orientation.is_some() && self.orientation_offset.is_none() {
@@ -705,16 +739,29 @@ impl Solver {
                 let dt = input.time - prev;
                 let resumed = self.buf.back().is_some_and(|s| s.held);
                 let orient = self.orientation_target(input, &rot_t);
-                let targets = self.targets(input, &rot_t);
+                let mut targets = self.targets(input, &rot_t);
                 let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
+                if tracking && targets.predicted & flags::ELBOW_PREDICTED != 0 {
+                    // An occluded elbow: the learned one stands in for its marker.
+                    self.add_learned_elbow(&mut targets, orient.as_ref());
+                }
                 if tracking {
                     let head = input.head.map(|h| to_base(&h) - self.base_offset);
-                    track = self.track_frame(&targets, orient, dt, &g_base, head, resumed);
+                    let hand = targets.hand.map(|h| h - self.base_offset);
+                    track = self.track_frame(&targets, orient, hand, dt, &g_base, head, resumed);
                     track.flags |= targets.predicted;
                 } else if let Some(hand) = hand {
                     let target = to_base(&hand) - self.base_offset;
                     let head = input.head.map(|h| to_base(&h) - self.base_offset);
-                    track = self.hand_frame(&target, orient, dt, &g_base, head, resumed);
+                    track = match self.learned_targets(&target, orient.as_ref()) {
+                        // The learned elbow is tracked as a marker would be: the weighted fit
+                        // trades it against the hand's orientation where the wrist's ranges
+                        // cannot give both, which a null-space pull under the 6-D task cannot.
+                        Some(t) => {
+                            self.track_frame(&t, orient, Some(target), dt, &g_base, head, resumed)
+                        }
+                        None => self.hand_frame(&target, orient, dt, &g_base, head, resumed),
+                    };
                     // Whatever else was measured, only the hand drove this frame.
                     track.flags |= self.predicted_all & !flags::HAND_PREDICTED;
                 } else {
@@ -822,6 +869,7 @@ impl Solver {
             predicted: 0,
             shoulder: self.settings.weights.shoulder,
             axis: [None; MAX_AXES],
+            orientation: self.settings.weights.orientation,
         };
         for ((slot, d), w) in t.axis.iter_mut().zip(&input.axes).zip(&self.axis_weights) {
             if *w > 0.0 {
@@ -861,6 +909,76 @@ impl Solver {
         t
     }
 
+    /// The learned elbow (`learned_elbow`) as the elbow target of a tracked frame that lacks
+    /// its marker; nothing without `Objective::Learned` or a hand target.
+    fn add_learned_elbow(&self, t: &mut Targets, orient: Option<&Matrix3<f64>>) {
+        let Some(hand) = t.hand.map(|h| h - self.base_offset) else {
+            return;
+        };
+        if t.len >= TRACKED {
+            return;
+        }
+        if let Some((elbow, goal)) = self.learned_elbow(&hand, orient) {
+            let w = self.tracked[0]
+                .map(|t| t.1)
+                .filter(|w| *w > 0.0)
+                .unwrap_or(TrackWeights::default().elbow);
+            t.landmark[t.len] = elbow;
+            t.position[t.len] = goal + self.base_offset;
+            t.weight[t.len] = w;
+            t.len += 1;
+            t.others += 1;
+        }
+    }
+
+    /// The elbow landmark and where `Objective::Learned`'s fit puts it for the hand target
+    /// `hand` (chain base frame), at one upper arm from the shoulder (the chain's origin).
+    fn learned_elbow(
+        &self,
+        hand: &Vector3<f64>,
+        orient: Option<&Matrix3<f64>>,
+    ) -> Option<(usize, Vector3<f64>)> {
+        let (reg, norm, elbow) = self.learned.as_ref()?;
+        let first = self.first.as_ref()?;
+        // The fit's point need not sit one upper arm from the shoulder, least of all outside
+        // the postures it was fitted on.
+        let goal = reg.elbow(norm, hand, orient, first).try_normalize(1e-9)?;
+        Some((*elbow, goal * first.elbow.norm()))
+    }
+
+    /// `Objective::Learned` under the hand-only task: the hand and the elbow the regression
+    /// puts for its pose as the frame's targets (base frame), the wrist left to them.
+    fn learned_targets(
+        &self,
+        hand: &Vector3<f64>,
+        orient: Option<&Matrix3<f64>>,
+    ) -> Option<Targets> {
+        let (elbow, goal) = self.learned_elbow(hand, orient)?;
+        let d = TrackWeights::default();
+        let weight = |k: usize, fallback: f64| {
+            self.tracked[k]
+                .map(|t| t.1)
+                .filter(|w| *w > 0.0)
+                .unwrap_or(fallback)
+        };
+        let mut t = Targets {
+            landmark: [0; TRACKED],
+            position: [Vector3::zeros(); TRACKED],
+            weight: [0.0; TRACKED],
+            len: 2,
+            others: 1,
+            hand: Some(hand + self.base_offset),
+            predicted: self.predicted_all & !flags::HAND_PREDICTED,
+            shoulder: 0.0,
+            axis: [None; MAX_AXES],
+            orientation: self.settings.learned_orientation,
+        };
+        t.landmark[..2].copy_from_slice(&[elbow, self.model.hand]);
+        t.position[..2].copy_from_slice(&[goal + self.base_offset, hand + self.base_offset]);
+        t.weight[..2].copy_from_slice(&[weight(0, d.elbow), weight(TRACKED - 1, d.hand)]);
+        Some(t)
+    }
+
     /// One frame of the hand-only task (the paper's prediction): velocity step with the
     /// null-space term, refinements, and a refit when the local updates are stuck.
     fn hand_frame(
@@ -876,7 +994,7 @@ impl Solver {
             self.segment += 1;
             return self.refine(target, orient, 50);
         }
-        let qd0 = self.null_step(dt, g_base, head);
+        let qd0 = self.null_step(dt, g_base, head, Some(target), orient.as_ref());
         let before = self.q;
         let (_, s, f) = self.update(target, orient, Some(&qd0));
         let mut track = self.refine(target, orient, self.settings.iterations);
@@ -894,10 +1012,12 @@ impl Solver {
 
     /// One frame of marker tracking (`tracking.rs`): the weighted step with the objective's
     /// descent in what the landmarks leave free, refinements, and a refit when far off.
+    #[allow(clippy::too_many_arguments)]
     fn track_frame(
         &mut self,
         targets: &Targets,
         orient: Option<Matrix3<f64>>,
+        hand: Option<Vector3<f64>>,
         dt: f64,
         g_base: &Vector3<f64>,
         head: Option<Vector3<f64>>,
@@ -909,7 +1029,7 @@ impl Solver {
             let e = self.refine_tracking(&boosted, orient, 50);
             return self.hold_hand(targets, orient, e);
         }
-        let qd0 = self.null_step(dt, g_base, head);
+        let qd0 = self.null_step(dt, g_base, head, hand.as_ref(), orient.as_ref());
         let before = self.q;
         let (s, f, _) = self.update_tracking(&boosted, orient, Some(&qd0));
         let mut track = self.refine_tracking(&boosted, orient, self.settings.tracking_iterations);
@@ -938,6 +1058,8 @@ impl Solver {
         dt: f64,
         g_base: &Vector3<f64>,
         head: Option<Vector3<f64>>,
+        hand: Option<&Vector3<f64>>,
+        orient: Option<&Matrix3<f64>>,
     ) -> [f64; MAX_DOF] {
         let n = self.model.dof();
         let qd0 = [0.0; MAX_DOF];
@@ -946,6 +1068,25 @@ impl Solver {
         }
         let mut grad = [0.0; MAX_DOF];
         let q = self.q;
+        if self.settings.objective == Objective::Learned {
+            let (Some((reg, norm, elbow)), Some(first), Some(hand)) =
+                (self.learned.as_ref(), self.first.as_ref(), hand)
+            else {
+                return qd0;
+            };
+            let (goal, norm, elbow) = (reg.elbow(norm, hand, orient, first), *norm, *elbow);
+            self.ensure_fk();
+            crate::learned::gradient(
+                &self.model,
+                &self.data,
+                elbow,
+                &self.points[elbow],
+                &goal,
+                norm.scale,
+                &mut grad,
+            );
+            return self.scale_null_step(&grad, dt);
+        }
         if self.settings.objective == Objective::Manipulability {
             // The finishing workspace serves as scratch: `finalize` runs its own kinematics.
             let hand = self.points[self.model.hand];
@@ -1272,7 +1413,7 @@ impl Solver {
             };
         }
         let opts = FitOptions {
-            orientation_weight: self.settings.weights.orientation,
+            orientation_weight: t.orientation,
             reference: Some(*before),
             iterations: 40,
             ..FitOptions::default()
@@ -1391,7 +1532,7 @@ impl Solver {
             ne.add(Some(&cols), free_base, &e, t.weight[k]);
         }
         if let Some(rt) = orient
-            && s.weights.orientation > 0.0
+            && t.orientation > 0.0
         {
             let cur = hand_rotation(&self.model, &self.data);
             let mut e = rotation_log(&(rt * cur.transpose()));
@@ -1400,7 +1541,7 @@ impl Solver {
                 e *= s.max_orientation_step / angle;
             }
             angular_jacobian(&self.data, hand_joint, &mut cols);
-            ne.add(Some(&cols), false, &e, s.weights.orientation);
+            ne.add(Some(&cols), false, &e, t.orientation);
         }
         for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
             let Some(d) = d else { continue };

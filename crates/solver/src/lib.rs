@@ -13,7 +13,8 @@
 //!   six corrections: `ik.rs`; the 6-D task by priority: `priority.rs`; the initial posture
 //!   fit: `fit.rs`; marker tracking of every landmark (the default, beyond the paper's
 //!   hand-only task): `tracking.rs`; a swivel criterion beyond the paper, the hand's
-//!   manipulability toward the head (Kim, Rosen et al. 2012): `manipulability.rs`
+//!   manipulability toward the head (Kim, Rosen et al. 2012): `manipulability.rs`; an elbow
+//!   learned from measured arms (a ridge regression on the hand's pose): `learned.rs`
 //! - spatial algebra shared by the above: `spatial.rs`
 //!
 //! The per-frame loop: a [`Model`] (immutable), one [`Solver`] holding its workspace, a
@@ -62,6 +63,7 @@ pub mod fit;
 pub mod ik;
 pub mod kane;
 pub mod kinematics;
+pub mod learned;
 pub mod manipulability;
 pub mod model;
 pub mod objective;

@@ -24,6 +24,10 @@ pub enum Objective {
     /// `manipulability.rs`). It needs the head's position, which `value` and `gradient_at` do
     /// not have: they give 0 for it, and `Solver` evaluates it itself.
     Manipulability,
+    /// H = |p_elbow - e^|^2 / (2 L^2): the elbow where a regression fitted to measured arms
+    /// puts it for this hand pose (`learned.rs`). Like `Manipulability`, `Solver` evaluates it
+    /// itself (`value` and `gradient_at` give 0).
+    Learned,
 }
 
 impl Objective {
@@ -33,6 +37,7 @@ impl Objective {
             Objective::MinTorque => "min-torque",
             Objective::MinNorm => "min-norm",
             Objective::Manipulability => "manipulability",
+            Objective::Learned => "learned",
         }
     }
     pub fn parse(s: &str) -> Option<Objective> {
@@ -41,6 +46,7 @@ impl Objective {
             "min-torque" => Some(Objective::MinTorque),
             "min-norm" => Some(Objective::MinNorm),
             "manipulability" => Some(Objective::Manipulability),
+            "learned" => Some(Objective::Learned),
             _ => None,
         }
     }
@@ -68,7 +74,10 @@ pub fn value(
     qdd: &[f64],
     gravity: &Vector3<f64>,
 ) -> f64 {
-    if matches!(objective, Objective::MinNorm | Objective::Manipulability) {
+    if matches!(
+        objective,
+        Objective::MinNorm | Objective::Manipulability | Objective::Learned
+    ) {
         return 0.0;
     }
     forward_kinematics(model, data, q);
@@ -123,7 +132,10 @@ pub fn gradient_at(
 ) -> f64 {
     let n = data.n;
     *grad = [0.0; MAX_DOF];
-    if matches!(objective, Objective::MinNorm | Objective::Manipulability) {
+    if matches!(
+        objective,
+        Objective::MinNorm | Objective::Manipulability | Objective::Learned
+    ) {
         return 0.0;
     }
     let mut tau = [0.0; MAX_DOF];

@@ -31,11 +31,13 @@ pub(crate) fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
             Objective::MinTorque,
             Objective::MinNorm,
             Objective::Manipulability,
+            Objective::Learned,
         ],
         EvalObjective::Comfort => vec![Objective::Comfort],
         EvalObjective::MinTorque => vec![Objective::MinTorque],
         EvalObjective::MinNorm => vec![Objective::MinNorm],
         EvalObjective::Manipulability => vec![Objective::Manipulability],
+        EvalObjective::Learned => vec![Objective::Learned],
     };
     use armcomfort_pipeline::evaluate::{
         evaluate_file, format_markdown, format_table, mean_over_files,

@@ -1,0 +1,164 @@
+//! Fits `Objective::Learned` (`crates/solver/src/learned.rs`) on the UE_ADL corpus: every trial
+//! of subjects 1-6 tracked as `convert` does (every landmark), and per frame the hand's pose and
+//! the measured elbow in the chain's base frame. Subjects 7-8 are solved too, only to report
+//! the fit's error on people it has not seen.
+//!
+//! ```text
+//! cargo run --release -p armcomfort-pipeline --example fit_learned -- [corpus dir] [--ridge r] [--write]
+//! ```
+//!
+//! `--write` replaces `crates/solver/data/learned_elbow.toml`.
+
+use armcomfort_pipeline::convert::ConvertOptions;
+use armcomfort_pipeline::corpus::{TASKS, Trial, import_trial, mean_sd, trial_options, trials};
+use armcomfort_pipeline::evaluate::solve_file;
+use armcomfort_solver::kinematics::{Data, forward_kinematics, hand_rotation};
+use armcomfort_solver::learned::{
+    ElbowRegression, Features, FirstFrame, Normalisation, POSE_FEATURES, POSITION_FEATURES,
+    features, fit, target,
+};
+use nalgebra::{Matrix3, Vector3};
+use std::path::PathBuf;
+
+/// One trial's samples: (pose features, position features, normalised elbow, arm length m).
+struct TrialSamples {
+    trial: Trial,
+    rows: Vec<(Features, Features, Vector3<f64>)>,
+    scale: f64,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut dir = PathBuf::from("../shared/data/ue_adl_dev");
+    let mut ridge = 1e-4;
+    let mut write = false;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--ridge" => ridge = args.next().ok_or("--ridge needs a value")?.parse()?,
+            "--write" => write = true,
+            _ => dir = PathBuf::from(a),
+        }
+    }
+    let opts = ConvertOptions::defaults()?;
+    let work = tempfile::tempdir()?;
+    let mut all = Vec::new();
+    for t in trials(&dir)? {
+        let mcap = import_trial(&t, work.path())?;
+        let (frames, model) = solve_file(&mcap, &trial_options(&t, &opts))?;
+        let (Some(norm), Some(shoulder)) = (Normalisation::of(&model), model.landmark("shoulder"))
+        else {
+            return Err(format!("{}: the model lacks the arm's segments", t.name).into());
+        };
+        let mut data = Data::new(&model);
+        let n = model.dof();
+        let mut first: Option<FirstFrame> = None;
+        let mut rows = Vec::new();
+        for f in &frames {
+            let rt = f.base_rotation.transpose();
+            let origin = f.state.landmarks[shoulder];
+            let chain = |p: [f64; 3]| rt * (Vector3::from(p) - origin);
+            forward_kinematics(&model, &mut data, &f.state.q[..n]);
+            let rot: Matrix3<f64> = hand_rotation(&model, &data);
+            let (Some(hand), Some(e)) = (f.measured[3], f.measured[1]) else {
+                continue;
+            };
+            let (hand, e) = (chain(hand), chain(e));
+            // What `--track hand` knows after its first frame: the hand there, its frame, and
+            // the elbow its fit put on the measured one.
+            let first = *first.get_or_insert(FirstFrame {
+                hand,
+                rotation: Some(rot),
+                elbow: e,
+            });
+            let pose = features(&norm, &hand, Some(&rot), &first);
+            let position = features(&norm, &hand, None, &first);
+            rows.push((pose, position, target(&norm, &e)));
+        }
+        eprintln!("{}: {} frames", t.name, rows.len());
+        all.push(TrialSamples {
+            trial: t,
+            rows,
+            scale: norm.scale,
+        });
+    }
+    let train: Vec<&TrialSamples> = all.iter().filter(|s| s.trial.subject <= 6).collect();
+    let pose: Vec<(Features, Vector3<f64>)> = train
+        .iter()
+        .flat_map(|s| s.rows.iter().map(|r| (r.0, r.2)))
+        .collect();
+    let position: Vec<(Features, Vector3<f64>)> = train
+        .iter()
+        .flat_map(|s| s.rows.iter().map(|r| (r.1, r.2)))
+        .collect();
+    let (Some(wp), Some(wq)) = (
+        fit(&pose, POSE_FEATURES, ridge),
+        fit(&position, POSITION_FEATURES, ridge),
+    ) else {
+        return Err("the normal equations are singular".into());
+    };
+    let subjects: Vec<String> = {
+        let mut v: Vec<u32> = train.iter().map(|s| s.trial.subject).collect();
+        v.sort_unstable();
+        v.dedup();
+        v.iter().map(|s| format!("ADL{s:03}")).collect()
+    };
+    let reg = ElbowRegression {
+        name: "learned_elbow".into(),
+        source: format!(
+            "ridge regression of the measured lateral epicondyle (UE_ADLdatabase, MiaH-kin, commit \
+             d196e59b, MIT licence) on the hand's pose and the first frame's, chain base frame, \
+             normalised by upper arm + forearm, left arms mirrored; subjects {} ({} trials, \
+             every task), tracked by `convert`'s defaults; fitted by `cargo run --release -p \
+             armcomfort-pipeline --example fit_learned -- --ridge {ridge} --write`",
+            subjects.join(", "),
+            train.len()
+        ),
+        ridge,
+        samples: [pose.len(), position.len()],
+        pose: wp,
+        position: wq,
+    };
+    // The fit's own error on the elbow (mm, mean |error| over x, y, z as the MRE), per task
+    // for the subjects it was fitted on and for the others.
+    println!("| task | pose, subjects 1-6 | pose, 7-8 | position only, 1-6 | position only, 7-8 |");
+    println!("|---|---|---|---|---|");
+    for (code, task) in TASKS {
+        let cell = |check: bool, which: usize| {
+            let errs: Vec<f64> = all
+                .iter()
+                .filter(|s| s.trial.task == *code && (s.trial.subject > 6) == check)
+                .map(|s| {
+                    let sum: f64 = s
+                        .rows
+                        .iter()
+                        .map(|r| {
+                            let f = if which == 0 { &r.0 } else { &r.1 };
+                            (reg.predict(f) - r.2).abs().sum() / 3.0
+                        })
+                        .sum();
+                    sum / s.rows.len().max(1) as f64 * s.scale * 1e3
+                })
+                .collect();
+            let (m, sd) = mean_sd(&errs);
+            format!("{m:.1} ± {sd:.1}")
+        };
+        println!(
+            "| {code} ({task}) | {} | {} | {} | {} |",
+            cell(false, 0),
+            cell(true, 0),
+            cell(false, 1),
+            cell(true, 1)
+        );
+    }
+    if write {
+        let path =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../solver/data/learned_elbow.toml");
+        let text = format!(
+            "# The fit of Objective::Learned (crates/solver/src/learned.rs), written by\n# examples/fit_learned.rs; rows in the order of `learned::features`.\n{}",
+            reg.to_toml()?
+        );
+        std::fs::write(&path, text)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,412 @@
+//! A data-driven swivel criterion: the elbow goes where a regression on the hand's pose,
+//! fitted to measured arms, puts it (`Objective::Learned`).
+//!
+//! The paper's objectives and the manipulability criterion are physical guesses at what people
+//! do with the arm's one free angle; none of them knows that lifting a cup or combing the hair
+//! raises the elbow. This one is learned from people doing it: a ridge regression from the
+//! hand's target pose (and the first frame's fitted posture, which carries the subject's own
+//! way of holding the arm) to the elbow, fitted on the UE_ADL corpus's subjects 1-6 and checked
+//! on subjects 7-8 (`examples/corpus.rs --fit-learned` writes `data/learned_elbow.toml`).
+//! In the null space of the hand task it minimises
+//!
+//! ```text
+//! H(q) = |p_elbow(q) - e^|^2 / (2 L^2),     e^ = L M W^T f(M h / L, M R M, first frame)
+//! ```
+//!
+//! with `L` the upper arm plus forearm, `M = diag(1, -1, 1)` for a left arm (the fit is in
+//! right-arm coordinates of the chain's base frame: x anterior, y left, z up, origin at the
+//! shoulder) and `f` the features below. Without the hand's orientation it uses a second fit
+//! on the hand's position alone.
+
+use crate::error::ModelError;
+use crate::kinematics::{Data, point_jacobian, point_position};
+use crate::model::{MAX_DOF, Model, Side};
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Features with the hand's orientation: 1, h (3), R (9), h0 (3), R0 (9), e0 (3), the six
+/// products h_i h_j (i <= j).
+pub const POSE_FEATURES: usize = 34;
+/// Features from positions alone: 1, h (3), h0 (3), e0 (3), h_i h_j (6).
+pub const POSITION_FEATURES: usize = 16;
+
+/// The fitted coefficients: per feature, its weight on the elbow's x, y, z.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ElbowRegression {
+    pub name: String,
+    /// Where the numbers come from (data, subjects, command).
+    pub source: String,
+    /// Ridge penalty per sample on every coefficient but the intercept.
+    pub ridge: f64,
+    /// Frames the pose fit and the position fit were made from.
+    pub samples: [usize; 2],
+    /// `POSE_FEATURES` rows.
+    pub pose: Vec<[f64; 3]>,
+    /// `POSITION_FEATURES` rows.
+    pub position: Vec<[f64; 3]>,
+}
+
+impl ElbowRegression {
+    /// The fit shipped in `data/learned_elbow.toml`.
+    pub fn embedded() -> Result<ElbowRegression, ModelError> {
+        Self::from_toml(
+            include_str!("../data/learned_elbow.toml"),
+            "embedded learned_elbow.toml",
+        )
+    }
+
+    pub fn from_toml(text: &str, what: &str) -> Result<ElbowRegression, ModelError> {
+        let r: ElbowRegression =
+            toml::from_str(text).map_err(|e| crate::error::toml_error(text, what, &e))?;
+        let bad = |field: &str, message: String| ModelError::invalid(what, field, message);
+        if r.pose.len() != POSE_FEATURES {
+            return Err(bad(
+                "pose",
+                format!("{} rows, expected {POSE_FEATURES}", r.pose.len()),
+            ));
+        }
+        if r.position.len() != POSITION_FEATURES {
+            return Err(bad(
+                "position",
+                format!("{} rows, expected {POSITION_FEATURES}", r.position.len()),
+            ));
+        }
+        if r.pose
+            .iter()
+            .chain(&r.position)
+            .flatten()
+            .any(|c| !c.is_finite())
+        {
+            return Err(bad("pose", "a coefficient is not finite".into()));
+        }
+        Ok(r)
+    }
+
+    pub fn to_toml(&self) -> Result<String, ModelError> {
+        toml::to_string(self).map_err(|e| ModelError::Parse {
+            what: self.name.clone(),
+            message: e.to_string(),
+        })
+    }
+
+    /// The elbow (normalised, right-arm coordinates) the fit gives for `f`.
+    pub fn predict(&self, f: &Features) -> Vector3<f64> {
+        let rows = if f.len == POSE_FEATURES {
+            &self.pose
+        } else {
+            &self.position
+        };
+        let mut e = Vector3::zeros();
+        for (x, w) in f.v[..f.len].iter().zip(rows) {
+            e += Vector3::from(*w) * *x;
+        }
+        e
+    }
+
+    /// The elbow (chain base frame, m) for the hand target `hand` and orientation `rotation`.
+    pub fn elbow(
+        &self,
+        frame: &Normalisation,
+        hand: &Vector3<f64>,
+        rotation: Option<&Matrix3<f64>>,
+        first: &FirstFrame,
+    ) -> Vector3<f64> {
+        let f = features(frame, hand, rotation, first);
+        frame.unmap(&self.predict(&f))
+    }
+}
+
+/// Lengths and side: what makes one subject's arm comparable with another's.
+#[derive(Clone, Copy, Debug)]
+pub struct Normalisation {
+    /// Upper arm plus forearm (m).
+    pub scale: f64,
+    pub mirror: bool,
+}
+
+impl Normalisation {
+    /// `None` for a model without the two segments.
+    pub fn of(model: &Model) -> Option<Normalisation> {
+        let len = |n: &str| {
+            model
+                .segments
+                .iter()
+                .find(|s| s.name == n)
+                .map(|s| s.length)
+        };
+        let scale = len("upper_arm")? + len("forearm")?;
+        (scale > 0.0).then_some(Normalisation {
+            scale,
+            mirror: model.side == Side::Left,
+        })
+    }
+
+    fn map(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        let s = if self.mirror { -1.0 } else { 1.0 };
+        Vector3::new(p.x, s * p.y, p.z) / self.scale
+    }
+
+    fn unmap(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        let s = if self.mirror { -1.0 } else { 1.0 };
+        Vector3::new(p.x, s * p.y, p.z) * self.scale
+    }
+
+    fn map_rotation(&self, r: &Matrix3<f64>) -> Matrix3<f64> {
+        if self.mirror {
+            let m = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
+            m * r * m
+        } else {
+            *r
+        }
+    }
+}
+
+/// What the first frame's posture fit knew: the hand target, its orientation (the model's hand
+/// frame) and the fitted elbow, chain base frame (m).
+#[derive(Clone, Copy, Debug)]
+pub struct FirstFrame {
+    pub hand: Vector3<f64>,
+    pub rotation: Option<Matrix3<f64>>,
+    pub elbow: Vector3<f64>,
+}
+
+/// One feature vector (`len` is `POSE_FEATURES` or `POSITION_FEATURES`).
+#[derive(Clone, Copy, Debug)]
+pub struct Features {
+    pub v: [f64; POSE_FEATURES],
+    pub len: usize,
+}
+
+/// The features of a hand pose (chain base frame, m): the pose set when this frame and the
+/// first both have an orientation, else the position set.
+pub fn features(
+    frame: &Normalisation,
+    hand: &Vector3<f64>,
+    rotation: Option<&Matrix3<f64>>,
+    first: &FirstFrame,
+) -> Features {
+    let h = frame.map(hand);
+    let h0 = frame.map(&first.hand);
+    let e0 = frame.map(&first.elbow);
+    let mut v = [0.0; POSE_FEATURES];
+    let mut k = 0;
+    let mut put = |x: f64| {
+        v[k] = x;
+        k += 1;
+    };
+    put(1.0);
+    h.iter().for_each(|&x| put(x));
+    let pose = rotation.zip(first.rotation.as_ref());
+    if let Some((r, r0)) = pose {
+        let r = frame.map_rotation(r);
+        for i in 0..3 {
+            for j in 0..3 {
+                put(r[(i, j)]);
+            }
+        }
+        h0.iter().for_each(|&x| put(x));
+        let r0 = frame.map_rotation(r0);
+        for i in 0..3 {
+            for j in 0..3 {
+                put(r0[(i, j)]);
+            }
+        }
+    } else {
+        h0.iter().for_each(|&x| put(x));
+    }
+    e0.iter().for_each(|&x| put(x));
+    for i in 0..3 {
+        for j in i..3 {
+            put(h[i] * h[j]);
+        }
+    }
+    let len = if pose.is_some() {
+        POSE_FEATURES
+    } else {
+        POSITION_FEATURES
+    };
+    debug_assert_eq!(k, len);
+    Features { v, len }
+}
+
+/// The normalised, right-arm elbow a measured frame gives the fit.
+pub fn target(frame: &Normalisation, elbow: &Vector3<f64>) -> Vector3<f64> {
+    frame.map(elbow)
+}
+
+/// dH/dq of `H = |p_elbow(q) - goal|^2 / (2 L^2)` at the posture `data` holds (after forward
+/// kinematics), into `grad`; `local` is the elbow point in its joint's frame.
+pub fn gradient(
+    model: &Model,
+    data: &Data,
+    elbow: usize,
+    local: &Vector3<f64>,
+    goal: &Vector3<f64>,
+    scale: f64,
+    grad: &mut [f64; MAX_DOF],
+) {
+    let joint = model.landmarks[elbow].joint;
+    let p = point_position(data, joint, local);
+    let mut cols = [Vector3::zeros(); MAX_DOF];
+    point_jacobian(data, joint, &p, &mut cols);
+    let r = (p - goal) / (scale * scale);
+    for (g, c) in grad.iter_mut().zip(&cols).take(model.dof()) {
+        *g = c.dot(&r);
+    }
+}
+
+/// Least squares with a ridge penalty `ridge * samples` on every coefficient but the first
+/// (the intercept): one row of weights per feature. `None` without samples of the one length
+/// or when the normal equations are singular.
+pub fn fit(samples: &[(Features, Vector3<f64>)], len: usize, ridge: f64) -> Option<Vec<[f64; 3]>> {
+    let rows: Vec<&(Features, Vector3<f64>)> = samples.iter().filter(|s| s.0.len == len).collect();
+    if rows.is_empty() {
+        return None;
+    }
+    let mut ata = DMatrix::<f64>::zeros(len, len);
+    let mut atb = DMatrix::<f64>::zeros(len, 3);
+    for (f, y) in &rows {
+        let x = &f.v[..len];
+        for i in 0..len {
+            for j in 0..len {
+                ata[(i, j)] += x[i] * x[j];
+            }
+            for c in 0..3 {
+                atb[(i, c)] += x[i] * y[c];
+            }
+        }
+    }
+    for i in 1..len {
+        ata[(i, i)] += ridge * rows.len() as f64;
+    }
+    let w = ata.cholesky()?.solve(&atb);
+    Some(
+        (0..len)
+            .map(|i| [w[(i, 0)], w[(i, 1)], w[(i, 2)]])
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn first() -> FirstFrame {
+        FirstFrame {
+            hand: Vector3::new(0.3, -0.1, -0.2),
+            rotation: Some(Matrix3::identity()),
+            elbow: Vector3::new(0.0, 0.0, -0.3),
+        }
+    }
+
+    #[test]
+    fn the_fit_recovers_a_linear_map_of_the_features() {
+        let frame = Normalisation {
+            scale: 0.6,
+            mirror: false,
+        };
+        let truth: Vec<[f64; 3]> = (0..POSE_FEATURES)
+            .map(|i| {
+                [
+                    0.01 * i as f64,
+                    -0.02 * (i % 5) as f64,
+                    0.3 / (1.0 + i as f64),
+                ]
+            })
+            .collect();
+        let reg = ElbowRegression {
+            name: "t".into(),
+            source: "test".into(),
+            ridge: 0.0,
+            samples: [0, 0],
+            pose: truth.clone(),
+            position: vec![[0.0; 3]; POSITION_FEATURES],
+        };
+        let mut samples = Vec::new();
+        for k in 0..400 {
+            let a = k as f64 * 0.37;
+            let hand = Vector3::new(0.4 * a.sin(), 0.3 * (1.3 * a).cos(), 0.2 * (0.7 * a).sin());
+            let rot = nalgebra::Rotation3::from_euler_angles(a.sin(), 0.5 * a.cos(), 0.2 * a)
+                .into_inner();
+            let f = features(&frame, &hand, Some(&rot), &first());
+            samples.push((f, reg.predict(&f)));
+        }
+        // The first frame's features are the same in every sample: collinear with the
+        // intercept, so only the prediction (not each weight) is identified. Compare those.
+        let w = fit(&samples, POSE_FEATURES, 1e-9).unwrap();
+        let fitted = ElbowRegression {
+            pose: w,
+            ..reg.clone()
+        };
+        for (f, y) in &samples {
+            assert!((fitted.predict(f) - y).norm() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_left_arm_mirrors_the_right_arms_prediction() {
+        let reg = ElbowRegression::embedded().unwrap();
+        let right = Normalisation {
+            scale: 0.6,
+            mirror: false,
+        };
+        let left = Normalisation {
+            scale: 0.6,
+            mirror: true,
+        };
+        let m = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
+        let rot = nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.5).into_inner();
+        let hand = Vector3::new(0.35, 0.05, -0.1);
+        let f0 = first();
+        let fl = FirstFrame {
+            hand: m * f0.hand,
+            rotation: f0.rotation.map(|r| m * r * m),
+            elbow: m * f0.elbow,
+        };
+        let er = reg.elbow(&right, &hand, Some(&rot), &f0);
+        let el = reg.elbow(&left, &(m * hand), Some(&(m * rot * m)), &fl);
+        assert!((m * er - el).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_gradient_matches_finite_differences_of_h() {
+        use crate::kinematics::{forward_kinematics, landmark_position};
+        let model = Model::default_right_arm().unwrap();
+        let elbow = model.landmark("elbow").unwrap();
+        let local = model.landmarks[elbow].point;
+        let mut data = Data::new(&model);
+        let q = [0.4, 0.3, -0.2, 1.1, 0.3, 0.1, -0.05, 0.02];
+        let goal = Vector3::new(0.1, -0.05, -0.25);
+        let scale = 0.6;
+        let h = |data: &mut Data, q: &[f64]| {
+            forward_kinematics(&model, data, q);
+            let p = landmark_position(&model, data, elbow);
+            (p - goal).norm_squared() / (2.0 * scale * scale)
+        };
+        forward_kinematics(&model, &mut data, &q);
+        let mut grad = [0.0; MAX_DOF];
+        gradient(&model, &data, elbow, &local, &goal, scale, &mut grad);
+        let eps = 1e-6;
+        for i in 0..model.dof() {
+            let (mut qp, mut qm) = (q, q);
+            qp[i] += eps;
+            qm[i] -= eps;
+            let fd = (h(&mut data, &qp) - h(&mut data, &qm)) / (2.0 * eps);
+            assert!(
+                (fd - grad[i]).abs() < 1e-8,
+                "joint {i}: {fd} vs {}",
+                grad[i]
+            );
+        }
+        // The elbow hangs from the shoulder: the distal joints do not move it.
+        assert!(grad[4..].iter().all(|g| g.abs() < 1e-12));
+    }
+
+    #[test]
+    fn the_embedded_fit_has_every_row() {
+        let reg = ElbowRegression::embedded().unwrap();
+        assert_eq!(reg.pose.len(), POSE_FEATURES);
+        assert_eq!(reg.position.len(), POSITION_FEATURES);
+        assert!(reg.source.contains("UE_ADL"));
+    }
+}
