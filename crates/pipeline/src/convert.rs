@@ -1044,6 +1044,7 @@ fn write_output(
                                 log_time_ns: o.log_time_ns,
                                 q: &s.q[..n],
                                 qd: &s.qd[..n],
+                                qdd: &s.qdd[..n],
                                 tau: &s.tau[..n],
                                 comfort: &s.comfort.cl[..n],
                                 limiting_joint: s.comfort.limiting,

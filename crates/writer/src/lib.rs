@@ -32,6 +32,7 @@ use sink::TempSink;
 #[doc(no_inline)]
 pub use armcomfort_schemas::flags;
 
+pub mod ros2;
 pub mod urdf;
 pub mod viz;
 
@@ -69,6 +70,18 @@ pub struct WriteOptions {
     pub chunk_size: Option<u64>,
     /// Replace an existing output file (never an input file).
     pub force: bool,
+    /// What the messages are: armcomfort's protobuf channels, or ROS 2's.
+    pub profile: Profile,
+}
+
+/// The MCAP profile of an output file.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Profile {
+    /// armcomfort's and Foxglove's protobuf schemas (the header's profile is empty).
+    #[default]
+    Protobuf,
+    /// rosbag2's: every channel `ros2msg`/`cdr` (see [`ros2`]), header profile `ros2`.
+    Ros2,
 }
 
 /// Handle to a channel in the file being written.
@@ -240,6 +253,8 @@ pub struct OutputWriter {
     comfort: Comfort,
     landmarks: MarkerFrame,
     marker_errors: MarkerErrors,
+    profile: Profile,
+    cdr: ros2::Cdr,
 }
 
 impl OutputWriter {
@@ -259,7 +274,12 @@ impl OutputWriter {
             Compression::Lz4 => (Some(mcap::Compression::Lz4), 0),
             Compression::None => (None, 0),
         };
+        let profile = match opts.profile {
+            Profile::Protobuf => "",
+            Profile::Ros2 => "ros2",
+        };
         let mcap_opts = mcap::WriteOptions::new()
+            .profile(profile)
             .compression(compression)
             .compression_level(level)
             .chunk_size(Some(
@@ -291,7 +311,14 @@ impl OutputWriter {
             comfort: Comfort::default(),
             landmarks: MarkerFrame::default(),
             marker_errors: MarkerErrors::default(),
+            profile: opts.profile,
+            cdr: ros2::Cdr::default(),
         })
+    }
+
+    /// The file's profile.
+    pub fn profile(&self) -> Profile {
+        self.profile
     }
 
     /// Where the file will appear on [`finish`](Self::finish).
@@ -397,8 +424,28 @@ impl OutputWriter {
         self.add_channel(topic, schema, "protobuf", &data, "protobuf")
     }
 
+    /// A `ros2msg`/`cdr` channel for one of [`ros2::names`].
+    pub fn ros2_channel(
+        &mut self,
+        topic: &str,
+        schema: &'static str,
+    ) -> Result<ChannelId, WriteError> {
+        let text = ros2::schema(schema).ok_or(WriteError::MissingSchema(schema))?;
+        self.add_channel(topic, schema, "ros2msg", text.as_bytes(), "cdr")
+    }
+
     fn arm_channels(&mut self) -> Result<ArmChannels, WriteError> {
         if let Some(arm) = self.arm {
+            return Ok(arm);
+        }
+        if self.profile == Profile::Ros2 {
+            let arm = ArmChannels {
+                angles: self.ros2_channel(topics::JOINT_ANGLES, ros2::names::JOINT_ANGLES)?,
+                torques: self.ros2_channel(topics::JOINT_TORQUES, ros2::names::JOINT_TORQUES)?,
+                comfort: self.ros2_channel(topics::COMFORT, ros2::names::COMFORT)?,
+                landmarks: self.ros2_channel(topics::LANDMARKS, ros2::names::LANDMARKS)?,
+            };
+            self.arm = Some(arm);
             return Ok(arm);
         }
         let arm = ArmChannels {
@@ -439,6 +486,9 @@ impl OutputWriter {
             });
         }
         let ch = self.arm_channels()?;
+        if self.profile == Profile::Ros2 {
+            return self.write_arm_frame_cdr(&ch, frame);
+        }
 
         let t = frame.log_time_ns;
         let ts = Some(timestamp_from_nanos(t));
@@ -523,6 +573,87 @@ impl OutputWriter {
             names::MARKER_FRAME,
         )?;
         Ok(())
+    }
+
+    /// The `/arm/*` messages of one frame as `armcomfort_msgs` (CDR).
+    fn write_arm_frame_cdr(
+        &mut self,
+        ch: &ArmChannels,
+        f: &ArmFrame<'_>,
+    ) -> Result<(), WriteError> {
+        let t = f.log_time_ns;
+        let c = &mut self.cdr;
+        c.start();
+        c.header(t, f.frame_id);
+        c.strings(f.joint_names);
+        c.f64s(f.q);
+        c.f64s(f.qd);
+        c.f64s(f.qdd);
+        emit(
+            &mut self.records,
+            &mut self.sequences,
+            ch.angles,
+            t,
+            c.bytes(),
+        )?;
+
+        c.start();
+        c.header(t, f.frame_id);
+        c.strings(f.joint_names);
+        c.f64s(f.tau);
+        c.f64s(f.tau_max);
+        emit(
+            &mut self.records,
+            &mut self.sequences,
+            ch.torques,
+            t,
+            c.bytes(),
+        )?;
+
+        c.start();
+        c.header(t, f.frame_id);
+        c.strings(f.joint_names);
+        c.f64s(f.comfort);
+        c.count(f.comfort.len());
+        for cl in f.comfort {
+            c.f64(1.0 - cl);
+        }
+        c.f64(f.arm_discomfort);
+        c.string(
+            f.joint_names
+                .get(f.limiting_joint)
+                .map_or("", String::as_str),
+        );
+        c.u32(f.flags);
+        emit(
+            &mut self.records,
+            &mut self.sequences,
+            ch.comfort,
+            t,
+            c.bytes(),
+        )?;
+
+        c.start();
+        c.header(t, f.frame_id);
+        c.strings(f.landmark_names);
+        c.count(f.landmarks.len());
+        for p in f.landmarks {
+            let ok = p.iter().all(|x| x.is_finite());
+            for x in if ok { p } else { &[0.0; 3] } {
+                c.f64(*x);
+            }
+        }
+        c.count(f.landmarks.len());
+        for p in f.landmarks {
+            c.bool(!p.iter().all(|x| x.is_finite()));
+        }
+        emit(
+            &mut self.records,
+            &mut self.sequences,
+            ch.landmarks,
+            t,
+            c.bytes(),
+        )
     }
 
     /// Writes one message on `/arm/marker_errors` (created on first use): for each landmark

@@ -52,12 +52,14 @@ use foxglove::messages::{
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use crate::urdf::{THORAX_LINK, WORLD_LINK, link_names, thorax_angles};
-use crate::{ChannelId, OutputWriter, WriteError};
+use crate::{ChannelId, OutputWriter, Profile, WriteError, ros2};
 
 /// Topic names written by [`VizWriter`].
 pub mod topics {
     pub const ROBOT_DESCRIPTION: &str = "/robot_description";
     pub const TF: &str = "/tf";
+    /// `sensor_msgs/msg/JointState` in the ROS 2 profile, where ROS expects it.
+    pub const ROS2_JOINT_STATES: &str = "/joint_states";
     pub const TF_STATIC: &str = "/tf_static";
     pub const MARKER_POINTS: &str = "/markers/points";
     pub const ARM_SCENE: &str = "/arm/scene";
@@ -107,6 +109,8 @@ pub struct VizFrame<'a> {
     pub q: &'a [f64],
     /// Joint velocities, rad/s.
     pub qd: &'a [f64],
+    /// Joint accelerations, rad/s^2.
+    pub qdd: &'a [f64],
     /// Joint torques, N m.
     pub tau: &'a [f64],
     /// cl per joint (1 = at ease, 0 = at capacity, < 0 beyond).
@@ -136,8 +140,9 @@ struct Channels {
     robot_description: ChannelId,
     tf: ChannelId,
     tf_static: ChannelId,
-    points: ChannelId,
-    scene: ChannelId,
+    /// Not in the ROS 2 profile (Foxglove schemas only).
+    points: Option<ChannelId>,
+    scene: Option<ChannelId>,
     joint_states: ChannelId,
 }
 
@@ -160,6 +165,9 @@ pub struct VizWriter {
     scene: SceneUpdate,
     joints: JointStates,
     buf: Vec<u8>,
+    /// The file's profile is ROS 2: `/tf`, `/tf_static` and `/joint_states` as CDR.
+    ros2: bool,
+    cdr: ros2::Cdr,
 }
 
 impl VizWriter {
@@ -226,6 +234,7 @@ impl VizWriter {
             push(parent, &links[4 + n + k], l.point);
         }
         let fixed = transforms.split_off(moving);
+        let ros2 = w.profile() == Profile::Ros2;
 
         let ch = Channels {
             robot_description: w.add_channel(
@@ -235,23 +244,44 @@ impl VizWriter {
                 b"string data",
                 "cdr",
             )?,
-            tf: foxglove_channel::<FrameTransforms>(w, topics::TF, "foxglove.FrameTransforms")?,
-            tf_static: foxglove_channel::<FrameTransforms>(
-                w,
-                topics::TF_STATIC,
-                "foxglove.FrameTransforms",
-            )?,
-            points: foxglove_channel::<PointCloud>(
-                w,
-                topics::MARKER_POINTS,
-                "foxglove.PointCloud",
-            )?,
-            scene: foxglove_channel::<SceneUpdate>(w, topics::ARM_SCENE, "foxglove.SceneUpdate")?,
-            joint_states: foxglove_channel::<JointStates>(
-                w,
-                topics::JOINT_STATES,
-                "foxglove.JointStates",
-            )?,
+            tf: match ros2 {
+                true => w.ros2_channel(topics::TF, ros2::names::TF_MESSAGE)?,
+                false => {
+                    foxglove_channel::<FrameTransforms>(w, topics::TF, "foxglove.FrameTransforms")?
+                }
+            },
+            tf_static: match ros2 {
+                true => w.ros2_channel(topics::TF_STATIC, ros2::names::TF_MESSAGE)?,
+                false => foxglove_channel::<FrameTransforms>(
+                    w,
+                    topics::TF_STATIC,
+                    "foxglove.FrameTransforms",
+                )?,
+            },
+            points: match ros2 {
+                true => None,
+                false => Some(foxglove_channel::<PointCloud>(
+                    w,
+                    topics::MARKER_POINTS,
+                    "foxglove.PointCloud",
+                )?),
+            },
+            scene: match ros2 {
+                true => None,
+                false => Some(foxglove_channel::<SceneUpdate>(
+                    w,
+                    topics::ARM_SCENE,
+                    "foxglove.SceneUpdate",
+                )?),
+            },
+            joint_states: match ros2 {
+                true => w.ros2_channel(topics::ROS2_JOINT_STATES, ros2::names::JOINT_STATE)?,
+                false => foxglove_channel::<JointStates>(
+                    w,
+                    topics::JOINT_STATES,
+                    "foxglove.JointStates",
+                )?,
+            },
         };
         w.attach(URDF_ATTACHMENT, URDF_MEDIA_TYPE, urdf.as_bytes())?;
 
@@ -267,7 +297,7 @@ impl VizWriter {
                     name,
                     position: Some(0.0),
                     velocity: Some(0.0),
-                    acceleration: None,
+                    acceleration: Some(0.0),
                     effort: Some(0.0),
                 })
                 .collect(),
@@ -334,6 +364,8 @@ impl VizWriter {
             scene,
             joints,
             buf: Vec::new(),
+            ros2,
+            cdr: ros2::Cdr::default(),
         })
     }
 
@@ -348,6 +380,7 @@ impl VizWriter {
         for (field, len) in [
             ("q", f.q.len()),
             ("qd", f.qd.len()),
+            ("qdd", f.qdd.len()),
             ("tau", f.tau.len()),
             ("comfort", f.comfort.len()),
         ] {
@@ -418,7 +451,10 @@ impl VizWriter {
         }
         self.cloud.timestamp = ts;
         self.cloud.data = self.cloud_data.split().freeze();
-        let sent = self.encode(w, self.ch.points, t, Msg::Cloud);
+        let sent = match self.ch.points {
+            Some(ch) => self.encode(w, ch, t, Msg::Cloud),
+            None => Ok(()),
+        };
         self.cloud.data = Bytes::new();
         sent?;
 
@@ -469,7 +505,9 @@ impl VizWriter {
             &(anchor + up * TEXT_LIFT_M),
             &UnitQuaternion::identity(),
         ));
-        self.encode(w, self.ch.scene, t, Msg::Scene)?;
+        if let Some(ch) = self.ch.scene {
+            self.encode(w, ch, t, Msg::Scene)?;
+        }
 
         // /arm/joint_states
         self.joints.timestamp = ts;
@@ -481,6 +519,7 @@ impl VizWriter {
             let j = &mut js[3 + i];
             j.position = Some(f.q[i]);
             j.velocity = Some(f.qd[i]);
+            j.acceleration = Some(f.qdd[i]);
             j.effort = Some(f.tau[i]);
         }
         self.encode(w, self.ch.joint_states, t, Msg::JointStates)
@@ -493,6 +532,9 @@ impl VizWriter {
         t: u64,
         msg: Msg,
     ) -> Result<(), WriteError> {
+        if self.ros2 {
+            return self.encode_cdr(w, ch, t, msg);
+        }
         self.buf.clear();
         let buf = &mut self.buf;
         let (message, res) = match msg {
@@ -504,6 +546,60 @@ impl VizWriter {
         };
         res.map_err(|error| WriteError::Encode { message, error })?;
         w.write_raw(ch, t, &self.buf)
+    }
+}
+
+impl VizWriter {
+    /// The ROS 2 profile's `TFMessage` and `JointState` from the same kept messages.
+    fn encode_cdr(
+        &mut self,
+        w: &mut OutputWriter,
+        ch: ChannelId,
+        t: u64,
+        msg: Msg,
+    ) -> Result<(), WriteError> {
+        let c = &mut self.cdr;
+        c.start();
+        match msg {
+            Msg::Tf | Msg::TfStatic => {
+                let tf = match msg {
+                    Msg::Tf => &self.tf,
+                    _ => &self.tf_static,
+                };
+                c.count(tf.transforms.len());
+                for x in &tf.transforms {
+                    c.header(t, &x.parent_frame_id);
+                    c.string(&x.child_frame_id);
+                    let v = x.translation.unwrap_or_default();
+                    let q = x.rotation.unwrap_or(IDENTITY);
+                    for v in [v.x, v.y, v.z, q.x, q.y, q.z, q.w] {
+                        c.f64(v);
+                    }
+                }
+            }
+            Msg::JointStates => {
+                let js = &self.joints.joints;
+                c.header(t, "");
+                c.count(js.len());
+                for j in js {
+                    c.string(&j.name);
+                }
+                for part in [0, 1, 2] {
+                    c.count(js.len());
+                    for j in js {
+                        let v = match part {
+                            0 => j.position,
+                            1 => j.velocity,
+                            _ => j.effort,
+                        };
+                        c.f64(v.unwrap_or(0.0));
+                    }
+                }
+            }
+            // Not written in the ROS 2 profile (no channel).
+            Msg::Cloud | Msg::Scene => return Ok(()),
+        }
+        w.write_raw(ch, t, c.bytes())
     }
 }
 

@@ -40,6 +40,7 @@ struct Frame {
     t: u64,
     q: Vec<f64>,
     qd: Vec<f64>,
+    qdd: Vec<f64>,
     tau: Vec<f64>,
     comfort: Vec<f64>,
     /// Per-segment comfort the scene must show (upper arm, forearm, hand).
@@ -61,6 +62,7 @@ impl Frame {
             log_time_ns: self.t,
             q: &self.q,
             qd: &self.qd,
+            qdd: &self.qdd,
             tau: &self.tau,
             comfort: &self.comfort,
             limiting_joint: self.limiting_joint,
@@ -148,6 +150,7 @@ fn frames(model: &Model, lab_from_world: &Matrix3<f64>, up: [f64; 3]) -> Vec<Fra
             Frame {
                 t: T0 + k as u64 * DT,
                 qd: (0..8).map(|i| 0.1 * i as f64 - x).collect(),
+                qdd: (0..8).map(|i| 2.0 - 0.3 * i as f64 + x).collect(),
                 tau: (0..8).map(|i| 3.0 * i as f64 + x).collect(),
                 q,
                 comfort,
@@ -586,10 +589,10 @@ fn check_joint_states(m: &DynamicMessage, f: &Frame, model: &Model, ctx: &str) {
     assert_eq!(names, joint_names_with_thorax(model));
     let thorax = thorax_angles(&f.base_rotation_in_world());
     for (i, j) in joints.iter().enumerate() {
-        let (q, qd, tau) = if i < 3 {
-            (thorax[i], 0.0, 0.0)
+        let (q, qd, qdd, tau) = if i < 3 {
+            (thorax[i], 0.0, 0.0, 0.0)
         } else {
-            (f.q[i - 3], f.qd[i - 3], f.tau[i - 3])
+            (f.q[i - 3], f.qd[i - 3], f.qdd[i - 3], f.tau[i - 3])
         };
         assert!(
             (f64_of(j, "position") - q).abs() < 1e-12,
@@ -597,6 +600,7 @@ fn check_joint_states(m: &DynamicMessage, f: &Frame, model: &Model, ctx: &str) {
             names[i]
         );
         assert_eq!(f64_of(j, "velocity"), qd, "{ctx}");
+        assert_eq!(f64_of(j, "acceleration"), qdd, "{ctx}");
         assert_eq!(f64_of(j, "effort"), tau, "{ctx}");
     }
 }
@@ -634,4 +638,158 @@ fn bad_frames_and_lab_names_are_refused() {
             ..
         })
     ));
+}
+
+/// The same frames in the ROS 2 profile, read by `rosbags` (a ROS 2 client library): every
+/// channel opens as rosbag2, `/tf` carries the protobuf profile's transforms, `/joint_states`
+/// the angles, rates and torques, and the `/arm/*` messages their values.
+#[test]
+fn the_ros2_profile_is_a_rosbag2_file_with_the_protobuf_profiles_values() {
+    use armcomfort_writer::{ArmFrame, Profile};
+    let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
+    let has = std::process::Command::new(&python)
+        .args(["-c", "import rosbags"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !has {
+        assert!(
+            std::env::var("CI").map_or(true, |v| v != "true"),
+            "rosbags is required in CI (scripts/test-all installs it)"
+        );
+        eprintln!("SKIPPED: python rosbags not available (pip install rosbags)");
+        return;
+    }
+    let model = Model::default_right_arm().unwrap();
+    let urdf = arm_urdf(&model, "arm");
+    let fs = frames(&model, &Matrix3::identity(), [0.0, 0.0, 1.0]);
+    let dir = tempfile::tempdir().unwrap();
+    let proto = dir.path().join("proto.mcap");
+    write(&proto, &model, &urdf, &fs);
+    let path = dir.path().join("ros2.mcap");
+    let opts = WriteOptions {
+        profile: Profile::Ros2,
+        ..WriteOptions::default()
+    };
+    let mut w = OutputWriter::create(&path, &[], &opts).unwrap();
+    let mut viz = VizWriter::new(&mut w, &model, &urdf, LAB).unwrap();
+    let joint_names: Vec<String> = model.joints.iter().map(|j| j.name.clone()).collect();
+    let landmark_names: Vec<String> = ["shoulder", "elbow", "wrist", "hand"]
+        .map(String::from)
+        .to_vec();
+    for f in &fs {
+        let tau_max: Vec<f64> = f.tau.iter().map(|t| t.abs() + 10.0).collect();
+        let landmarks: Vec<[f64; 3]> = f.predicted.iter().map(|p| p.unwrap()).collect();
+        w.write_arm_frame(&ArmFrame {
+            log_time_ns: f.t,
+            joint_names: &joint_names,
+            q: &f.q,
+            qd: &f.qd,
+            qdd: &f.qdd,
+            tau: &f.tau,
+            tau_max: &tau_max,
+            comfort: &f.comfort,
+            arm_discomfort: f.arm_discomfort,
+            limiting_joint: f.limiting_joint,
+            flags: 5,
+            landmark_names: &landmark_names,
+            landmarks: &landmarks,
+            frame_id: LAB,
+        })
+        .unwrap();
+        viz.write_frame(&mut w, &f.viz()).unwrap();
+    }
+    w.finish().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let first = mcap::read::LinearReader::new(&bytes)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    match first {
+        mcap::records::Record::Header(h) => assert_eq!(h.profile, "ros2"),
+        other => panic!("the file starts with {other:?}"),
+    }
+    let o = std::process::Command::new(&python)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/read_ros2.py"))
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let topics = &v["topics"];
+    for (topic, ty) in [
+        ("/tf", "tf2_msgs/msg/TFMessage"),
+        ("/tf_static", "tf2_msgs/msg/TFMessage"),
+        ("/joint_states", "sensor_msgs/msg/JointState"),
+        ("/robot_description", "std_msgs/msg/String"),
+        ("/arm/joint_angles", "armcomfort_msgs/msg/JointAngles"),
+        ("/arm/joint_torques", "armcomfort_msgs/msg/JointTorques"),
+        ("/arm/comfort", "armcomfort_msgs/msg/Comfort"),
+        ("/arm/landmarks", "armcomfort_msgs/msg/Landmarks"),
+    ] {
+        assert_eq!(topics[topic]["msgtype"], ty, "{topic}: {topics}");
+    }
+    assert_eq!(topics.as_object().unwrap().len(), 8, "{topics}");
+    let msgs = &v["messages"];
+    // serde_json parses floats to within an ulp, not exactly.
+    let num = |x: &serde_json::Value| x.as_f64().unwrap();
+    let pb = read(&proto);
+    for (k, f) in fs.iter().enumerate() {
+        // /tf: the protobuf profile's transforms, frame for frame.
+        let tf = &msgs["/tf"][k]["msg"]["transforms"];
+        let want = list(&pb.proto["/tf"][k].1, "transforms");
+        assert_eq!(tf.as_array().unwrap().len(), want.len());
+        for (got, w) in tf.as_array().unwrap().iter().zip(&want) {
+            assert_eq!(got["header"]["frame_id"], str_of(w, "parent_frame_id"));
+            assert_eq!(got["child_frame_id"], str_of(w, "child_frame_id"));
+            let t = &got["transform"];
+            let p = xyz(&msg(w, "translation"));
+            let q = quat(&msg(w, "rotation"));
+            for (a, b) in [
+                (num(&t["translation"]["x"]), p.x),
+                (num(&t["translation"]["y"]), p.y),
+                (num(&t["translation"]["z"]), p.z),
+                (num(&t["rotation"]["x"]), q.i),
+                (num(&t["rotation"]["y"]), q.j),
+                (num(&t["rotation"]["z"]), q.k),
+                (num(&t["rotation"]["w"]), q.w),
+            ] {
+                assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+            }
+            let stamp = &got["header"]["stamp"];
+            assert_eq!(
+                stamp["sec"].as_u64().unwrap() * 1_000_000_000 + stamp["nanosec"].as_u64().unwrap(),
+                f.t
+            );
+        }
+        // /joint_states: the thorax joints, then the arm's q, qd and torque.
+        let js = &msgs["/joint_states"][k]["msg"];
+        let names: Vec<String> = js["name"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| n.as_str().unwrap().to_owned())
+            .collect();
+        assert_eq!(names, joint_names_with_thorax(&model));
+        for i in 0..f.q.len() {
+            assert!((num(&js["position"][3 + i]) - f.q[i]).abs() < 1e-12);
+            assert!((num(&js["velocity"][3 + i]) - f.qd[i]).abs() < 1e-12);
+            assert!((num(&js["effort"][3 + i]) - f.tau[i]).abs() < 1e-12);
+        }
+        let a = &msgs["/arm/joint_angles"][k]["msg"];
+        let c = &msgs["/arm/comfort"][k]["msg"];
+        for i in 0..f.q.len() {
+            assert!((num(&a["angle"][i]) - f.q[i]).abs() < 1e-12);
+            assert!((num(&a["acceleration"][i]) - f.qdd[i]).abs() < 1e-12);
+            assert!((num(&c["comfort"][i]) - f.comfort[i]).abs() < 1e-12);
+            assert!((num(&c["discomfort"][i]) - 1.0 - f.comfort[i]).abs() < 1e-12);
+        }
+        assert!((num(&c["arm_discomfort"]) - f.arm_discomfort).abs() < 1e-12);
+        assert_eq!(c["flags"], 5);
+        let l = &msgs["/arm/landmarks"][k]["msg"];
+        let p = f.predicted[3].unwrap();
+        assert!((num(&l["position"][3]["z"]) - p[2]).abs() < 1e-12);
+        assert_eq!(l["occluded"][3], false);
+    }
 }

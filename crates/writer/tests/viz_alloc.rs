@@ -70,6 +70,7 @@ fn steady_state_frames_do_not_allocate_per_frame() {
         log_time_ns: 1_000_000_000 + k * 10_000_000,
         q: &q,
         qd: &q,
+        qdd: &q,
         tau: &q,
         comfort: &comfort,
         limiting_joint: (k % 9) as usize,

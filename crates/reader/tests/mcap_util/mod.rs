@@ -75,6 +75,7 @@ pub fn write_markers_file(
         compression,
         chunk_size,
         force: true,
+        ..WriteOptions::default()
     };
     let mut w = OutputWriter::create(&path, &[], &opts).unwrap();
     let names = marker_names(markers);
