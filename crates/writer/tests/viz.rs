@@ -783,7 +783,7 @@ fn the_ros2_profile_is_a_rosbag2_file_with_the_protobuf_profiles_values() {
             assert!((num(&a["angle"][i]) - f.q[i]).abs() < 1e-12);
             assert!((num(&a["acceleration"][i]) - f.qdd[i]).abs() < 1e-12);
             assert!((num(&c["comfort"][i]) - f.comfort[i]).abs() < 1e-12);
-            assert!((num(&c["discomfort"][i]) - 1.0 - f.comfort[i]).abs() < 1e-12);
+            assert!((num(&c["discomfort"][i]) - (1.0 - f.comfort[i])).abs() < 1e-12);
         }
         assert!((num(&c["arm_discomfort"]) - f.arm_discomfort).abs() < 1e-12);
         assert_eq!(c["flags"], 5);
