@@ -5,7 +5,7 @@
   <version>0.1.0</version>
   <description>Messages of armcomfort's ROS 2 output profile (convert --profile ros2): joint angles, torques and capacity, comfort levels and solved landmarks of a human arm.</description>
   <maintainer email="armcomfort@users.noreply.github.com">armcomfort</maintainer>
-  <license>MIT</license>
+  <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
