@@ -11,5 +11,6 @@ mod reach;
 mod report;
 mod signals;
 mod smooth_torques;
+mod times;
 mod tracking;
 mod viewers;
