@@ -310,3 +310,102 @@ fn pinocchio_reproduces_the_recorded_torques_from_the_urdf() {
         assert!(text.contains(": OK"), "{text}");
     }
 }
+
+/// A rigid transform: rotation as a unit quaternion (w, x, y, z) and a translation.
+#[derive(Clone, Copy)]
+struct Pose {
+    q: [f64; 4],
+    t: [f64; 3],
+}
+
+fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    // v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z).
+    let c = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let u = [x, y, z];
+    let uv = c(u, v);
+    let uuv = c(u, uv);
+    [0, 1, 2].map(|i| v[i] + 2.0 * (w * uv[i] + uuv[i]))
+}
+
+fn transforms(m: &prost_reflect::DynamicMessage, into: &mut BTreeMap<String, (String, Pose)>) {
+    let prost_reflect::Value::List(ts) = &*field(m, "transforms") else {
+        panic!("transforms");
+    };
+    for t in ts {
+        let t = t.as_message().unwrap();
+        let s = |n: &str| field(t, n).as_str().unwrap().to_string();
+        let v = |n: &str, k: &str| {
+            let m = field(t, n);
+            f64_of(&m.as_message().unwrap().get_field_by_name(k).unwrap())
+        };
+        let pose = Pose {
+            q: [
+                v("rotation", "w"),
+                v("rotation", "x"),
+                v("rotation", "y"),
+                v("rotation", "z"),
+            ],
+            t: [
+                v("translation", "x"),
+                v("translation", "y"),
+                v("translation", "z"),
+            ],
+        };
+        into.insert(s("child_frame_id"), (s("parent_frame_id"), pose));
+    }
+}
+
+/// Where the origin of `link` is in the root frame, through the parent chain of `tf`.
+fn origin(tf: &BTreeMap<String, (String, Pose)>, link: &str) -> [f64; 3] {
+    let mut p = [0.0; 3];
+    let mut at = link.to_string();
+    while let Some((parent, pose)) = tf.get(&at) {
+        let r = rotate(pose.q, p);
+        p = [0, 1, 2].map(|i| r[i] + pose.t[i]);
+        at = parent.clone();
+    }
+    p
+}
+
+#[test]
+fn the_urdf_landmark_links_sit_on_the_written_landmarks() {
+    // The URDF carries the landmarks as the solver calibrated them (the hand marker's offset
+    // from the model's hand axis among them), so the URDF arm and /arm/landmarks line up.
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["box_transfer.mcap", "tennis_serve.mcap"] {
+        let out = dir.path().join(name);
+        convert(name, &out, &[]);
+        let f = read_mcap(&out);
+        let mut tf = BTreeMap::new();
+        transforms(&f.channels["/tf_static"].decoded()[0], &mut tf);
+        let frames = f.channels["/tf"].decoded();
+        let lms = f.channels["/arm/landmarks"].decoded();
+        assert_eq!(frames.len(), lms.len());
+        let mut worst = 0.0_f64;
+        for (m, l) in frames.iter().zip(&lms) {
+            transforms(m, &mut tf);
+            for (lm, p) in points(l) {
+                let Some(p) = p else { continue };
+                let link = format!("{lm}_landmark");
+                if !tf.contains_key(&link) {
+                    assert_eq!(lm, "shoulder", "{name}: no link for {lm}");
+                    continue;
+                }
+                let o = origin(&tf, &link);
+                let d = (0..3).map(|i| (o[i] - p[i]).powi(2)).sum::<f64>().sqrt();
+                worst = worst.max(d);
+            }
+        }
+        assert!(
+            worst < 1e-6,
+            "{name}: a landmark link {worst} m from /arm/landmarks"
+        );
+    }
+}

@@ -1029,11 +1029,14 @@ fn write_output(
                     }
                     last_viz = Some(o.log_time_ns);
                     if viz.is_none() {
-                        let urdf = armcomfort_writer::urdf::arm_urdf(
+                        // The landmarks as calibrated, so the URDF arm meets /arm/landmarks.
+                        let model = crate::calibrated::calibrated_model(
                             &viz_setup.model,
-                            &viz_setup.model.name,
+                            &o.state,
+                            &o.base_rotation,
                         );
-                        viz = Some(VizWriter::new(&mut w, &viz_setup.model, &urdf, &frame_id)?);
+                        let urdf = armcomfort_writer::urdf::arm_urdf(&model, &model.name);
+                        viz = Some(VizWriter::new(&mut w, &model, &urdf, &frame_id)?);
                     }
                     if let Some(v) = viz.as_mut() {
                         let r = o.base_rotation;

@@ -16,6 +16,7 @@
 )]
 
 pub mod arm;
+pub mod calibrated;
 pub mod convert;
 pub mod corpus;
 pub mod error;
