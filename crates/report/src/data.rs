@@ -7,6 +7,8 @@ use serde::Serialize;
 
 use crate::ReportError;
 use crate::stats::{Fit, fit};
+use armcomfort_reader::{ChannelInfo, InputMessage, MessageReader};
+use std::io::Cursor;
 
 /// Topics read by the report (the ones `armcomfort convert` writes).
 pub use armcomfort_schemas::topics;
@@ -35,7 +37,9 @@ pub const FLAG_NAMES: [(u32, &str); 11] = [
 /// (absent from that message, occluded, or not finite).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Series {
+    /// Times (s from the first arm message).
     pub t: Vec<f64>,
+    /// Values, `None` where missing.
     pub y: Vec<Option<f64>>,
 }
 
@@ -49,35 +53,46 @@ impl Series {
 /// One joint's series (angle in degrees, discomfort dcl).
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointSeries {
+    /// The joint.
     pub name: String,
+    /// Its values over time.
     pub series: Series,
 }
 
 /// One joint's torque and its capacity at each posture, N m.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TorqueSeries {
+    /// The joint.
     pub name: String,
+    /// Torque (N m).
     pub torque: Series,
+    /// Capacity at each posture (N m).
     pub max_torque: Series,
 }
 
 /// How many comfort frames have one flag bit set.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct FlagCount {
+    /// The flag's name.
     pub name: String,
+    /// Its bit in the flags mask.
     pub bit: u32,
+    /// Frames with it set.
     pub frames: usize,
 }
 
 /// One axis of one landmark, measured against predicted, on the union of both channels' times.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LandmarkAxis {
+    /// "elbow" or "wrist".
     pub landmark: String,
     /// "x", "y" or "z".
     pub axis: &'static str,
+    /// Times (s), the union of both channels'.
     pub t: Vec<f64>,
     /// Metres; `None` where the marker was occluded (left as a gap in the plot).
     pub measured: Vec<Option<f64>>,
+    /// Metres; `None` where the solver wrote no frame.
     pub predicted: Vec<Option<f64>>,
     /// Agreement over the frames where both are present.
     pub fit: Fit,
@@ -98,6 +113,7 @@ pub struct ReportData {
     pub end_s: f64,
     /// Joint angles in degrees, joints in the order of the first message.
     pub angles: Vec<JointSeries>,
+    /// Joint torques and their capacities, joints as in `angles`.
     pub torques: Vec<TorqueSeries>,
     /// Per-joint discomfort dcl = |tau| / tau_max (comfort level cl = 1 - dcl).
     pub discomfort: Vec<JointSeries>,
@@ -149,10 +165,10 @@ impl<M> Default for Topic<M> {
 
 fn check_schema(
     file: &str,
-    channel: &mcap::Channel<'_>,
+    channel: &ChannelInfo,
     expected: &'static str,
 ) -> Result<(), ReportError> {
-    let schema = channel.schema.as_ref().map(|s| s.name.as_str());
+    let schema = channel.has_schema().then_some(channel.schema_name.as_str());
     if channel.message_encoding != "protobuf" || schema != Some(expected) {
         return Err(ReportError::WrongSchema {
             file: file.to_string(),
@@ -171,11 +187,11 @@ fn check_schema(
 fn push<M: prost::Message + Default>(
     file: &str,
     topic: &mut Topic<M>,
-    m: &mcap::Message<'_>,
+    m: &InputMessage,
     expected: &'static str,
 ) -> Result<(), ReportError> {
     check_schema(file, &m.channel, expected)?;
-    let decoded = M::decode(m.data.as_ref()).map_err(|e| ReportError::Decode {
+    let decoded = M::decode(m.data.as_slice()).map_err(|e| ReportError::Decode {
         file: file.to_string(),
         topic: m.channel.topic.clone(),
         index: topic.messages.len(),
@@ -206,20 +222,26 @@ pub fn decode(bytes: &[u8], file: &str) -> Result<ReportData, ReportError> {
             },
         });
     }
-    let stream = mcap::MessageStream::new(bytes).map_err(|e| ReportError::Mcap {
-        file: file.to_string(),
-        message: crate::error_chain(&e),
-    })?;
+    // A cut file would plot as a shorter recording: refuse it, as a file that is not whole.
+    let overview = armcomfort_reader::scan(&mut Cursor::new(bytes), file)?;
+    if !overview.has_footer {
+        return Err(ReportError::Mcap {
+            file: file.to_string(),
+            message: format!(
+                "it ends at byte {} without the MCAP footer (truncated: the conversion or a \
+                 copy stopped early); convert the recording again",
+                overview.file_size
+            ),
+        });
+    }
+    let mut reader = MessageReader::new(Cursor::new(bytes), file)?;
+    let mut m = InputMessage::default();
     let mut angles = Topic::<JointAngles>::default();
     let mut torques = Topic::<JointTorques>::default();
     let mut comfort = Topic::<Comfort>::default();
     let mut predicted = Topic::<MarkerFrame>::default();
     let mut measured = Topic::<MarkerFrame>::default();
-    for m in stream {
-        let m = m.map_err(|e| ReportError::Mcap {
-            file: file.to_string(),
-            message: crate::error_chain(&e),
-        })?;
+    while reader.read_into(&mut m)? {
         match m.channel.topic.as_str() {
             topics::JOINT_ANGLES => push(file, &mut angles, &m, names::JOINT_ANGLES)?,
             topics::JOINT_TORQUES => push(file, &mut torques, &m, names::JOINT_TORQUES)?,

@@ -10,6 +10,8 @@
 //! (`<script type="application/json" id="armcomfort-report-data">`), so the numbers can be
 //! checked against the file.
 
+#![warn(missing_docs)]
+
 use armcomfort_writer::{AtomicFile, WriteError};
 use std::fs;
 use std::io::{self, Write as _};
@@ -35,64 +37,121 @@ pub enum ReportError {
         "{}: unknown report format; name the output .html, .htm or .svg",
         .path.display()
     )]
-    UnknownFormat { path: PathBuf },
+    /// The output's extension names no report format.
+    UnknownFormat {
+        /// The output.
+        path: PathBuf,
+    },
     #[error("output file {} already exists; pass --force to overwrite it", .path.display())]
-    OutputExists { path: PathBuf },
+    /// The output exists and `force` was not given.
+    OutputExists {
+        /// The output.
+        path: PathBuf,
+    },
     #[error("output directory {} does not exist", .dir.display())]
-    OutputDirMissing { dir: PathBuf },
+    /// The output's directory does not exist.
+    OutputDirMissing {
+        /// The directory.
+        dir: PathBuf,
+    },
     #[error("output path {} is a directory, not a file", .path.display())]
-    OutputIsDirectory { path: PathBuf },
+    /// The output is a directory.
+    OutputIsDirectory {
+        /// The output.
+        path: PathBuf,
+    },
     #[error("refusing to overwrite the input {} with the report", .path.display())]
-    OutputIsInput { path: PathBuf },
+    /// The output is the input.
+    OutputIsInput {
+        /// The input.
+        path: PathBuf,
+    },
     #[error("cannot read {}: {error}", .path.display())]
-    Read { path: PathBuf, error: io::Error },
+    /// The input could not be read.
+    Read {
+        /// The input.
+        path: PathBuf,
+        /// Why.
+        error: io::Error,
+    },
     #[error(
         "{file}: not an MCAP file: {reason}; check that this is a file written by `armcomfort convert`"
     )]
-    NotMcap { file: String, reason: String },
+    /// The input is not an MCAP file.
+    NotMcap {
+        /// The input's name.
+        file: String,
+        /// What gives it away.
+        reason: String,
+    },
     #[error("{file}: cannot read the MCAP: {message}")]
-    Mcap { file: String, message: String },
+    /// The input is an MCAP file that cannot be read whole.
+    Mcap {
+        /// The input's name.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The reader's refusal (a corrupt chunk, a damaged record); its message names the file.
+    #[error(transparent)]
+    Input(#[from] armcomfort_reader::McapInputError),
     #[error("no {topic} messages in {file}: is this a file written by `armcomfort convert`?")]
-    MissingChannel { file: String, topic: &'static str },
+    /// A channel every converted file has is missing.
+    MissingChannel {
+        /// The input's name.
+        file: String,
+        /// The channel's topic.
+        topic: &'static str,
+    },
     #[error(
         "{topic} in {file} holds {found} messages, not protobuf {expected}: is this a file written by `armcomfort convert`?"
     )]
+    /// A channel holds other messages than convert writes on it.
     WrongSchema {
+        /// The input's name.
         file: String,
+        /// The channel's topic.
         topic: String,
+        /// Its schema and encoding.
         found: String,
+        /// The schema convert writes.
         expected: &'static str,
     },
     #[error("{file}: message {index} on {topic} is not a valid {expected}: {message}")]
+    /// A message does not decode.
     Decode {
+        /// The input's name.
         file: String,
+        /// The channel's topic.
         topic: String,
+        /// The message's index on the channel.
         index: usize,
+        /// The schema it should have.
         expected: &'static str,
+        /// The decoder's complaint.
         message: String,
     },
     #[error("drawing the {plot} plot failed: {message}")]
-    Draw { plot: String, message: String },
+    /// A plot could not be drawn.
+    Draw {
+        /// The plot's id.
+        plot: String,
+        /// The plotting library's complaint.
+        message: String,
+    },
     #[error("{0}")]
+    /// Any other refusal of the output.
     Output(String),
     #[error("{context} {}: {error}", .path.display())]
+    /// The report could not be written.
     Write {
+        /// What was being done.
         context: &'static str,
+        /// The file.
         path: PathBuf,
+        /// Why it failed.
         error: io::Error,
     },
-}
-
-/// The error and its sources on one line (mcap's I/O errors keep the cause in `source`).
-pub(crate) fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut msg = e.to_string();
-    let mut src = e.source();
-    while let Some(s) = src {
-        msg.push_str(": ");
-        msg.push_str(&s.to_string());
-        src = s.source();
-    }
-    msg
 }
 
 impl Format {
@@ -115,11 +174,17 @@ impl Format {
 /// What [`write_report`] wrote.
 #[derive(Debug, Clone)]
 pub struct Written {
+    /// The report written.
     pub path: PathBuf,
+    /// HTML or SVG.
     pub format: Format,
+    /// Its size.
     pub bytes: u64,
+    /// Plots drawn.
     pub panels: usize,
+    /// Arm frames plotted.
     pub frames: usize,
+    /// Their span (s).
     pub duration_s: f64,
 }
 

@@ -44,13 +44,16 @@ pub struct PanelMeta {
     /// `angle:JOINT`, `torque:JOINT`, `comfort:JOINT`, `dcl_star`, `flags` or
     /// `landmark:NAME:AXIS`.
     pub plot: String,
+    /// The panel's title.
     pub title: String,
+    /// The unit of its y axis.
     pub unit: &'static str,
     /// The series the panel's `data-n/min/max/mean` attributes summarise.
     pub primary: &'static str,
     /// Every plotted series by name.
     pub series: BTreeMap<&'static str, Summary>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    /// Landmark panels: predicted against measured.
     pub fit: Option<Fit>,
     /// dcl* panel: frames per limiting joint.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]

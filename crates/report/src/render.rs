@@ -37,6 +37,7 @@ pub fn render(data: &ReportData, format: Format) -> Result<Rendered, ReportError
 /// A rendered report.
 #[derive(Debug, Clone)]
 pub struct Rendered {
+    /// The HTML page or the SVG document.
     pub text: String,
     /// Number of plots in it.
     pub panels: usize,

@@ -6,13 +6,18 @@ use serde::Serialize;
 /// so a reader or a test can check the plot against the file).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Summary {
+    /// Values counted.
     pub n: usize,
+    /// Smallest value; `None` when there are none.
     pub min: Option<f64>,
+    /// Largest value.
     pub max: Option<f64>,
+    /// Mean value.
     pub mean: Option<f64>,
 }
 
 impl Summary {
+    /// The summary of `values` (non-finite ones left out).
     pub fn of(values: impl IntoIterator<Item = f64>) -> Summary {
         let mut n = 0usize;
         let mut sum = 0.0;
