@@ -4,6 +4,8 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
+use armcomfort_pipeline::options::{self, Units};
+use armcomfort_solver::{Objective, Side, Track};
 use armcomfort_writer::Compression;
 
 #[derive(Parser)]
@@ -85,7 +87,7 @@ pub(crate) struct ModelArgs {
     /// Model TOML or JSON replacing the default arm of --side.
     #[arg(long)]
     pub(crate) model: Option<PathBuf>,
-    #[arg(long, value_enum, default_value = "right")]
+    #[arg(long, value_enum, default_value_t = SideArg::from(options::DEFAULT_SIDE))]
     pub(crate) side: SideArg,
     #[arg(long)]
     pub(crate) force: bool,
@@ -129,7 +131,7 @@ pub(crate) struct ImportArgs {
     pub(crate) compression: CompressionArg,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, ValueEnum, PartialEq, Debug)]
 pub(crate) enum ObjectiveArg {
     Comfort,
     MinTorque,
@@ -140,7 +142,7 @@ pub(crate) enum ObjectiveArg {
     Learned,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, ValueEnum, PartialEq, Debug)]
 pub(crate) enum TrackArg {
     /// Every mapped landmark drives the solver (the recorded arm).
     All,
@@ -149,7 +151,7 @@ pub(crate) enum TrackArg {
 }
 
 /// The unit the input's marker positions are in.
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, ValueEnum, PartialEq, Debug)]
 pub(crate) enum UnitsArg {
     M,
     Dm,
@@ -159,24 +161,39 @@ pub(crate) enum UnitsArg {
     In,
 }
 
-impl UnitsArg {
-    pub(crate) fn metres(self) -> f64 {
-        match self {
-            UnitsArg::M => 1.0,
-            UnitsArg::Dm => 0.1,
-            UnitsArg::Cm => 0.01,
-            UnitsArg::Mm => 1e-3,
-            UnitsArg::Um => 1e-6,
-            UnitsArg::In => 0.0254,
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, ValueEnum, PartialEq, Debug)]
 pub(crate) enum SideArg {
     Right,
     Left,
 }
+
+// The library's types by their command-line names, both ways: to the library for the options,
+// from it for the defaults clap shows (defined once, in `armcomfort_pipeline::options`).
+macro_rules! same_enum {
+    ($arg:ident <-> $lib:ident { $($v:ident = $w:ident),* $(,)? }) => {
+        impl From<$arg> for $lib {
+            fn from(a: $arg) -> $lib {
+                match a { $($arg::$v => $lib::$w),* }
+            }
+        }
+        impl From<$lib> for $arg {
+            fn from(l: $lib) -> $arg {
+                match l { $($lib::$w => $arg::$v),* }
+            }
+        }
+    };
+}
+
+same_enum!(SideArg <-> Side { Right = Right, Left = Left });
+same_enum!(TrackArg <-> Track { All = All, Hand = Hand });
+same_enum!(UnitsArg <-> Units { M = M, Dm = Dm, Cm = Cm, Mm = Mm, Um = Um, In = In });
+same_enum!(ObjectiveArg <-> Objective {
+    Comfort = Comfort,
+    MinTorque = MinTorque,
+    MinNorm = MinNorm,
+    Manipulability = Manipulability,
+    Learned = Learned,
+});
 
 /// How a recording is set up for the solver: shared by convert and evaluate, so that evaluate
 /// measures exactly what convert would write.
@@ -188,7 +205,7 @@ pub(crate) struct SetupArgs {
     /// A named landmark preset (plug-in-gait-right, plug-in-gait-left, pyomeca-box-transfer).
     #[arg(long, conflicts_with = "map")]
     pub(crate) preset: Option<String>,
-    #[arg(long, value_enum, default_value = "right")]
+    #[arg(long, value_enum, default_value_t = SideArg::from(options::DEFAULT_SIDE))]
     pub(crate) side: SideArg,
     /// Subject TOML: sex, mass_kg, height_m, segment_lengths, strength_scale, hand_load_kg, strength_profile.
     #[arg(long)]
@@ -200,10 +217,10 @@ pub(crate) struct SetupArgs {
     #[arg(long)]
     pub(crate) model: Option<PathBuf>,
     /// Longest gap filled by interpolation, seconds.
-    #[arg(long, default_value_t = armcomfort_pipeline::gaps::DEFAULT_MAX_GAP_S)]
+    #[arg(long, default_value_t = options::DEFAULT_MAX_GAP_S)]
     pub(crate) max_gap: f64,
     /// Low-pass cutoff, Hz (zero-lag 4th-order Butterworth).
-    #[arg(long, default_value_t = armcomfort_pipeline::filter::DEFAULT_CUTOFF_HZ)]
+    #[arg(long, default_value_t = options::DEFAULT_CUTOFF_HZ)]
     pub(crate) cutoff: f64,
     /// Do not low-pass filter the markers.
     #[arg(long)]
@@ -227,7 +244,7 @@ pub(crate) struct SetupArgs {
     /// The unit of the input's marker positions, when a recorder wrote other than metres (the
     /// marker message holds metres; imports convert). Without it, segment lengths no human
     /// has are refused with the likely unit named.
-    #[arg(long, value_enum, default_value = "m")]
+    #[arg(long, value_enum, default_value_t = UnitsArg::from(options::DEFAULT_UNITS))]
     pub(crate) units: UnitsArg,
     /// The marker channel's topic, when the input has several.
     #[arg(long)]
@@ -251,12 +268,12 @@ pub(crate) struct ConvertArgs {
     /// Output file, or an existing directory (required for several inputs).
     #[arg(short, long)]
     pub(crate) output: PathBuf,
-    #[arg(long, value_enum, default_value = "comfort")]
+    #[arg(long, value_enum, default_value_t = ObjectiveArg::from(options::DEFAULT_OBJECTIVE))]
     pub(crate) objective: ObjectiveArg,
     /// What drives the solver: `all` writes the recorded arm (every mapped landmark is
     /// tracked; the objective fills only what they leave free, such as an occluded elbow);
     /// `hand` is the paper's prediction from the hand alone, for what-ifs.
-    #[arg(long, value_enum, default_value = "all")]
+    #[arg(long, value_enum, default_value_t = TrackArg::from(options::DEFAULT_TRACK))]
     pub(crate) track: TrackArg,
     /// Tracking weights of `--track all`; the defaults are
     /// shoulder=0.1,elbow=1,wrist=1,hand=2,orientation=0.02,elbow_axis=0,wrist_axis=0

@@ -39,8 +39,11 @@ const PREDICTED: u32 = flags::ELBOW_PREDICTED | flags::WRIST_PREDICTED | flags::
 /// How the pipeline is set up for one recording.
 #[derive(Clone, Debug)]
 pub struct ArmSetup {
+    /// The subject's arm model the solver moves.
     pub model: Model,
+    /// The solver's settings (objective, task, gains, gravity).
     pub settings: Settings,
+    /// The recording's frame rate (Hz), for the gap filler and the filter.
     pub rate_hz: f64,
     /// Short gaps up to this long are interpolated (s).
     pub max_gap_s: f64,
@@ -57,7 +60,9 @@ pub struct ArmSetup {
 /// One finished frame.
 #[derive(Clone, Debug)]
 pub struct ArmOutput {
+    /// The input frame's log time (ns).
     pub log_time_ns: u64,
+    /// The solved posture, torques and comfort.
     pub state: FrameState,
     /// The filtered measured landmarks of this frame (shoulder, elbow, wrist, hand).
     pub measured: [Option<[f64; 3]>; 4],
@@ -73,18 +78,29 @@ pub struct ArmOutput {
 /// Running figures for the summary.
 #[derive(Clone, Debug, Default)]
 pub struct ArmTotals {
+    /// Frames finished.
     pub frames: u64,
+    /// Frames where the posture was held (no usable hand target).
     pub held: u64,
+    /// Frames with at least one gap-filled sample.
     pub filled_frames: u64,
+    /// Sum of the hand's tracking error over the tracked frames (m).
     pub hand_error_sum: f64,
+    /// Largest hand tracking error (m).
     pub hand_error_max: f64,
+    /// Frames where the hand was tracked.
     pub tracked: u64,
+    /// Largest arm discomfort dcl*.
     pub peak_dcl: f64,
+    /// The joint that attained it (index into the model's joints).
     pub peak_joint: usize,
+    /// When it did (log time, ns).
     pub peak_time_ns: u64,
+    /// Frames where some torque exceeded its joint's capacity.
     pub beyond_capacity: u64,
     /// Frames where some joint moved faster than the strength data's tabulated speeds.
     pub outside_strength: u64,
+    /// Frames with some joint at an end of its range.
     pub at_limit: u64,
     /// Frames flagged `OUT_OF_REACH` (no posture inside the ranges puts the hand there).
     pub out_of_reach: u64,
@@ -98,6 +114,7 @@ pub struct ArmTotals {
     pub predicted: [u64; 4],
     /// Per joint: frames with the joint held at the lower and at the upper end of its range.
     pub at_lower: [u64; MAX_DOF],
+    /// Per joint: frames at the upper end of its range.
     pub at_upper: [u64; MAX_DOF],
     /// Per joint: frames where it attains dcl* (the limiting joint).
     pub limiting: [u64; MAX_DOF],
@@ -140,6 +157,8 @@ struct Pending {
     base_rotation: Matrix3<f64>,
 }
 
+/// The streaming stages from marker frames to solved frames: landmarks, gap filling,
+/// low-pass filtering and the solver; frames come out after the stages' fixed delay.
 pub struct ArmPipeline {
     resolved: ResolvedMap,
     gap: GapFiller,
@@ -166,10 +185,12 @@ pub struct ArmPipeline {
     started: bool,
     leading: u64,
     held_data: Data,
+    /// Running figures over the frames finished so far.
     pub totals: ArmTotals,
 }
 
 impl ArmPipeline {
+    /// The pipeline for markers mapped by `resolved` (`n_markers` per frame) with `setup`.
     pub fn new(
         resolved: ResolvedMap,
         n_markers: usize,
@@ -230,6 +251,7 @@ impl ArmPipeline {
         })
     }
 
+    /// The solver (its tolerance and first fit, for the summary).
     pub fn solver(&self) -> &Solver {
         &self.solver
     }

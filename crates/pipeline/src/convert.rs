@@ -6,10 +6,11 @@
 use crate::arm::{ArmOutput, ArmPipeline};
 use crate::error::PipelineError;
 use crate::landmarks::{LandmarkMap, Preset, ResolvedMap, resolve};
+use crate::marker_frames::{FrameDecoder, MarkerFrames};
 use crate::setup::{Prepared, SetupOptions, prepare};
 use crate::stats::RecordingStats;
-use armcomfort_reader::mcap_input::{ChannelInfo, InputMessage, MarkerSupport, ReadOptions};
-use armcomfort_reader::{MarkerDecoder, MessageReader, scan};
+use armcomfort_reader::mcap_input::{ChannelInfo, MarkerSupport, ReadOptions};
+use armcomfort_reader::{MessageReader, scan};
 use armcomfort_writer::viz::{VizFrame, VizWriter};
 use armcomfort_writer::{ArmFrame, ChannelId, OutputWriter, WriteOptions, topics};
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -19,13 +20,18 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 #[derive(Clone, Debug)]
+/// Everything a conversion (and an evaluation) runs with; built from a user's choices by
+/// [`crate::options::SetupRequest::options`].
 pub struct ConvertOptions {
     /// Landmark map; `None` detects a preset from the marker names.
     pub map: Option<LandmarkMap>,
+    /// The subject, model, solver and marker processing.
     pub setup: SetupOptions,
     /// The marker channel's topic when the input has several.
     pub channel: Option<String>,
+    /// How the output MCAP is written (compression, overwriting).
     pub write: WriteOptions,
+    /// Skip corrupted input chunks with a warning instead of failing.
     pub skip_corrupt_chunks: bool,
     /// Viewer channels (`/tf`, `/tf_static`, `/robot_description`, `/markers/points`, `/arm/scene`,
     /// `/arm/joint_states`): `None` = none, `Some(0.0)` = every frame, `Some(hz)` = at most
@@ -33,6 +39,7 @@ pub struct ConvertOptions {
     pub viz_rate_hz: Option<f64>,
     /// Where the subject and strength profile came from, for the metadata.
     pub subject_source: String,
+    /// Where the strength profile came from, for the metadata.
     pub profile_source: String,
     /// Set to a signal number (by the binary's signal handler) to stop: the conversion
     /// ends with [`PipelineError::Interrupted`] and leaves no output behind.
@@ -40,52 +47,76 @@ pub struct ConvertOptions {
 }
 
 impl ConvertOptions {
-    /// What `armcomfort convert` does without options: the right arm of the default subject
-    /// and strength profile, comfort objective, 0.1 s gap fill, 6 Hz zero-lag low-pass, +Z up,
-    /// thorax frame and hand orientation when their markers exist, every viewer channel.
-    pub fn defaults() -> Result<ConvertOptions, armcomfort_solver::ModelError> {
-        Ok(ConvertOptions {
+    /// The options of a conversion with `setup`: the default landmark detection and marker
+    /// channel, default writing, every viewer channel on every frame, not interruptible.
+    pub fn with_setup(setup: SetupOptions) -> ConvertOptions {
+        ConvertOptions {
             map: None,
-            setup: SetupOptions {
-                side: armcomfort_solver::Side::Right,
-                subject: armcomfort_solver::Subject::default(),
-                profile: armcomfort_solver::StrengthProfile::default_profile()?,
-                spec: None,
-                settings: armcomfort_solver::Settings::default(),
-                max_gap_s: crate::gaps::DEFAULT_MAX_GAP_S,
-                cutoff_hz: Some(crate::filter::DEFAULT_CUTOFF_HZ),
-                up: None,
-                forward: None,
-                thorax: true,
-                hand_orientation: true,
-                units_m: 1.0,
-            },
+            setup,
             channel: None,
             write: WriteOptions::default(),
             skip_corrupt_chunks: false,
             viz_rate_hz: Some(0.0),
-            subject_source: "defaults (male, 75 kg, 1.75 m)".into(),
-            profile_source: "built in (gymnast-quadratic)".into(),
+            subject_source: crate::options::DEFAULT_SUBJECT_SOURCE.into(),
+            profile_source: crate::options::DEFAULT_PROFILE_SOURCE.into(),
             interrupt: None,
-        })
+        }
+    }
+
+    /// What `armcomfort convert` does without options: the right arm of the default subject
+    /// and strength profile, comfort objective, 0.1 s gap fill, 6 Hz zero-lag low-pass, up and
+    /// heading from the markers, thorax frame and hand orientation when their markers exist,
+    /// every viewer channel (the defaults of [`crate::options`]).
+    pub fn defaults() -> Result<ConvertOptions, armcomfort_solver::ModelError> {
+        use crate::options::*;
+        Ok(ConvertOptions::with_setup(SetupOptions {
+            side: DEFAULT_SIDE,
+            subject: armcomfort_solver::Subject::default(),
+            profile: armcomfort_solver::StrengthProfile::default_profile()?,
+            spec: None,
+            settings: armcomfort_solver::Settings {
+                track: DEFAULT_TRACK,
+                ..armcomfort_solver::Settings::for_objective(DEFAULT_OBJECTIVE)
+            },
+            max_gap_s: DEFAULT_MAX_GAP_S,
+            cutoff_hz: Some(DEFAULT_CUTOFF_HZ),
+            up: None,
+            forward: None,
+            thorax: true,
+            hand_orientation: true,
+            units_m: DEFAULT_UNITS.metres(),
+        }))
     }
 }
 
 /// What a conversion did, for the final summary.
 #[derive(Clone, Debug, Default)]
 pub struct ConvertSummary {
+    /// The input file as given.
     pub input: String,
+    /// The output file as given.
     pub output: String,
+    /// Frames solved and written.
     pub frames: u64,
+    /// First to last marker frame (s).
     pub duration_s: f64,
+    /// Mean hand tracking error over the tracked frames (m).
     pub hand_error_mean: f64,
+    /// Largest hand tracking error (m).
     pub hand_error_max: f64,
+    /// Largest arm discomfort dcl*.
     pub peak_dcl: f64,
+    /// The joint that attained it.
     pub peak_joint: String,
+    /// When, from the first frame (s).
     pub peak_time_s: f64,
+    /// Marker samples filled by interpolation.
     pub filled_samples: u64,
+    /// Frames with a filled sample.
     pub filled_frames: u64,
+    /// Frames where the posture was held.
     pub held_frames: u64,
+    /// Frames where some torque exceeded its capacity.
     pub beyond_capacity_frames: u64,
     /// Frames where some joint moved faster than the strength data's tabulated speeds.
     pub outside_strength_frames: u64,
@@ -96,15 +127,22 @@ pub struct ConvertSummary {
     pub hand_off_frames: u64,
     /// That tolerance (m).
     pub hand_tolerance_m: f64,
+    /// Input messages copied into the output.
     pub copied_messages: u64,
     /// The input's attachments and metadata records carried into the output (the metadata
     /// of an earlier conversion, `armcomfort`, is replaced, not counted).
     pub copied_attachments: u64,
+    /// The input's metadata records carried into the output.
     pub copied_metadata: u64,
+    /// Marker frames skipped for repeating an earlier log time.
     pub skipped_duplicates: u64,
+    /// Wall-clock time of the conversion (s).
     pub elapsed_s: f64,
+    /// Data skipped or lost and doubtful input, a sentence each.
     pub warnings: Vec<String>,
+    /// The segment lengths used and where each came from.
     pub lengths: Vec<crate::setup::SegmentLength>,
+    /// The landmark map used, and where it came from.
     pub map: String,
     /// The IK task: "hand position (3-D)" or "hand pose (6-D, orientation from ...)".
     pub task: String,
@@ -120,16 +158,20 @@ pub struct ConvertSummary {
     pub frame: String,
     /// The up axis and the forward direction used (unit, recording frame).
     pub up: [f64; 3],
+    /// The forward direction.
     pub forward: [f64; 3],
 }
 
 /// One landmark's tracking error over a conversion.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MarkerErrorSummary {
+    /// The landmark (shoulder, elbow, wrist, hand).
     pub landmark: String,
     /// Frames where the landmark was measured.
     pub frames: u64,
+    /// Root mean square of the error over the measured frames (m).
     pub rms_m: f64,
+    /// Largest error (m).
     pub max_m: f64,
     /// Frames where the objective placed it (not measured, or `--track hand`).
     pub predicted_frames: u64,
@@ -192,23 +234,6 @@ pub(crate) fn file_name(p: &Path) -> String {
     p.file_name().map_or_else(
         || p.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
-    )
-}
-
-/// An error about one frame of the marker channel.
-pub(crate) fn frame_error(
-    name: &str,
-    channel: &ChannelInfo,
-    log_time_ns: u64,
-    e: &str,
-) -> PipelineError {
-    PipelineError::file(
-        name,
-        format!(
-            "{}: frame at log time {:.3} s: {e}",
-            channel.topic,
-            log_time_ns as f64 * 1e-9
-        ),
     )
 }
 
@@ -320,79 +345,20 @@ fn list(it: impl Iterator<Item = String>) -> String {
     }
 }
 
-/// Largest coordinate taken as a position (m): a kilometre in micrometres, so that a wrong
-/// unit reaches the segment-length check, which names it.
-const MAX_COORD_M: f64 = 1e9;
-
-/// Marker positions in the index space of the first frame's names, whatever later frames
-/// name or order.
-pub(crate) struct Remap {
-    names: Vec<String>,
-    /// Metres per unit of the input positions (`--units`).
-    scale: f64,
-    /// Samples exactly at the origin, taken as occluded.
-    pub(crate) zeros: u64,
-    index: Vec<Option<usize>>,
-    points: Vec<Option<[f64; 3]>>,
-}
-
-impl Remap {
-    pub(crate) fn new(names: &[String], scale: f64) -> Remap {
-        Remap {
-            names: names.to_vec(),
-            scale,
-            zeros: 0,
-            index: (0..names.len()).map(Some).collect(),
-            points: vec![None; names.len()],
-        }
-    }
-    pub(crate) fn update(&mut self, names: &[String]) {
-        self.index = names
-            .iter()
-            .map(|n| self.names.iter().position(|m| m == n))
-            .collect();
-    }
-    /// The frame's points in first-frame order, in metres; refuses a coordinate no recording
-    /// volume has (finite, but e.g. 1e300: every distance from it overflows).
-    pub(crate) fn apply(
-        &mut self,
-        positions: &[Option<[f64; 3]>],
-    ) -> Result<&[Option<[f64; 3]>], String> {
-        self.points.iter_mut().for_each(|p| *p = None);
-        for (k, p) in positions.iter().enumerate() {
-            if let Some(Some(i)) = self.index.get(k) {
-                let v = match *p {
-                    // Exporters write a lost marker as the origin, unflagged.
-                    Some([0.0, 0.0, 0.0]) => {
-                        self.zeros += 1;
-                        None
-                    }
-                    Some(v) if self.scale != 1.0 => Some(v.map(|c| c * self.scale)),
-                    v => v,
-                };
-                if let Some(c) = v.and_then(|v| v.into_iter().find(|c| c.abs() > MAX_COORD_M)) {
-                    return Err(format!(
-                        "marker `{}` is at a coordinate of {c:.3e} m: no recording volume is \
-                         that large; check the exporter and the unit of the positions (--units)",
-                        armcomfort_reader::shown::name(self.names.get(*i).map_or("?", |n| n))
-                    ));
-                }
-                self.points[*i] = v;
-            }
-        }
-        Ok(&self.points)
-    }
-}
-
-pub(crate) fn open_reader(
-    path: &Path,
+/// The marker frames of `input`, read whole (not sampled), in the marker order `names`.
+pub(crate) fn marker_frames(
+    input: &Path,
+    name: &str,
+    channel: &Arc<ChannelInfo>,
+    names: &[String],
     opts: &ConvertOptions,
-) -> Result<MessageReader, PipelineError> {
+) -> Result<MarkerFrames, PipelineError> {
     let ro = ReadOptions {
         skip_corrupt_chunks: opts.skip_corrupt_chunks,
         ..ReadOptions::default()
     };
-    Ok(MessageReader::open_with_options(path, ro)?)
+    let decoder = FrameDecoder::new(name, channel, Some(names), opts.setup.units_m)?;
+    MarkerFrames::open(input, ro, decoder)
 }
 
 /// E.g. "up +Z (the trunk markers ...), forward -X (the trunk markers (back to front) ...)".
@@ -454,75 +420,71 @@ fn first_pass_in(
         sample_messages: Some(FIRST_PASS_MESSAGES),
         ..ReadOptions::default()
     };
-    let mut reader = MessageReader::with_options(source, name, ro)?;
-    let mut decoder = MarkerDecoder::new(name, channel)?;
-    let mut msg = InputMessage::default();
-    let mut resolved: Option<(ResolvedMap, Remap, String)> = None;
+    let reader = MessageReader::with_options(source, name, ro)?;
+    let mut frames = MarkerFrames::new(
+        reader,
+        FrameDecoder::new(name, channel, None, opts.setup.units_m)?,
+    );
+    let mut resolved: Option<(ResolvedMap, String)> = None;
     let mut stats = RecordingStats::default();
     let mut frame = None;
-    let mut last: Option<u64> = None;
-    let mut total = 0u64;
-    while reader.read_into(&mut msg)? {
-        total += 1;
-        if msg.channel.id != channel.id {
-            continue;
-        }
-        if last.is_some_and(|l| msg.log_time <= l) {
-            continue;
-        }
-        last = Some(msg.log_time);
-        let d = decoder
-            .decode(&msg.data)
-            .map_err(|e| PipelineError::file(name, e.to_string()))?;
-        if resolved.is_none() {
-            let (map, label) = match &opts.map {
-                Some(m) => (m.clone(), format!("--map {m}")),
-                None => {
-                    let mut p = Preset::detect(&d.names).map_err(|e| {
-                        PipelineError::file(name, format!("{}: {e}", channel.topic))
-                    })?;
-                    // Detection prefers the right arm; --side left asks for the other one.
-                    if opts.setup.side == armcomfort_solver::Side::Left
-                        && p == Preset::PlugInGait(crate::landmarks::Side::Right)
-                    {
-                        p = Preset::PlugInGait(crate::landmarks::Side::Left);
-                    } else if opts.setup.side == armcomfort_solver::Side::Left
-                        && p == Preset::PyomecaBoxTransfer
-                    {
-                        return Err(PipelineError::file(
-                            name,
-                            "the box-transfer marker set has markers on the right arm only; \
-                             drop --side left or give a --map for the left arm",
-                        ));
-                    }
-                    (p.map(), format!("preset {} ({})", p.name(), p.map()))
-                }
-            };
-            let r = resolve(&map, &d.names)
-                .map_err(|e| PipelineError::file(name, format!("{}: {e}", channel.topic)))?;
-            frame = Some(r.new_frame());
-            resolved = Some((r, Remap::new(&d.names, opts.setup.units_m), label));
-        } else if d.names_changed
-            && let Some((_, remap, _)) = resolved.as_mut()
-        {
-            remap.update(&d.names);
-        }
-        if let (Some((r, remap, _)), Some(f)) = (resolved.as_mut(), frame.as_mut()) {
-            let pts = remap
-                .apply(&d.positions)
-                .map_err(|e| frame_error(name, channel, msg.log_time, &e))?;
-            r.compute(pts, f);
-            stats.add(msg.log_time as f64 * 1e-9, f);
-        }
+    while let Some(f) = frames.next_frame()? {
+        let (r, _) = match &mut resolved {
+            Some(r) => r,
+            None => resolved.insert(resolve_map(name, channel, opts, f.names)?),
+        };
+        let lf = frame.get_or_insert_with(|| r.new_frame());
+        r.compute(f.points, lf);
+        stats.add(f.log_time as f64 * 1e-9, lf);
     }
-    let Some((r, remap, label)) = resolved else {
+    let Some((r, label)) = resolved else {
         return Err(PipelineError::file(
             name,
             format!("the marker channel {} has no messages", channel.topic),
         ));
     };
-    let total = reader.expected_message_count().unwrap_or(total).max(total);
-    Ok((r, remap.names, stats, label, total))
+    let total = frames.messages();
+    let total = frames
+        .reader()
+        .expected_message_count()
+        .unwrap_or(total)
+        .max(total);
+    Ok((r, frames.decoder().names().to_vec(), stats, label, total))
+}
+
+/// The landmark map (given, or the preset detected from the first frame's marker `names`)
+/// resolved against those names, and how the summary names it.
+fn resolve_map(
+    name: &str,
+    channel: &ChannelInfo,
+    opts: &ConvertOptions,
+    names: &[String],
+) -> Result<(ResolvedMap, String), PipelineError> {
+    let (map, label) = match &opts.map {
+        Some(m) => (m.clone(), format!("--map {m}")),
+        None => {
+            let mut p = Preset::detect(names)
+                .map_err(|e| PipelineError::file(name, format!("{}: {e}", channel.topic)))?;
+            // Detection prefers the right arm; --side left asks for the other one.
+            if opts.setup.side == armcomfort_solver::Side::Left
+                && p == Preset::PlugInGait(crate::landmarks::Side::Right)
+            {
+                p = Preset::PlugInGait(crate::landmarks::Side::Left);
+            } else if opts.setup.side == armcomfort_solver::Side::Left
+                && p == Preset::PyomecaBoxTransfer
+            {
+                return Err(PipelineError::file(
+                    name,
+                    "the box-transfer marker set has markers on the right arm only; \
+                     drop --side left or give a --map for the left arm",
+                ));
+            }
+            (p.map(), format!("preset {} ({})", p.name(), p.map()))
+        }
+    };
+    let r = resolve(&map, names)
+        .map_err(|e| PipelineError::file(name, format!("{}: {e}", channel.topic)))?;
+    Ok((r, label))
 }
 
 /// Converts one file. `progress(done, total)` is called every few thousand messages.
@@ -574,14 +536,10 @@ pub fn convert(
             *bytes as f64 / 1e6
         ));
     }
-    let mut reader = open_reader(input, opts)?;
-    let mut decoder = MarkerDecoder::new(&name, &channel)?;
-    let mut remap = Remap::new(&names, opts.setup.units_m);
+    let mut frames = marker_frames(input, &name, &channel, &names, opts)?;
     let mut seen: HashMap<u16, bool> = HashMap::new();
     let mut frame_id: Arc<str> = Arc::from("lab");
-    let mut last: Option<u64> = None;
     let mut done = 0u64;
-    let mut msg = InputMessage::default();
     let mut own_topics_skipped = false;
 
     // Encoding, compression and writing run on a second thread, so they overlap with
@@ -610,7 +568,7 @@ pub fn convert(
         let handle = scope
             .spawn(move || write_output(writer, rx, back_tx, names_for_writer, viz_setup, input));
         let mut run = || -> Result<(), PipelineError> {
-            while reader.read_into(&mut msg)? {
+            while let Some((msg, frame)) = frames.next_message()? {
                 done += 1;
                 if let Some(signal) = interrupted(opts) {
                     return Err(PipelineError::Interrupted {
@@ -656,35 +614,21 @@ pub fn convert(
                     .map_err(|e| PipelineError::file(&name, e))?;
                     summary.copied_messages += 1;
                 }
-                if msg.channel.id != channel.id {
+                let Some(f) = frame else {
                     continue;
+                };
+                if !f.frame_id.is_empty() && *f.frame_id != *frame_id {
+                    frame_id = Arc::from(f.frame_id);
                 }
-                if last.is_some_and(|l| msg.log_time <= l) {
-                    summary.skipped_duplicates += 1;
-                    continue;
-                }
-                last = Some(msg.log_time);
-                let d = decoder
-                    .decode(&msg.data)
-                    .map_err(|e| PipelineError::file(&name, e.to_string()))?;
-                if d.names_changed {
-                    remap.update(&d.names);
-                }
-                if !d.frame_id.is_empty() && *d.frame_id != *frame_id {
-                    frame_id = Arc::from(d.frame_id.as_str());
-                }
-                let pts = remap
-                    .apply(&d.positions)
-                    .map_err(|e| frame_error(&name, &channel, msg.log_time, &e))?;
                 if opts.viz_rate_hz.is_some() {
-                    let p = out.points_of(pts);
-                    out.push(Cmd::Markers(msg.log_time, p))
+                    let p = out.points_of(f.points);
+                    out.push(Cmd::Markers(f.log_time, p))
                         .map_err(|e| PipelineError::file(&name, e))?;
                 }
                 let fid = Arc::clone(&frame_id);
                 let mut emit = |o: &ArmOutput| out.push(Cmd::Frame(o.clone(), Arc::clone(&fid)));
                 pipeline
-                    .push(msg.log_time, pts, &mut emit)
+                    .push(f.log_time, f.points, &mut emit)
                     .map_err(|e| PipelineError::file(&name, e))?;
             }
             let fid = Arc::clone(&frame_id);
@@ -718,17 +662,21 @@ pub fn convert(
     summary.copied_attachments = carried.attachments;
     summary.copied_metadata = carried.metadata;
     summary.warnings.extend(carried.warnings);
-    summary.warnings.extend(reader.warnings().iter().cloned());
+    summary
+        .warnings
+        .extend(frames.reader().warnings().iter().cloned());
+    summary.skipped_duplicates = frames.decoder().skipped_duplicates();
     if own_topics_skipped {
         summary.warnings.push(format!(
             "{name}: already had armcomfort output channels; they were replaced, not copied"
         ));
     }
-    if remap.zeros > 0 {
+    let zeros = frames.decoder().zeros();
+    if zeros > 0 {
         summary.warnings.push(format!(
             "{name}: {} marker samples sat exactly at (0, 0, 0) without an occluded flag; they \
              were taken as occluded (the usual exporter convention for a lost marker)",
-            remap.zeros
+            zeros
         ));
     }
     if summary.skipped_duplicates > 0 {

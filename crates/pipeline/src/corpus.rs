@@ -26,12 +26,15 @@ pub const TASKS: [(&str, &str); 8] = [
 /// One trial of the corpus.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trial {
+    /// The trial's converted-input MCAP.
     pub path: PathBuf,
     /// e.g. "ADL003DR2".
     pub name: String,
+    /// The subject's number.
     pub subject: u32,
     /// e.g. "DR".
     pub task: String,
+    /// The arm recorded.
     pub side: Side,
 }
 
@@ -159,12 +162,16 @@ pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
 /// each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrackingResult {
+    /// The trial.
     pub trial: Trial,
+    /// RMS error of elbow, wrist, hand and shoulder (m).
     pub rms: [f64; 4],
+    /// Largest error of each (m).
     pub max: [f64; 4],
 }
 
 impl TrackingResult {
+    /// The figures of a conversion's summary.
     pub fn from_summary(trial: &Trial, s: &ConvertSummary) -> TrackingResult {
         let get = |name: &str| {
             s.marker_errors

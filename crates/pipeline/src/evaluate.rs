@@ -4,11 +4,9 @@
 //! first frame's posture fit; the measured elbow and wrist are read here, never by the solver.
 
 use crate::arm::{ArmOutput, ArmPipeline};
-use crate::convert::{ConvertOptions, Remap, file_name, first_pass, marker_channel, open_reader};
+use crate::convert::{ConvertOptions, file_name, first_pass, marker_channel, marker_frames};
 use crate::error::PipelineError;
 use crate::setup::prepare;
-use armcomfort_reader::MarkerDecoder;
-use armcomfort_reader::mcap_input::InputMessage;
 use armcomfort_solver::Objective;
 use nalgebra::Vector3;
 use std::path::Path;
@@ -52,14 +50,21 @@ fn mean_sd(v: &[f64]) -> (f64, f64) {
 /// One landmark's figures.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct LandmarkMetrics {
+    /// R^2 per axis (X, Y, Z).
     pub r2: [f64; 3],
+    /// Mean residual error per axis (m).
     pub mre_m: [f64; 3],
+    /// Mean of the axes' R^2.
     pub r2_mean: f64,
+    /// Their standard deviation.
     pub r2_sd: f64,
+    /// Mean of the axes' MRE (m).
     pub mre_mean_m: f64,
+    /// Their standard deviation (m).
     pub mre_sd_m: f64,
     /// Root mean square of the 3-D distance (m).
     pub rms_3d_m: f64,
+    /// Frames compared.
     pub frames: usize,
     /// Frames left out because the measured landmark was missing.
     pub missing: usize,
@@ -171,15 +176,21 @@ pub fn floor_prediction(
 /// One method's table rows.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct MethodResult {
+    /// The objective, or the first-frame floor.
     pub method: String,
+    /// The elbow's figures.
     pub elbow: LandmarkMetrics,
+    /// The wrist's figures.
     pub wrist: LandmarkMetrics,
     /// How well the solver tracked its own input, the hand (RMS and largest error, m), and the
     /// mean and peak of the arm discomfort dcl* it produced (NaN for the floor, which solves
     /// nothing).
     pub hand_rms_m: f64,
+    /// Largest hand error (m).
     pub hand_max_m: f64,
+    /// Mean arm discomfort dcl*.
     pub dcl_star_mean: f64,
+    /// Peak dcl*.
     pub dcl_star_max: f64,
     /// Mean of sum tau_i^2 (N^2 m^2), min-torque's objective.
     pub tau_sq_mean: f64,
@@ -212,25 +223,34 @@ fn solver_figures(frames: &[ArmOutput]) -> (f64, f64, f64, f64, f64) {
 /// A segment length the model used and how much the landmark distance behind it varied.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct SegmentSpread {
+    /// The segment.
     pub segment: String,
+    /// Its length (m).
     pub length_m: f64,
+    /// Where the length came from.
     pub source: String,
     /// Interquartile range of the measured landmark distance (m), when measured.
     pub iqr_m: Option<f64>,
+    /// Frames it was measured on, when measured.
     pub frames: Option<u64>,
     /// The line the table prints.
     pub text: String,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
+/// One file's evaluation (or the mean over several): each method's figures and the set-up.
 pub struct FileEvaluation {
+    /// The file's name, or "mean over N files".
     pub file: String,
+    /// Frames evaluated.
     pub frames: usize,
     /// The IK task (3-D hand position or 6-D hand pose).
     pub task: String,
     /// The recording's frame used: up and heading, and what each came from (empty for a mean).
     pub frame: String,
+    /// The segment lengths used.
     pub segments: Vec<SegmentSpread>,
+    /// Each objective's figures, then the floor's.
     pub methods: Vec<MethodResult>,
 }
 
@@ -267,28 +287,11 @@ fn solve(
     };
     let mut pipeline = ArmPipeline::new(resolved, names.len(), prepared.setup.clone())
         .map_err(|e| PipelineError::file(name, e))?;
-    let mut reader = open_reader(input, opts)?;
-    let mut decoder = MarkerDecoder::new(name, channel)?;
-    let mut remap = Remap::new(names, opts.setup.units_m);
-    let mut msg = InputMessage::default();
-    let mut last: Option<u64> = None;
+    let mut frames = marker_frames(input, name, channel, names, opts)?;
     let mut out = Vec::new();
-    while reader.read_into(&mut msg)? {
-        if msg.channel.id != channel.id || last.is_some_and(|l| msg.log_time <= l) {
-            continue;
-        }
-        last = Some(msg.log_time);
-        let d = decoder
-            .decode(&msg.data)
-            .map_err(|e| PipelineError::file(name, e.to_string()))?;
-        if d.names_changed {
-            remap.update(&d.names);
-        }
-        let pts = remap
-            .apply(&d.positions)
-            .map_err(|e| crate::convert::frame_error(name, channel, msg.log_time, &e))?;
+    while let Some(f) = frames.next_frame()? {
         pipeline
-            .push(msg.log_time, pts, &mut |o| {
+            .push(f.log_time, f.points, &mut |o| {
                 out.push(o.clone());
                 Ok(())
             })

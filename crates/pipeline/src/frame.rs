@@ -172,6 +172,7 @@ pub struct FrameCues {
 }
 
 impl FrameCues {
+    /// Adds one frame's landmarks.
     pub fn add(&mut self, l: &LandmarkFrame) {
         // The trunk's long axis from whichever pair there is.
         match (mid(l.c7, l.ij), mid(l.t8, l.px)) {
@@ -196,10 +197,15 @@ impl FrameCues {
 /// The frame chosen for a recording, with what it was chosen from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameChoice {
+    /// The up axis (unit).
     pub up: [f64; 3],
+    /// What it was found from.
     pub up_source: String,
+    /// The forward direction (unit, perpendicular to up).
     pub forward: [f64; 3],
+    /// What it was found from.
     pub heading_source: String,
+    /// Where the markers contradict an axis given, a sentence each.
     pub warnings: Vec<String>,
 }
 

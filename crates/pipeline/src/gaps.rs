@@ -22,27 +22,45 @@ pub const DEFAULT_MAX_GAP_S: f64 = 0.1;
 /// Longest accepted `max_gap_frames` (the ring buffer is sized from it).
 pub const MAX_GAP_FRAMES_LIMIT: usize = 100_000;
 
+/// Why a gap filler cannot be made or fed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GapError {
+    /// The gap or the rate is not a usable number.
     #[error(
         "gap filling: a maximum gap of {max_gap_s} s at {rate_hz} Hz is not usable; the gap \
          must be a finite number of seconds >= 0 and the frame rate finite and > 0"
     )]
-    BadParameter { max_gap_s: f64, rate_hz: f64 },
+    BadParameter {
+        /// The maximum gap given (s).
+        max_gap_s: f64,
+        /// The frame rate (Hz).
+        rate_hz: f64,
+    },
+    /// The gap in frames is past [`MAX_GAP_FRAMES_LIMIT`].
     #[error(
         "gap filling: a maximum gap of {frames} frames is too long (limit {limit}); choose a \
          shorter maximum gap: gaps that long cannot be interpolated meaningfully"
     )]
-    TooLong { frames: usize, limit: usize },
+    TooLong {
+        /// The gap in frames.
+        frames: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// A frame with another number of points than the first.
     #[error(
         "gap filling: frame {frame} has {got} points but the filler was made for {expected} \
          channels; push every frame with the same marker layout"
     )]
     ChannelCount {
+        /// The frame's index.
         frame: u64,
+        /// Its points.
         got: usize,
+        /// The filler's channels.
         expected: usize,
     },
+    /// A frame pushed after the end.
     #[error("gap filling: frame pushed after finish(); make a new GapFiller for a new recording")]
     Finished,
 }
@@ -183,6 +201,7 @@ pub fn fill_gaps_reference(
 pub struct FilledFrame<'a> {
     /// 0-based index of the frame in push order.
     pub index: u64,
+    /// The frame's time (s).
     pub time_s: f64,
     /// One per channel; `None` = still missing (long, leading or trailing gap).
     pub points: &'a [Option<[f64; 3]>],
@@ -258,10 +277,12 @@ impl GapFiller {
         self.delay
     }
 
+    /// Points per frame.
     pub fn channels(&self) -> usize {
         self.channels
     }
 
+    /// Longest gap filled, in frames.
     pub fn max_gap_frames(&self) -> usize {
         self.max_gap
     }

@@ -20,6 +20,7 @@ const MIN_MARKERS: usize = 3;
 const MIN_PLANARITY: f64 = 1e-4;
 
 impl HandFrameTracker {
+    /// A tracker of `markers` hand-frame markers.
     pub fn new(markers: usize) -> Self {
         HandFrameTracker {
             reference: vec![None; markers],

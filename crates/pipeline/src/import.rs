@@ -9,23 +9,34 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 #[derive(Clone, Debug, Default)]
+/// How `import` writes its MCAP.
 pub struct ImportOptions {
     /// Drop a `Subject:` prefix from the labels.
     pub strip_prefix: bool,
     /// Write the frames as JSON (`json` / `jsonschema`) instead of protobuf.
     pub json: bool,
+    /// Compression and overwriting.
     pub write: WriteOptions,
 }
 
 #[derive(Clone, Debug)]
+/// What an import did.
 pub struct ImportSummary {
+    /// The file written and its size.
     pub output: Finished,
+    /// Frames written.
     pub frames: usize,
+    /// Markers per frame.
     pub markers: usize,
+    /// The recording's rate (Hz).
     pub rate_hz: f64,
+    /// The unit of the file's positions (converted to metres).
     pub file_units: String,
+    /// The recording software, when the file names it.
     pub vendor: Option<String>,
+    /// Marker samples missing (occluded).
     pub missing_samples: u64,
+    /// Doubtful input, a sentence each.
     pub warnings: Vec<String>,
 }
 
@@ -69,6 +80,7 @@ fn check_times(rec: &Recording) -> Result<(), PipelineError> {
     Ok(())
 }
 
+/// Imports the C3D or TRC `input` into the MCAP `output`.
 pub fn import_file(
     input: &Path,
     output: &Path,

@@ -19,9 +19,13 @@ use std::fmt;
 /// `HandFrame` is a set of 3+ hand markers that give the hand's orientation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Landmark {
+    /// The shoulder (acromion).
     Shoulder,
+    /// The elbow (lateral epicondyle, or the mean of both).
     Elbow,
+    /// The wrist (mean of the styloids).
     Wrist,
+    /// The hand (its markers' mean).
     Hand,
     /// C7 or T1 spinous process (map key `c7`, alias `t1`).
     C7,
@@ -42,6 +46,7 @@ pub enum Landmark {
 const N_LANDMARKS: usize = 11;
 
 impl Landmark {
+    /// Every landmark, in map order.
     pub const ALL: [Landmark; N_LANDMARKS] = [
         Landmark::Shoulder,
         Landmark::Elbow,
@@ -134,12 +139,23 @@ pub enum LandmarkError {
         shown::name(item),
         key_list()
     )]
-    BadItem { item: String, problem: String },
+    /// An item of a landmark map does not parse.
+    BadItem {
+        /// The item as written.
+        item: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// A landmark the solver needs is not in the map.
     #[error(
         "landmark map: `{landmark}` is required but not given; add `{landmark}=MARKER` (or \
          MARKER+MARKER for a mean) to the map"
     )]
-    MissingRequired { landmark: Landmark },
+    MissingRequired {
+        /// The landmark.
+        landmark: Landmark,
+    },
+    /// A mapped marker is not in the recording.
     #[error(
         "landmark `{landmark}` not found in the recording: looked for {}, missing {}{hint}. \
          The recording has: {}. Give the marker names with --map, e.g. --map \
@@ -149,8 +165,11 @@ pub enum LandmarkError {
         shown::list(available, ", ")
     )]
     NotFound {
+        /// The landmark.
         landmark: Landmark,
+        /// The markers it is mapped to.
         looked_for: Vec<String>,
+        /// Those the recording lacks.
         missing: Vec<String>,
         /// Sorted, prefixes stripped.
         available: Vec<String>,
@@ -163,11 +182,16 @@ pub enum LandmarkError {
         shown::name(marker),
         shown::list(candidates, ", ")
     )]
+    /// A mapped marker matches several prefixed labels.
     Ambiguous {
+        /// The landmark.
         landmark: Landmark,
+        /// The marker as mapped.
         marker: String,
+        /// The labels it matches.
         candidates: Vec<String>,
     },
+    /// No built-in preset fits the recording's marker names.
     #[error(
         "no built-in marker set matches this recording ({}). The recording has: {}. Name the \
          markers with --map \"shoulder=M,elbow=M,wrist=M+M,hand=M\"",
@@ -177,10 +201,15 @@ pub enum LandmarkError {
     NoPresetMatches {
         /// (preset name, its required markers that are absent).
         lacking: Vec<(String, Vec<String>)>,
+        /// The recording's marker names.
         available: Vec<String>,
     },
+    /// `--preset` names no built-in preset.
     #[error("unknown marker set `{name}`; use one of: {}", preset_list())]
-    UnknownPreset { name: String },
+    UnknownPreset {
+        /// The name given.
+        name: String,
+    },
 }
 
 fn key_list() -> String {
@@ -397,12 +426,14 @@ const PYOMECA: &[(Landmark, &[&str])] = &[
 impl Preset {
     /// Auto-detection order: the first whose required markers all exist wins (so a full-body
     /// Plug-in Gait recording gets the right arm).
+    /// Every built-in preset.
     pub const ALL: [Preset; 3] = [
         Preset::PlugInGait(Side::Right),
         Preset::PlugInGait(Side::Left),
         Preset::PyomecaBoxTransfer,
     ];
 
+    /// The preset's name, as `--preset` takes it.
     pub fn name(self) -> &'static str {
         match self {
             Preset::PlugInGait(Side::Right) => "plug-in-gait-right",
@@ -422,6 +453,7 @@ impl Preset {
             })
     }
 
+    /// The preset's landmark map.
     pub fn map(self) -> LandmarkMap {
         LandmarkMap::preset(self)
     }
@@ -583,16 +615,25 @@ pub fn resolve<S: AsRef<str>>(
 /// Landmark positions of one frame (metres, same frame as the markers). `None` = missing.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LandmarkFrame {
+    /// Shoulder.
     pub shoulder: Option<[f64; 3]>,
+    /// Elbow.
     pub elbow: Option<[f64; 3]>,
+    /// Wrist.
     pub wrist: Option<[f64; 3]>,
+    /// Hand.
     pub hand: Option<[f64; 3]>,
+    /// C7 (or T1) spinous process.
     pub c7: Option<[f64; 3]>,
+    /// T8 (or T10) spinous process.
     pub t8: Option<[f64; 3]>,
+    /// Sternal notch.
     pub ij: Option<[f64; 3]>,
+    /// Xiphoid process.
     pub px: Option<[f64; 3]>,
     /// First minus second marker (m); `None` when unmapped or either is missing.
     pub elbow_axis: Option<[f64; 3]>,
+    /// First minus second wrist-axis marker (m), as `elbow_axis`.
     pub wrist_axis: Option<[f64; 3]>,
     /// One entry per hand-frame marker in map order (each may be missing on its own, so the
     /// caller can use any 3 present); empty when no hand frame is mapped.

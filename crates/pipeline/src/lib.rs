@@ -7,6 +7,7 @@
 //! after a fixed delay, with memory fixed at construction (nothing grows with the input and
 //! nothing is allocated per frame). Each has a non-streaming reference used by the tests.
 
+#![warn(missing_docs)]
 // Input is untrusted: no panicking shortcuts outside tests. (Indexing stays allowed: every
 // index into a ring buffer is reduced modulo its capacity, and slice lengths from the caller
 // are checked before use.)
@@ -28,5 +29,7 @@ pub mod hand_frame;
 pub mod import;
 pub mod inspect;
 pub mod landmarks;
+pub mod marker_frames;
+pub mod options;
 pub mod setup;
 pub mod stats;

@@ -7,14 +7,21 @@ use armcomfort_solver::{Model, ModelSpec, Settings, Side, StrengthProfile, Subje
 use nalgebra::{Matrix3, Vector3};
 
 #[derive(Clone, Debug)]
+/// The user's set-up, checked: what [`prepare`] turns into the solver's set-up.
 pub struct SetupOptions {
+    /// The arm solved.
     pub side: Side,
+    /// The subject (mass, height, lengths given).
     pub subject: Subject,
+    /// The strength profile giving each joint's capacity.
     pub profile: StrengthProfile,
     /// A model file replacing the default arm of `side`.
     pub spec: Option<ModelSpec>,
+    /// The solver's settings.
     pub settings: Settings,
+    /// Longest gap filled by interpolation (s).
     pub max_gap_s: f64,
+    /// Low-pass cutoff (Hz); `None` = no filtering.
     pub cutoff_hz: Option<f64>,
     /// The recording's up axis when given; otherwise found from the markers (`frame.rs`).
     pub up: Option<[f64; 3]>,
@@ -32,9 +39,13 @@ pub struct SetupOptions {
 /// Where a segment length came from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SegmentLength {
+    /// The segment.
     pub segment: String,
+    /// Its length used (m).
     pub length: f64,
+    /// The landmark distance measured for it, if any.
     pub measured: Option<LengthStat>,
+    /// Where the length came from.
     pub source: &'static str,
 }
 
@@ -60,15 +71,23 @@ impl SegmentLength {
 }
 
 #[derive(Clone, Debug)]
+/// The solver's set-up for one recording, and what it was chosen from.
 pub struct Prepared {
+    /// The arm pipeline's set-up.
     pub setup: ArmSetup,
+    /// The subject with the measured segment lengths filled in.
     pub subject: Subject,
+    /// Every segment's length and its source.
     pub lengths: Vec<SegmentLength>,
     /// The recording's up axis (unit) and forward direction, and what they came from.
     pub up: [f64; 3],
+    /// What the up axis came from.
     pub up_source: String,
+    /// The forward direction.
     pub forward: [f64; 3],
+    /// What the forward direction came from.
     pub heading_source: String,
+    /// Doubtful measurements, a sentence each.
     pub warnings: Vec<String>,
 }
 
@@ -177,6 +196,8 @@ fn sig(x: f64) -> String {
     }
 }
 
+/// From a first pass's figures and the options to the solver's set-up: segment lengths,
+/// model, the recording's frame; an error (worded for the user) when they do not fit a human arm.
 pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, String> {
     let mut warnings = Vec::new();
     let rate_hz = match stats.median_interval() {

@@ -34,6 +34,7 @@ impl Default for DistanceHistogram {
 }
 
 impl DistanceHistogram {
+    /// Adds one distance (m); non-finite and negative ones are ignored.
     pub fn add(&mut self, d: f64) {
         if d.is_finite() && d >= 0.0 {
             let k = (d / BIN_M) as usize;
@@ -49,6 +50,7 @@ impl DistanceHistogram {
         }
     }
 
+    /// Distances added.
     pub fn count(&self) -> u64 {
         self.count
     }
@@ -78,25 +80,33 @@ impl DistanceHistogram {
 /// A measured segment length.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LengthStat {
+    /// Median distance (m).
     pub median: f64,
     /// Interquartile range (m).
     pub iqr: f64,
+    /// Frames measured.
     pub frames: u64,
 }
 
 /// Accumulates a first pass.
 #[derive(Clone, Debug, Default)]
 pub struct RecordingStats {
+    /// Shoulder to elbow distances.
     pub upper_arm: DistanceHistogram,
+    /// Elbow to wrist distances.
     pub forearm: DistanceHistogram,
+    /// Wrist to hand distances.
     pub hand: DistanceHistogram,
     /// What the markers say of the up axis and the heading (`frame.rs`).
     pub cues: crate::frame::FrameCues,
     /// The first `MAX_INTERVALS` frame intervals (bounded memory; rates are steady in practice).
     intervals: Vec<f64>,
     last_time: Option<f64>,
+    /// Frames added.
     pub frames: u64,
+    /// The first frame's time (s).
     pub first_time: Option<f64>,
+    /// The last frame's time (s).
     pub last_time_s: Option<f64>,
 }
 
@@ -105,6 +115,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 impl RecordingStats {
+    /// Adds one frame's landmarks at `time_s`.
     pub fn add(&mut self, time_s: f64, l: &LandmarkFrame) {
         self.frames += 1;
         self.first_time.get_or_insert(time_s);
@@ -142,6 +153,7 @@ impl RecordingStats {
         Some(v[v.len() / 2])
     }
 
+    /// The measured length of `segment` (`upper_arm`, `forearm`, `hand`), if measured.
     pub fn length(&self, segment: &str) -> Option<LengthStat> {
         let h = match segment {
             "upper_arm" => &self.upper_arm,

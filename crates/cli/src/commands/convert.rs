@@ -103,7 +103,7 @@ pub(crate) fn print_summary(s: &ConvertSummary) {
 }
 
 pub(crate) fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
-    let mut opts = build_options(&a)?;
+    let mut opts = convert_options(&a)?;
     opts.interrupt = Some(stop_on_signals()?);
     let show = !a.quiet && std::io::stderr().is_terminal();
     if a.inputs.len() == 1 && !a.output.is_dir() {

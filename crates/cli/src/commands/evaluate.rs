@@ -2,29 +2,13 @@
 
 use anyhow::{Context, Result};
 use armcomfort_solver::Objective;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::flags::*;
 use crate::hiargs::*;
 
 pub(crate) fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
-    let convert_args = ConvertArgs {
-        inputs: a.inputs.clone(),
-        output: PathBuf::new(),
-        objective: ObjectiveArg::Comfort,
-        track: TrackArg::Hand,
-        weights: None,
-        setup: a.setup.clone(),
-        skip_corrupt_chunks: false,
-        compression: CompressionArg::Lz4,
-        force: false,
-        quiet: true,
-        rrd: None,
-        no_viz: true,
-        viz_rate: None,
-    };
-    let opts = build_options(&convert_args)?;
+    let opts = evaluate_options(&a)?;
     let objectives: Vec<Objective> = match a.objective {
         EvalObjective::All => vec![
             Objective::Comfort,
