@@ -60,6 +60,49 @@ impl Units {
     }
 }
 
+// Convert's options are defined with the defaults they start from.
+impl ConvertOptions {
+    /// The options of a conversion with `setup`: the default landmark detection and marker
+    /// channel, default writing, every viewer channel on every frame, not interruptible.
+    pub fn with_setup(setup: SetupOptions) -> ConvertOptions {
+        ConvertOptions {
+            map: None,
+            setup,
+            channel: None,
+            write: armcomfort_writer::WriteOptions::default(),
+            skip_corrupt_chunks: false,
+            viz_rate_hz: Some(0.0),
+            subject_source: DEFAULT_SUBJECT_SOURCE.into(),
+            profile_source: DEFAULT_PROFILE_SOURCE.into(),
+            interrupt: None,
+        }
+    }
+
+    /// What `armcomfort convert` does without options: the right arm of the default subject
+    /// and strength profile, comfort objective, 0.1 s gap fill, 6 Hz zero-lag low-pass, up and
+    /// heading from the markers, thorax frame and hand orientation when their markers exist,
+    /// every viewer channel (the defaults of this module).
+    pub fn defaults() -> Result<ConvertOptions, armcomfort_solver::ModelError> {
+        Ok(ConvertOptions::with_setup(SetupOptions {
+            side: DEFAULT_SIDE,
+            subject: armcomfort_solver::Subject::default(),
+            profile: armcomfort_solver::StrengthProfile::default_profile()?,
+            spec: None,
+            settings: armcomfort_solver::Settings {
+                track: DEFAULT_TRACK,
+                ..armcomfort_solver::Settings::for_objective(DEFAULT_OBJECTIVE)
+            },
+            max_gap_s: DEFAULT_MAX_GAP_S,
+            cutoff_hz: Some(DEFAULT_CUTOFF_HZ),
+            up: None,
+            forward: None,
+            thorax: true,
+            hand_orientation: true,
+            units_m: DEFAULT_UNITS.metres(),
+        }))
+    }
+}
+
 /// Why options could not be built. Messages name the file or the option, and what to do.
 #[derive(Debug, Error)]
 pub enum OptionsError {
