@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use armcomfort_pipeline::options::{self, Units};
 use armcomfort_solver::{Objective, Side, Track};
-use armcomfort_writer::Compression;
+use armcomfort_writer::{Compression, Profile};
 
 #[derive(Parser)]
 #[command(
@@ -89,6 +89,7 @@ pub(crate) struct ModelArgs {
     pub(crate) model: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = SideArg::from(options::DEFAULT_SIDE))]
     pub(crate) side: SideArg,
+    /// Replace an existing output file.
     #[arg(long)]
     pub(crate) force: bool,
 }
@@ -112,6 +113,25 @@ impl CompressionArg {
     }
 }
 
+/// What the output's messages are.
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum ProfileArg {
+    /// armcomfort's protobuf messages and Foxglove's schemas (Foxglove, Rerun).
+    Protobuf,
+    /// A rosbag2 file: every channel ros2msg/CDR (sensor_msgs/JointState, tf2_msgs/TFMessage,
+    /// armcomfort_msgs) for `ros2 bag play`, RViz and rosbags.
+    Ros2,
+}
+
+impl ProfileArg {
+    pub(crate) fn get(self) -> Profile {
+        match self {
+            ProfileArg::Protobuf => Profile::Protobuf,
+            ProfileArg::Ros2 => Profile::Ros2,
+        }
+    }
+}
+
 #[derive(clap::Args)]
 pub(crate) struct ImportArgs {
     /// A .c3d or .trc file.
@@ -125,6 +145,7 @@ pub(crate) struct ImportArgs {
     /// Write JSON messages (json / jsonschema) instead of protobuf.
     #[arg(long)]
     pub(crate) json: bool,
+    /// Replace an existing output file (never the input).
     #[arg(long)]
     pub(crate) force: bool,
     #[arg(long, value_enum, default_value = "zstd1")]
@@ -291,6 +312,9 @@ pub(crate) struct ConvertArgs {
     /// Output chunk compression; lz4 is the fastest (see README for the measurements).
     #[arg(long, value_enum, default_value = "lz4")]
     pub(crate) compression: CompressionArg,
+    /// What the output's messages are (README, "ROS 2").
+    #[arg(long, value_enum, default_value = "protobuf")]
+    pub(crate) profile: ProfileArg,
     /// Replace existing outputs.
     #[arg(long)]
     pub(crate) force: bool,

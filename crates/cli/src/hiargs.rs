@@ -48,6 +48,7 @@ pub(crate) fn convert_options(a: &ConvertArgs) -> Result<ConvertOptions> {
     opts.write = WriteOptions {
         compression: a.compression.get(),
         force: a.force,
+        profile: a.profile.get(),
         ..WriteOptions::default()
     };
     opts.skip_corrupt_chunks = a.skip_corrupt_chunks;

@@ -806,13 +806,20 @@ fn write_output(
     let out_name = w.final_path().display().to_string();
     let schema = armcomfort_schemas::schema_data(armcomfort_schemas::names::MARKER_FRAME)
         .ok_or_else(|| PipelineError::file(&out_name, "internal: no MarkerFrame schema"))?;
-    let measured_ch = w.add_channel(
-        MEASURED_TOPIC,
-        armcomfort_schemas::names::MARKER_FRAME,
-        "protobuf",
-        &schema,
-        "protobuf",
-    )?;
+    // The ROS 2 profile is all ros2msg/CDR: the measured landmarks as armcomfort_msgs, no
+    // marker errors (no ROS type yet), and only the input's own ROS 2 channels copied.
+    let ros2 = w.profile() == armcomfort_writer::Profile::Ros2;
+    let mut cdr = armcomfort_writer::ros2::Cdr::default();
+    let measured_ch = match ros2 {
+        true => w.ros2_channel(MEASURED_TOPIC, armcomfort_writer::ros2::names::LANDMARKS)?,
+        false => w.add_channel(
+            MEASURED_TOPIC,
+            armcomfort_schemas::names::MARKER_FRAME,
+            "protobuf",
+            &schema,
+            "protobuf",
+        )?,
+    };
     let mut measured_msg = armcomfort_schemas::MarkerFrame {
         names: landmark_names.clone(),
         positions: vec![0.0; 3 * landmark_names.len()],
@@ -840,6 +847,9 @@ fn write_output(
                     publish_time,
                     data,
                 } => {
+                    if ros2 && (c.message_encoding != "cdr" || c.schema_encoding != "ros2msg") {
+                        continue;
+                    }
                     let id = match channels.get(&c.id) {
                         Some(id) => *id,
                         None => {
@@ -868,6 +878,16 @@ fn write_output(
                             }
                         }
                     }
+                    if ros2 {
+                        armcomfort_writer::ros2::landmarks(
+                            &mut cdr,
+                            o.log_time_ns,
+                            &frame_id,
+                            &landmark_names,
+                            o.measured.iter().copied(),
+                        );
+                        w.write_raw(measured_ch, o.log_time_ns, cdr.bytes())?;
+                    }
                     measured_msg.timestamp =
                         Some(armcomfort_schemas::timestamp_from_nanos(o.log_time_ns));
                     measured_msg.frame_id.clear();
@@ -877,10 +897,12 @@ fn write_output(
                             .copy_from_slice(&m.unwrap_or([0.0; 3]));
                         measured_msg.occluded[k] = m.is_none();
                     }
-                    encoded.clear();
-                    prost::Message::encode(&measured_msg, &mut encoded)
-                        .map_err(|e| PipelineError::file(&out_name, e.to_string()))?;
-                    w.write_raw(measured_ch, o.log_time_ns, &encoded)?;
+                    if !ros2 {
+                        encoded.clear();
+                        prost::Message::encode(&measured_msg, &mut encoded)
+                            .map_err(|e| PipelineError::file(&out_name, e.to_string()))?;
+                        w.write_raw(measured_ch, o.log_time_ns, &encoded)?;
+                    }
                     let s = &o.state;
                     let n = s.n;
                     for (k, &li) in landmark_idx.iter().enumerate() {
@@ -902,12 +924,14 @@ fn write_output(
                         landmarks: &landmarks,
                         frame_id: &frame_id,
                     })?;
-                    w.write_marker_errors(
-                        o.log_time_ns,
-                        &landmark_names,
-                        &o.marker_errors,
-                        &o.tracked,
-                    )?;
+                    if !ros2 {
+                        w.write_marker_errors(
+                            o.log_time_ns,
+                            &landmark_names,
+                            &o.marker_errors,
+                            &o.tracked,
+                        )?;
+                    }
                     while markers.front().is_some_and(|m| m.0 < o.log_time_ns) {
                         if let Some((_, p)) = markers.pop_front()
                             && free_points.len() < 256

@@ -633,20 +633,13 @@ impl OutputWriter {
             c.bytes(),
         )?;
 
-        c.start();
-        c.header(t, f.frame_id);
-        c.strings(f.landmark_names);
-        c.count(f.landmarks.len());
-        for p in f.landmarks {
-            let ok = p.iter().all(|x| x.is_finite());
-            for x in if ok { p } else { &[0.0; 3] } {
-                c.f64(*x);
-            }
-        }
-        c.count(f.landmarks.len());
-        for p in f.landmarks {
-            c.bool(!p.iter().all(|x| x.is_finite()));
-        }
+        ros2::landmarks(
+            c,
+            t,
+            f.frame_id,
+            f.landmark_names,
+            f.landmarks.iter().map(|p| Some(*p)),
+        );
         emit(
             &mut self.records,
             &mut self.sequences,

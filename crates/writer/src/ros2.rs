@@ -212,6 +212,31 @@ pub fn tf_message(cdr: &mut Cdr, t_ns: u64, transforms: &[Transform]) {
     }
 }
 
+/// Encodes an `armcomfort_msgs/msg/Landmarks`: `None` (or a non-finite coordinate) is written
+/// occluded at the origin.
+pub fn landmarks(
+    cdr: &mut Cdr,
+    t_ns: u64,
+    frame_id: &str,
+    name: &[String],
+    points: impl Iterator<Item = Option<[f64; 3]>> + Clone,
+) {
+    let seen = |p: Option<[f64; 3]>| p.filter(|p| p.iter().all(|c| c.is_finite()));
+    cdr.start();
+    cdr.header(t_ns, frame_id);
+    cdr.strings(name);
+    cdr.count(points.clone().count());
+    for p in points.clone() {
+        for c in seen(p).unwrap_or([0.0; 3]) {
+            cdr.f64(c);
+        }
+    }
+    cdr.count(points.clone().count());
+    for p in points {
+        cdr.bool(seen(p).is_none());
+    }
+}
+
 /// Encodes a `sensor_msgs/msg/JointState` (effort = joint torque).
 pub fn joint_state(
     cdr: &mut Cdr,
