@@ -9,6 +9,7 @@ mod input_layouts;
 mod peer_prediction;
 mod reach;
 mod report;
+mod ros2_input;
 mod signals;
 mod smooth_torques;
 mod tracking;

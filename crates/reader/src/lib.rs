@@ -21,6 +21,7 @@ mod cursor;
 pub mod error;
 pub mod mcap_input;
 pub mod recording;
+pub mod ros2;
 pub mod shown;
 pub mod trc;
 

@@ -2,14 +2,18 @@
 //!
 //! Protobuf is decoded by hand from the wire format (with `prost::encoding` primitives), so a
 //! frame whose marker names are byte-for-byte those of the previous frame allocates nothing.
-//! JSON follows the conventions of [`armcomfort_schemas::marker_frame_to_json`].
+//! JSON follows the conventions of [`armcomfort_schemas::marker_frame_to_json`]. ROS 2
+//! `mocap4r2_msgs/msg/Markers` (CDR) is decoded with the schema text the channel carries.
 
 use prost::encoding::{DecodeContext, WireType, decode_key, decode_varint, skip_field};
 use serde_json::Value;
 use thiserror::Error;
 
+use std::sync::Arc;
+
 use super::error::McapInputError;
 use super::{ChannelInfo, MarkerEncoding, MarkerSupport, fmt_ns};
+use crate::ros2::{MarkersFrame, MarkersSchema};
 
 /// One decoded marker frame. Reused across frames by [`MarkerDecoder`].
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -68,6 +72,10 @@ pub enum MarkerDecodeErrorKind {
     BadTimestamp { seconds: i64, nanos: i64 },
     #[error("field {field} is not valid UTF-8")]
     InvalidUtf8 { field: &'static str },
+    #[error("{0}; the message is damaged or does not match the channel's ros2msg schema")]
+    Ros2(#[from] crate::ros2::MarkersError),
+    #[error("no ros2msg schema to decode CDR with; build the decoder with MarkerDecoder::new")]
+    Ros2NoSchema,
 }
 
 /// A marker message that could not be decoded: names the file, the channel topic and the
@@ -96,12 +104,28 @@ pub struct MarkerDecoder {
     name_ranges: Vec<(usize, usize)>,
     raw_positions: Vec<f64>,
     raw_occluded: Vec<bool>,
+    /// The parsed schema of a ROS 2 channel.
+    ros2: Option<Arc<MarkersSchema>>,
+    ros2_frame: MarkersFrame,
 }
 
 impl MarkerDecoder {
     /// A decoder for `channel`; an error if it is not a supported marker channel.
     pub fn new(file: &str, channel: &ChannelInfo) -> Result<Self, McapInputError> {
         match channel.marker_support() {
+            MarkerSupport::Supported(MarkerEncoding::Ros2Cdr) => {
+                let schema = channel.ros2_markers_schema().map_err(|reason| {
+                    McapInputError::NotMarkerChannel {
+                        file: file.to_string(),
+                        topic: channel.topic.clone(),
+                        channel_id: channel.id,
+                        reason,
+                    }
+                })?;
+                let mut d = Self::with_encoding(file, &channel.topic, MarkerEncoding::Ros2Cdr);
+                d.ros2 = Some(Arc::new(schema));
+                Ok(d)
+            }
             MarkerSupport::Supported(enc) => Ok(Self::with_encoding(file, &channel.topic, enc)),
             MarkerSupport::NotMarkerSchema => Err(McapInputError::NotMarkerChannel {
                 file: file.to_string(),
@@ -133,6 +157,8 @@ impl MarkerDecoder {
             name_ranges: Vec::new(),
             raw_positions: Vec::new(),
             raw_occluded: Vec::new(),
+            ros2: None,
+            ros2_frame: MarkersFrame::default(),
         }
     }
 
@@ -157,6 +183,7 @@ impl MarkerDecoder {
         let r = match self.encoding {
             MarkerEncoding::Protobuf => self.decode_protobuf(data, index),
             MarkerEncoding::Json => self.decode_json(data, index),
+            MarkerEncoding::Ros2Cdr => self.decode_ros2(data),
         };
         match r {
             Ok(()) => {
@@ -350,6 +377,40 @@ impl MarkerDecoder {
             }
         }
         self.fill_positions(frame)
+    }
+
+    /// A `mocap4r2_msgs/msg/Markers` message: names per message like the other encodings,
+    /// non-finite points occluded (ROS drivers have no occluded flag), a zero stamp `None`.
+    fn decode_ros2(&mut self, data: &[u8]) -> Result<(), MarkerDecodeErrorKind> {
+        let schema = self
+            .ros2
+            .as_ref()
+            .ok_or(MarkerDecodeErrorKind::Ros2NoSchema)?;
+        schema.decode(data, &mut self.ros2_frame)?;
+        let f = &self.ros2_frame;
+        self.out.timestamp_ns = match f.stamp {
+            None => None,
+            Some((s, n)) => Some(timestamp_ns(s, n)?),
+        };
+        set_str(&mut self.out.frame_id, &f.frame_id);
+        let same = !self.names_stale
+            && f.markers.len() == self.out.names.len()
+            && f.markers
+                .iter()
+                .zip(&self.out.names)
+                .all(|((a, _), b)| a == b);
+        self.out.names_changed = !same;
+        if !same {
+            let n = f.markers.len();
+            self.out.names.truncate(n);
+            self.out.names.resize_with(n, String::new);
+            for ((s, _), dst) in f.markers.iter().zip(self.out.names.iter_mut()) {
+                set_str(dst, s);
+            }
+        }
+        self.out.positions.clear();
+        self.out.positions.extend(f.markers.iter().map(|(_, p)| *p));
+        Ok(())
     }
 
     /// Checks the lengths and fills `out.positions` from the raw arrays.

@@ -5,7 +5,7 @@
 //!   summary section when there is one, otherwise with one streaming pass.
 //! * [`MessageReader`] streams every message of every channel in log-time order with bounded
 //!   memory. The bytes of each message are passed on unchanged, so a converter can copy them.
-//! * [`MarkerDecoder`] decodes marker messages (protobuf or JSON) into a reused
+//! * [`MarkerDecoder`] decodes marker messages (protobuf, JSON or ROS 2 CDR) into a reused
 //!   [`DecodedMarkers`]; [`marker_channel_stats`] streams one marker channel for `inspect`.
 //!
 //! # Behaviour
@@ -177,6 +177,9 @@ pub enum MarkerEncoding {
     Protobuf,
     /// Message encoding `json`, schema encoding `jsonschema`.
     Json,
+    /// ROS 2 `mocap4r2_msgs/msg/Markers` (or `mocap_msgs/msg/Markers`): message encoding
+    /// `cdr`, schema encoding `ros2msg`, decoded with the schema text in the file.
+    Ros2Cdr,
 }
 
 /// Whether a channel carries marker frames we can decode.
@@ -203,8 +206,27 @@ impl MarkerSupport {
 impl ChannelInfo {
     /// Whether this is a marker channel we can decode: schema `armcomfort.MarkerFrame` with
     /// message encoding `protobuf` (schema encoding `protobuf`) or `json` (schema encoding
-    /// `jsonschema`).
+    /// `jsonschema`), or ROS 2 `mocap4r2_msgs/msg/Markers` (`mocap_msgs/msg/Markers`) with
+    /// message encoding `cdr` and a usable `ros2msg` schema.
     pub fn marker_support(&self) -> MarkerSupport {
+        if crate::ros2::is_markers_type(&self.schema_name) {
+            return match (
+                self.message_encoding.as_str(),
+                self.schema_encoding.as_str(),
+            ) {
+                ("cdr", "ros2msg") => match self.ros2_markers_schema() {
+                    Ok(_) => MarkerSupport::Supported(MarkerEncoding::Ros2Cdr),
+                    Err(reason) => MarkerSupport::Unsupported { reason },
+                },
+                (m, s) => MarkerSupport::Unsupported {
+                    reason: format!(
+                        "message encoding {m:?} with schema encoding {s:?}; ROS 2 marker \
+                         channels must use message encoding \"cdr\" (schema encoding \
+                         \"ros2msg\")"
+                    ),
+                },
+            };
+        }
         if self.schema_name != MARKER_SCHEMA {
             return MarkerSupport::NotMarkerSchema;
         }
@@ -223,6 +245,13 @@ impl ChannelInfo {
                 reason: format!("message encoding {m:?} is not supported; {want}"),
             },
         }
+    }
+
+    /// The checked `Markers` schema of a ROS 2 marker channel, or why it is unusable.
+    pub(crate) fn ros2_markers_schema(&self) -> Result<crate::ros2::MarkersSchema, String> {
+        let text = std::str::from_utf8(&self.schema_data)
+            .map_err(|_| "its ros2msg schema is not UTF-8 text".to_string())?;
+        crate::ros2::MarkersSchema::parse(&self.schema_name, text).map_err(|e| e.to_string())
     }
 
     /// Whether the channel has a schema.
