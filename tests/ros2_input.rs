@@ -109,8 +109,14 @@ fn max_difference(a: &[Vec<(String, f64)>], b: &[Vec<(String, f64)>]) -> f64 {
     worst
 }
 
-/// Converts the ROS 2 file and its protobuf counterpart and compares the angles.
-fn same_angles(ros2: &str, trial: &str, map: &str, occlude: &[(&str, usize, usize)]) {
+/// Converts the ROS 2 file and its protobuf counterpart and compares the angles; returns the
+/// ROS 2 file's.
+fn same_angles(
+    ros2: &str,
+    trial: &str,
+    map: &str,
+    occlude: &[(&str, usize, usize)],
+) -> Vec<Vec<(String, f64)>> {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let pb = protobuf_input(d, trial, occlude);
@@ -129,6 +135,7 @@ fn same_angles(ros2: &str, trial: &str, map: &str, occlude: &[(&str, usize, usiz
         got.len()
     );
     assert!(worst <= 1e-12, "{ros2}: angles differ by up to {worst} rad");
+    got
 }
 
 #[test]
@@ -149,12 +156,17 @@ fn a_big_endian_bag_of_the_old_mocap_msgs_name_converts_to_the_same_angles() {
 
 #[test]
 fn nan_markers_are_occluded_and_markers_without_names_are_named_by_index() {
-    same_angles(
+    let got = same_angles(
         "ADL001FR1_nan_by_index.mcap",
         "ADL001FR1",
         &by_index_map(),
         &[("ELBOW_LAT", 100, 20)],
     );
+    // The occlusion matters: the trial with the elbow seen throughout solves differently.
+    let dir = tempfile::tempdir().unwrap();
+    let seen = protobuf_input(dir.path(), "ADL001FR1", &[]);
+    let seen = convert(&seen, &dir.path().join("seen.mcap"), UE_ADL_MAP, "right");
+    assert!(max_difference(&seen, &got) > 1e-6);
 }
 
 /// The missing count of marker `name` in `inspect`'s output.

@@ -163,8 +163,9 @@ impl MarkersSchema {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mcap_input::{ChannelInfo, MarkerDecoder, MarkerEncoding, MarkerSupport};
 
-    pub(crate) const MARKERS: &str = "std_msgs/Header header\nuint32 frame_number\n\
+    const MARKERS: &str = "std_msgs/Header header\nuint32 frame_number\n\
 mocap4r2_msgs/Marker[] markers\n\
 ================================================================================\n\
 MSG: mocap4r2_msgs/Marker\nint8 USE_NAME=0\nint8 USE_INDEX=1\nint8 USE_BOTH=2\n\n\
@@ -212,7 +213,7 @@ MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
     }
 
     /// A Markers message: (id_type, index, name, point).
-    pub(crate) fn markers_msg(
+    fn markers_msg(
         little: bool,
         stamp: (i32, u32),
         markers: &[(i8, i32, &str, [f64; 3])],
@@ -264,6 +265,70 @@ MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
         s.decode(&markers_msg(true, (0, 0), &[]), &mut f).unwrap();
         assert_eq!(f.stamp, None);
         assert!(f.markers.is_empty());
+    }
+
+    fn channel(name: &str, msg_enc: &str, schema_enc: &str, text: &str) -> ChannelInfo {
+        ChannelInfo {
+            id: 3,
+            topic: "/markers".into(),
+            schema_id: 1,
+            schema_name: name.into(),
+            schema_encoding: schema_enc.into(),
+            schema_data: std::sync::Arc::from(text.as_bytes()),
+            message_encoding: msg_enc.into(),
+            ..ChannelInfo::default()
+        }
+    }
+
+    #[test]
+    fn the_marker_decoder_reads_ros2_channels_and_reports_name_changes() {
+        let ch = channel("mocap4r2_msgs/msg/Markers", "cdr", "ros2msg", MARKERS);
+        assert_eq!(
+            ch.marker_support(),
+            MarkerSupport::Supported(MarkerEncoding::Ros2Cdr)
+        );
+        let mut d = MarkerDecoder::new("t.mcap", &ch).unwrap();
+        let a = [(0, 0, "A", [0.1, 0.2, 0.3]), (0, 1, "B", [0.4, 0.5, 0.6])];
+        let f = d.decode(&markers_msg(true, (0, 0), &a)).unwrap();
+        assert!(f.names_changed);
+        assert_eq!(f.timestamp_ns, None);
+        assert_eq!(f.names, ["A", "B"]);
+        let f = d.decode(&markers_msg(true, (2, 5), &a)).unwrap();
+        assert!(!f.names_changed);
+        assert_eq!(f.timestamp_ns, Some(2_000_000_005));
+        let f = d.decode(&markers_msg(true, (3, 0), &a[1..])).unwrap();
+        assert!(f.names_changed);
+        assert_eq!(f.names, ["B"]);
+        assert_eq!(f.positions, [Some([0.4, 0.5, 0.6])]);
+        let e = d.decode(&[0, 1, 0, 0, 1]).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("t.mcap: marker channel \"/markers\", message 3"),
+            "{e}"
+        );
+        let e = d.decode(&markers_msg(true, (-1, 0), &a)).unwrap_err();
+        assert!(e.to_string().contains("invalid timestamp"), "{e}");
+
+        let old = channel("mocap_msgs/msg/Markers", "cdr", "ros2msg", MARKERS);
+        assert!(MarkerDecoder::new("t.mcap", &old).is_ok());
+        let json = channel("mocap4r2_msgs/msg/Markers", "json", "ros2msg", MARKERS);
+        assert!(matches!(
+            json.marker_support(),
+            MarkerSupport::Unsupported { .. }
+        ));
+        let broken = channel(
+            "mocap4r2_msgs/msg/Markers",
+            "cdr",
+            "ros2msg",
+            "x/Y[] markers\n",
+        );
+        match broken.marker_support() {
+            MarkerSupport::Unsupported { reason } => {
+                assert!(reason.contains("x/Y"), "{reason}")
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(MarkerDecoder::new("t.mcap", &broken).is_err());
     }
 
     #[test]
