@@ -183,7 +183,7 @@ MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
             W(vec![0, u8::from(little), 0, 0], little)
         }
         fn align(&mut self, n: usize) {
-            while (self.0.len() - 4) % n != 0 {
+            while !(self.0.len() - 4).is_multiple_of(n) {
                 self.0.push(0);
             }
         }
