@@ -10,6 +10,7 @@ mod peer_prediction;
 mod reach;
 mod report;
 mod ros2_input;
+mod ros2_output;
 mod signals;
 mod smooth_torques;
 mod times;
