@@ -8,10 +8,13 @@ use crate::model::{MAX_DOF, Model};
 /// apart from the written `armcomfort.Comfort` message, which carries them).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ComfortLevels {
+    /// Maximum voluntary torque (N m) of the active muscle group, eq. 2.
     pub tau_max: [f64; MAX_DOF],
     /// `d tau_max / d q_i` of the active muscle group (0 where floored or out of the fit range).
     pub dtau_max_dq: [f64; MAX_DOF],
+    /// Discomfort `dcl_i = |tau_i| / tau_max_i` (eq. 1).
     pub dcl: [f64; MAX_DOF],
+    /// Comfort level `cl_i = 1 - dcl_i`.
     pub cl: [f64; MAX_DOF],
     /// `dcl* = max_i dcl_i`.
     pub dcl_star: f64,

@@ -5,12 +5,20 @@ use thiserror::Error;
 pub enum ModelError {
     /// A file could not be parsed; `what` names it, `message` is the parser's, with line and field.
     #[error("{what}: {message}")]
-    Parse { what: String, message: String },
+    Parse {
+        /// The file.
+        what: String,
+        /// The parser's message.
+        message: String,
+    },
     /// A parsed value is wrong; `field` names where (e.g. `joints[3].axis`).
     #[error("{what}: {field}: {message}")]
     Invalid {
+        /// The file or value checked.
         what: String,
+        /// Where in it.
         field: String,
+        /// What is wrong.
         message: String,
     },
 }
@@ -32,22 +40,72 @@ impl ModelError {
 /// Errors from feeding the streaming solver.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum SolveError {
+    /// A value of the frame at `time` is NaN or infinite; `what` names it.
     #[error("frame at t = {time} s: {what} is not finite (NaN or infinite)")]
-    NonFinite { time: f64, what: &'static str },
+    NonFinite {
+        /// The frame's time stamp (s).
+        time: f64,
+        /// Which value.
+        what: &'static str,
+    },
+    /// Time stamps that do not increase.
     #[error(
         "frame at t = {time} s is not after the previous frame at t = {previous} s; time stamps must increase"
     )]
-    NonIncreasingTime { time: f64, previous: f64 },
+    NonIncreasingTime {
+        /// The frame's time stamp (s).
+        time: f64,
+        /// The previous frame's (s).
+        previous: f64,
+    },
+    /// The first frame has no hand target.
     #[error(
         "the first frame at t = {time} s has no hand target; the initial posture needs at least the hand"
     )]
-    NoInitialTarget { time: f64 },
+    NoInitialTarget {
+        /// The frame's time stamp (s).
+        time: f64,
+    },
+    /// A hand orientation that the first frame did not have.
     #[error(
         "the hand orientation was given at t = {time} s but not in the first frame; the orientation task must be on from the start"
     )]
-    OrientationNotCalibrated { time: f64 },
+    OrientationNotCalibrated {
+        /// The frame's time stamp (s).
+        time: f64,
+    },
+    /// The joint-angle filter rejected its settings or input.
     #[error("joint-angle filter: {0}")]
     AngleFilter(#[from] armcomfort_filter::FilterError),
+}
+
+/// A slice or workspace handed to a kinematics or dynamics algorithm that does not fit the
+/// model (the `checked_*` algorithms return it; the plain ones panic on it in debug builds).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DimensionError {
+    /// `what` (q, qd, qdd) has `got` entries where the model has `expected` joints.
+    #[error("{what} has {got} entries; the model has {expected} joints")]
+    Length {
+        /// The slice's name.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The model's joint count.
+        expected: usize,
+    },
+    /// The `Data` workspace was made for a model with `got` joints.
+    #[error("the Data workspace was made for {got} joints; the model has {expected}")]
+    Workspace {
+        /// Its joint count.
+        got: usize,
+        /// The model's.
+        expected: usize,
+    },
+    /// The `Data` workspace holds the kinematics of another posture than the q given.
+    #[error(
+        "the Data workspace holds the kinematics of another posture; run forward_kinematics first"
+    )]
+    StalePosture,
 }
 
 /// A TOML parse error on one line: "line L, column C: message".

@@ -6,11 +6,10 @@
 //! for the DOFs the landmarks leave free (pronation and wrist rotation under position-only
 //! landmarks).
 
-use crate::ik::MAX_LANDMARKS;
 use crate::kinematics::{
     Data, angular_jacobian, forward_kinematics, hand_rotation, point_jacobian, point_position,
 };
-use crate::model::{MAX_AXES, MAX_DOF, Model};
+use crate::model::{MAX_AXES, MAX_DOF, MAX_LANDMARKS, Model};
 use crate::spatial::rotation_log;
 use crate::swivel::SwivelIk;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
@@ -26,8 +25,11 @@ type Jacobian = SMatrix<f64, MAX_ROWS, MAX_DOF>;
 /// A landmark target for the fit, in the base frame.
 #[derive(Clone, Copy, Debug)]
 pub struct FitTarget {
+    /// Model landmark index.
     pub landmark: usize,
+    /// Where it should be (m, base frame).
     pub position: Vector3<f64>,
+    /// Weight of its residual.
     pub weight: f64,
     /// The point in the landmark's joint frame, when not the model's own (a calibrated one).
     pub local: Option<Vector3<f64>>,
@@ -37,15 +39,20 @@ pub struct FitTarget {
 /// should point along it.
 #[derive(Clone, Copy, Debug)]
 pub struct FitDirection {
+    /// The joint frame carrying `vector` (`None` = base).
     pub joint: Option<usize>,
+    /// Direction fixed in that frame.
     pub vector: Vector3<f64>,
+    /// The measured direction (unit, base frame).
     pub direction: Vector3<f64>,
     /// m per unit of direction error (about m/rad for small angles).
     pub weight: f64,
 }
 
+/// The fitted posture.
 #[derive(Clone, Debug)]
 pub struct FitResult {
+    /// Joint angles (rad).
     pub q: [f64; MAX_DOF],
     /// Weighted RMS landmark residual (m).
     pub rms: f64,
@@ -58,6 +65,7 @@ pub struct FitOptions {
     pub regularization: f64,
     /// Weight (m/rad) of the orientation residual.
     pub orientation_weight: f64,
+    /// Gauss-Newton iterations per start.
     pub iterations: usize,
     /// The posture to pull toward and to start from first (default: the neutral posture).
     pub reference: Option<[f64; MAX_DOF]>,

@@ -14,6 +14,9 @@
 //! non-uniform time stamps) are known. `finish` returns the rest.
 
 use crate::comfort::{ComfortLevels, comfort};
+/// The single-level damped least squares, now in `dls`; this path stays for callers.
+pub use crate::dls::resolve;
+use crate::dls::{Damping, gram, resolve_prioritized, smallest_eigenvalue};
 use crate::error::SolveError;
 use crate::fit::{FitDirection, FitOptions, FitTarget, fit_posture};
 use crate::kinematics::{
@@ -23,17 +26,15 @@ use crate::learned::{ElbowRegression, FirstFrame, Normalisation};
 use crate::manipulability;
 use crate::model::{MAX_AXES, MAX_DOF, Model};
 use crate::objective::{Aggregate, Objective, gradient_at};
-use crate::priority::{Damping, resolve_prioritized};
 use crate::rnea::rnea;
 use crate::spatial::rotation_log;
 use crate::swivel::SwivelIk;
 use crate::tracking::{NormalEquations, Track, TrackWeights};
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// Landmarks a model may have (shoulder, elbow, wrist, hand and a few more).
-pub const MAX_LANDMARKS: usize = 8;
+pub use crate::model::MAX_LANDMARKS;
 
 /// Bits of `FrameState::flags`, and of the `flags` field of the written messages: their one
 /// definition (the schemas crate re-exports it).
@@ -78,10 +79,13 @@ pub mod flags {
         | OUTSIDE_STRENGTH_DATA;
 }
 
+/// The solver's settings (objective, gains, damping, tracking); `Default` is the measured defaults.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Settings {
+    /// The objective H the null space descends.
     pub objective: Objective,
+    /// How the comfort objective aggregates the joints.
     pub aggregate: Aggregate,
     /// Null-space gain alpha (rad^2/s per unit of H; for min-torque H is in N^2 m^2).
     pub alpha: f64,
@@ -102,7 +106,7 @@ pub struct Settings {
     /// Weight (m/rad) of orientation error against position error in the 6-D task.
     pub orientation_weight: f64,
     /// Resolve the 6-D task by priority (position first, orientation in its null space, see
-    /// `priority.rs`) instead of one weighted least squares.
+    /// `dls.rs`) instead of one weighted least squares.
     pub task_priority: bool,
     /// The orientation level moves only the joints distal to the elbow (forearm and wrist),
     /// leaving the elbow's swivel to the objective. Off by default: on the UE_ADL corpus (320
@@ -115,6 +119,7 @@ pub struct Settings {
     /// Largest damping (rad) of the orientation level, and the smallest singular value of
     /// `J2 N1` below which it starts.
     pub orientation_damping: f64,
+    /// Smallest singular value (rad) of `J2 N1` below which the orientation level's damping starts.
     pub orientation_threshold: f64,
     /// Weight (m per unit of direction error) of the measured axes in the first-frame fit.
     pub axis_weight: f64,
@@ -244,6 +249,7 @@ impl Settings {
 /// One frame fed to the solver, in the world (recording) frame.
 #[derive(Clone, Copy, Debug)]
 pub struct FrameInput {
+    /// Time stamp (s).
     pub time: f64,
     /// Where the chain hangs from: the shoulder of this frame (SPEC section 8).
     pub base_position: Vector3<f64>,
@@ -282,12 +288,19 @@ impl FrameInput {
 /// The whole state of one frame.
 #[derive(Clone, Copy, Debug)]
 pub struct FrameState {
+    /// Frame index from 0.
     pub index: usize,
+    /// Time stamp (s).
     pub time: f64,
+    /// Joints in use (`model.dof()`).
     pub n: usize,
+    /// Joint angles (rad).
     pub q: [f64; MAX_DOF],
+    /// Joint rates (rad/s).
     pub qd: [f64; MAX_DOF],
+    /// Joint accelerations (rad/s^2).
     pub qdd: [f64; MAX_DOF],
+    /// Joint torques (N m) by RNEA.
     pub tau: [f64; MAX_DOF],
     /// tau_max, dcl, cl per joint, dcl* and the limiting joint.
     pub comfort: ComfortLevels,
@@ -298,6 +311,7 @@ pub struct FrameState {
     /// Smallest singular value of the task Jacobian (m): of the hand point's, or of the most
     /// distal tracked landmark's when the hand is missing.
     pub sigma_min: f64,
+    /// `flags::*` bits.
     pub flags: u32,
     /// Predicted landmarks in the world frame, by model landmark index.
     pub landmarks: [Vector3<f64>; MAX_LANDMARKS],
@@ -312,6 +326,31 @@ struct Errors {
     flags: u32,
     /// Weighted RMS of the tracked landmarks' errors (m); 0 on the hand-only task.
     cost: f64,
+}
+
+/// No error yet (a frame's errors before it is solved).
+fn no_errors() -> Errors {
+    Errors {
+        position: 0.0,
+        orientation: 0.0,
+        sigma_min: f64::INFINITY,
+        flags: 0,
+        cost: 0.0,
+    }
+}
+
+/// One linearisation of the hand task (`Solver::task_velocity`).
+struct TaskRows<const R: usize> {
+    /// Position and orientation Jacobian columns (base frame).
+    lin: [Vector3<f64>; MAX_DOF],
+    ang: [Vector3<f64>; MAX_DOF],
+    /// The stacked task's columns, locked joints zero.
+    cols: [SVector<f64, R>; MAX_DOF],
+    /// The capped position error and the stacked error.
+    ep: Vector3<f64>,
+    e: SVector<f64, R>,
+    /// The position error before the cap (m).
+    error: f64,
 }
 
 /// The landmarks that drive one frame under `Track::All`, in the base frame.
@@ -478,6 +517,7 @@ pub struct Solver {
 pub const LIMIT_MARGIN: f64 = 0.02;
 
 impl Solver {
+    /// A solver for `model`; frames go in through `push`.
     pub fn new(model: Model, settings: Settings) -> Solver {
         let data = Data::new(&model);
         let mut points = [Vector3::zeros(); MAX_LANDMARKS];
@@ -657,13 +697,14 @@ impl Solver {
         };
     }
 
+    /// The model solved for.
     pub fn model(&self) -> &Model {
         &self.model
     }
+    /// The settings in use.
     pub fn settings(&self) -> &Settings {
         &self.settings
     }
-    /// RMS residual (m) of the first frame's posture fit, before offset calibration.
     /// Hand error (m) beyond which a solved frame is either flagged `OUT_OF_REACH` or lost:
     /// `Settings::hand_tolerance`, or the recovery threshold when that is 0.
     pub fn hand_tolerance(&self) -> f64 {
@@ -674,6 +715,7 @@ impl Solver {
         }
     }
 
+    /// RMS residual (m) of the first frame's posture fit, before offset calibration.
     pub fn initial_fit_rms(&self) -> f64 {
         self.initial_fit_rms
     }
@@ -683,7 +725,23 @@ impl Solver {
     }
 
     /// Feeds one frame; returns the finished state of an earlier frame when one is complete.
+    /// The steps of SPEC section 6: the frame's task velocity, null-space step, integration and
+    /// joint limits (`first_frame`, `next_frame`); then, once its neighbours are known, its
+    /// inverse dynamics and comfort (`emit_ready`).
     pub fn push(&mut self, input: &FrameInput) -> Result<Option<FrameState>, SolveError> {
+        self.check_frame(input)?;
+        let (track, held) = match (self.last_time, input.hand) {
+            (None, None) => return Err(SolveError::NoInitialTarget { time: input.time }),
+            (None, Some(hand)) => (self.first_frame(input, &hand), false),
+            (Some(prev), _) => self.next_frame(input, prev)?,
+        };
+        self.store_solved(input, track, held);
+        self.filter_angles()?;
+        Ok(self.emit_ready())
+    }
+
+    /// Rejects non-finite input and time stamps that do not increase.
+    fn check_frame(&self, input: &FrameInput) -> Result<(), SolveError> {
         check_input(input)?;
         if let Some(prev) = self.last_time
             && input.time <= prev
@@ -693,88 +751,94 @@ impl Solver {
                 previous: prev,
             });
         }
+        Ok(())
+    }
+
+    /// The first frame: the initial posture fitted to every landmark (SPEC section 6, "Initial
+    /// posture"), offsets calibrated, then refined onto the targets.
+    fn first_frame(&mut self, input: &FrameInput, hand: &Vector3<f64>) -> Errors {
+        let hand = *hand;
+        let rot_t = input.base_rotation.transpose();
+        let to_base = |x: &Vector3<f64>| rot_t * (x - input.base_position);
+        self.initialise(input, &to_base(&hand), &rot_t);
+        self.segment += 1;
+        let orient = self.orientation_target(input, &rot_t);
+        let targets = self.targets(input, &rot_t);
+        let mut track = if self.settings.track == Track::All && targets.drives_more_than_hand() {
+            let e = self.refine_tracking(&targets, orient, 50);
+            self.hold_hand(&targets, orient, e)
+        } else {
+            self.refine(&to_base(&hand), orient, 50)
+        };
+        // The first frame's fit used every landmark there was.
+        track.flags |= targets.predicted;
+        let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
+        let target = to_base(&hand) - self.base_offset;
+        track = self.check_reach(&target, orient, tracking.then_some(&targets), track);
+        if let Some(elbow) = self.learned.as_ref().map(|l| l.2) {
+            self.ensure_fk();
+            let joint = self.model.landmarks[elbow].joint;
+            self.first = Some(FirstFrame {
+                hand: target,
+                rotation: orient,
+                elbow: point_position(&self.data, joint, &self.points[elbow]),
+            });
+        }
+        track
+    }
+
+    /// A later frame: tracking (`track_frame`) or the hand task (`hand_frame`), each a velocity
+    /// step with the null-space term; `held` (no target) keeps the posture.
+    fn next_frame(&mut self, input: &FrameInput, prev: f64) -> Result<(Errors, bool), SolveError> {
+        let hand = input.hand;
+        if input.hand_orientation.is_some() && self.orientation_offset.is_none() {
+            return Err(SolveError::OrientationNotCalibrated { time: input.time });
+        }
         let rot_t = input.base_rotation.transpose();
         let to_base = |x: &Vector3<f64>| rot_t * (x - input.base_position);
         let g_base = rot_t * self.gravity;
         let mut held = false;
-        let mut track = Errors {
-            position: 0.0,
-            orientation: 0.0,
-            sigma_min: f64::INFINITY,
-            flags: 0,
-            cost: 0.0,
-        };
-        match (self.last_time, input.hand) {
-            (None, None) => return Err(SolveError::NoInitialTarget { time: input.time }),
-            (None, Some(hand)) => {
-                self.initialise(input, &to_base(&hand), &rot_t);
-                self.segment += 1;
-                let orient = self.orientation_target(input, &rot_t);
-                let targets = self.targets(input, &rot_t);
-                track = if self.settings.track == Track::All && targets.drives_more_than_hand() {
-                    let e = self.refine_tracking(&targets, orient, 50);
-                    self.hold_hand(&targets, orient, e)
-                } else {
-                    self.refine(&to_base(&hand), orient, 50)
-                };
-                // The first frame's fit used every landmark there was.
-                track.flags |= targets.predicted;
-                let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
-                let target = to_base(&hand) - self.base_offset;
-                track = self.check_reach(&target, orient, tracking.then_some(&targets), track);
-                if let Some(elbow) = self.learned.as_ref().map(|l| l.2) {
-                    self.ensure_fk();
-                    let joint = self.model.landmarks[elbow].joint;
-                    self.first = Some(FirstFrame {
-                        hand: target,
-                        rotation: orient,
-                        elbow: point_position(&self.data, joint, &self.points[elbow]),
-                    });
-                }
-            }
-            (Some(prev), hand) => {
-                if input.hand_orientation.is_some() && self.orientation_offset.is_none() {
-                    return Err(SolveError::OrientationNotCalibrated { time: input.time });
-                }
-                let dt = input.time - prev;
-                let resumed = self.buf.back().is_some_and(|s| s.held);
-                let orient = self.orientation_target(input, &rot_t);
-                let mut targets = self.targets(input, &rot_t);
-                let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
-                if tracking && targets.predicted & flags::ELBOW_PREDICTED != 0 {
-                    // An occluded elbow: the learned one stands in for its marker.
-                    self.add_learned_elbow(&mut targets, orient.as_ref());
-                }
-                if tracking {
-                    let head = input.head.map(|h| to_base(&h) - self.base_offset);
-                    let hand = targets.hand.map(|h| h - self.base_offset);
-                    track = self.track_frame(&targets, orient, hand, dt, &g_base, head, resumed);
-                    track.flags |= targets.predicted;
-                } else if let Some(hand) = hand {
-                    let target = to_base(&hand) - self.base_offset;
-                    let head = input.head.map(|h| to_base(&h) - self.base_offset);
-                    track = match self.learned_targets(&target, orient.as_ref()) {
-                        // The learned elbow is tracked as a marker would be: the weighted fit
-                        // trades it against the hand's orientation where the wrist's ranges
-                        // cannot give both, which a null-space pull under the 6-D task cannot.
-                        Some(t) => {
-                            self.track_frame(&t, orient, Some(target), dt, &g_base, head, resumed)
-                        }
-                        None => self.hand_frame(&target, orient, dt, &g_base, head, resumed),
-                    };
-                    // Whatever else was measured, only the hand drove this frame.
-                    track.flags |= self.predicted_all & !flags::HAND_PREDICTED;
-                } else {
-                    held = true;
-                    track.flags |= flags::HELD;
-                }
-                if !held && let Some(h) = targets.hand {
-                    let target = h - self.base_offset;
-                    let t = tracking.then_some(&targets);
-                    track = self.check_reach(&target, orient, t, track);
-                }
-            }
+        let mut track = no_errors();
+        let dt = input.time - prev;
+        let resumed = self.buf.back().is_some_and(|s| s.held);
+        let orient = self.orientation_target(input, &rot_t);
+        let mut targets = self.targets(input, &rot_t);
+        let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
+        if tracking && targets.predicted & flags::ELBOW_PREDICTED != 0 {
+            // An occluded elbow: the learned one stands in for its marker.
+            self.add_learned_elbow(&mut targets, orient.as_ref());
         }
+        if tracking {
+            let head = input.head.map(|h| to_base(&h) - self.base_offset);
+            let hand = targets.hand.map(|h| h - self.base_offset);
+            track = self.track_frame(&targets, orient, hand, dt, &g_base, head, resumed);
+            track.flags |= targets.predicted;
+        } else if let Some(hand) = hand {
+            let target = to_base(&hand) - self.base_offset;
+            let head = input.head.map(|h| to_base(&h) - self.base_offset);
+            track = match self.learned_targets(&target, orient.as_ref()) {
+                // The learned elbow is tracked as a marker would be: the weighted fit
+                // trades it against the hand's orientation where the wrist's ranges
+                // cannot give both, which a null-space pull under the 6-D task cannot.
+                Some(t) => self.track_frame(&t, orient, Some(target), dt, &g_base, head, resumed),
+                None => self.hand_frame(&target, orient, dt, &g_base, head, resumed),
+            };
+            // Whatever else was measured, only the hand drove this frame.
+            track.flags |= self.predicted_all & !flags::HAND_PREDICTED;
+        } else {
+            held = true;
+            track.flags |= flags::HELD;
+        }
+        if !held && let Some(h) = targets.hand {
+            let target = h - self.base_offset;
+            let t = tracking.then_some(&targets);
+            track = self.check_reach(&target, orient, t, track);
+        }
+        Ok((track, held))
+    }
+
+    /// Buffers the solved frame until its derivatives' neighbours are known.
+    fn store_solved(&mut self, input: &FrameInput, track: Errors, held: bool) {
         let solved = Solved {
             index: self.count,
             time: input.time,
@@ -793,7 +857,11 @@ impl Solver {
         self.buf.push_back(solved);
         self.count += 1;
         self.last_time = Some(input.time);
-        self.filter_angles()?;
+    }
+
+    /// The oldest frame whose neighbours are known, finished: rates by zero-lag differences,
+    /// inverse dynamics (SPEC section 4) and comfort (section 5) in `finalize`.
+    fn emit_ready(&mut self) -> Option<FrameState> {
         let ready = self.angle_filter.as_ref().map_or(self.count, |f| f.done);
         if ready >= self.next_emit + 3 {
             let out = self.finalize(self.next_emit);
@@ -805,9 +873,9 @@ impl Solver {
             {
                 self.buf.pop_front();
             }
-            return Ok(out);
+            return out;
         }
-        Ok(None)
+        None
     }
 
     /// Returns the remaining frames one per call, then `None`.
@@ -994,6 +1062,7 @@ impl Solver {
             self.segment += 1;
             return self.refine(target, orient, 50);
         }
+        // Null-space step, then the velocity step: task velocity, DLS, joint limits, integrate.
         let qd0 = self.null_step(dt, g_base, head, Some(target), orient.as_ref());
         let before = self.q;
         let (_, s, f) = self.update(target, orient, Some(&qd0));
@@ -1952,7 +2021,8 @@ impl Solver {
     }
 
     /// One damped-least-squares update toward the target, with the null-space step `null`
-    /// (already multiplied by dt). Returns (hand error before the update, sigma_min, flags).
+    /// (already multiplied by dt): `task_velocity`, `dls_step`, `lock_at_limits`, `integrate`.
+    /// Returns (hand error before the update, sigma_min, flags).
     fn update(
         &mut self,
         target: &Vector3<f64>,
@@ -1972,139 +2042,198 @@ impl Solver {
         null: Option<&[f64; MAX_DOF]>,
     ) -> (f64, f64, u32) {
         let n = self.model.dof();
-        let s = self.settings;
         let mut locked = [false; MAX_DOF];
         let mut flags = 0;
         let mut first_error = 0.0;
         let mut sigma = f64::INFINITY;
-        let h = self.model.hand;
-        let hand_joint = self.model.landmarks[h].joint;
         for pass in 0..=n {
-            self.ensure_fk();
-            let p = point_position(&self.data, hand_joint, &self.points[h]);
-            let mut lin = [Vector3::zeros(); MAX_DOF];
-            let mut ang = [Vector3::zeros(); MAX_DOF];
-            point_jacobian(&self.data, hand_joint, &p, &mut lin);
-            if R == 6 {
-                angular_jacobian(&self.data, hand_joint, &mut ang);
-            }
-            let mut e = SVector::<f64, R>::zeros();
-            let mut ep = target - p;
+            let task = self.task_velocity::<R>(target, orient, &locked);
             if pass == 0 {
-                first_error = ep.norm();
+                first_error = task.error;
             }
-            let norm = ep.norm();
-            if norm > s.max_task_step {
-                ep *= s.max_task_step / norm;
-            }
-            e.fixed_rows_mut::<3>(0).copy_from(&ep);
-            if let (6, Some(rt)) = (R, orient) {
-                let cur = hand_rotation(&self.model, &self.data);
-                let ew = rotation_log(&(rt * cur.transpose())) * s.orientation_weight;
-                e.fixed_rows_mut::<3>(3).copy_from(&ew);
-            }
-            // Task Jacobian columns (locked joints removed).
-            let mut cols = [SVector::<f64, R>::zeros(); MAX_DOF];
-            for j in 0..n {
-                if locked[j] {
-                    continue;
-                }
-                cols[j].fixed_rows_mut::<3>(0).copy_from(&lin[j]);
-                if R == 6 {
-                    cols[j]
-                        .fixed_rows_mut::<3>(3)
-                        .copy_from(&(ang[j] * s.orientation_weight));
-                }
-            }
-            let primary = Damping {
-                damping: s.damping,
-                threshold: s.singular_threshold,
-            };
-            let step = match orient {
-                Some(rt) if s.task_priority => {
-                    // The hand position first, its orientation in the position's null space.
-                    let cur = hand_rotation(&self.model, &self.data);
-                    let mut e2 = rotation_log(&(rt * cur.transpose()));
-                    // Like `max_task_step`: an orientation that returns after a marker gap is
-                    // taken up over a few frames, not in one jump of q.
-                    let angle = e2.norm();
-                    if angle > s.max_orientation_step {
-                        e2 *= s.max_orientation_step / angle;
-                    }
-                    let active = locked.map(|l| !l);
-                    let mut ang_d = ang;
-                    if s.orientation_distal {
-                        ang_d[..self.distal_from.min(n)].fill(Vector3::zeros());
-                    }
-                    resolve_prioritized(
-                        &lin,
-                        &ang_d,
-                        n,
-                        &active,
-                        &ep,
-                        &e2,
-                        null,
-                        &primary,
-                        &Damping {
-                            damping: s.orientation_damping,
-                            threshold: s.orientation_threshold,
-                        },
-                    )
-                    .map(|p| (p.dq, p.sigma_primary))
-                }
-                _ => {
-                    // Correction 5: damped least squares, lambda growing as sigma_min falls.
-                    let smin = smallest_eigenvalue(&gram(&cols, n)).max(0.0).sqrt();
-                    resolve(
-                        &cols,
-                        n,
-                        &e,
-                        null.map(|z| (z, &locked)),
-                        primary.lambda2(smin),
-                    )
-                    .map(|dq| (dq, smin))
-                }
-            };
-            let Some((mut dq, smin)) = step else {
+            let Some((mut dq, smin)) = self.dls_step(&task, orient, &locked, null) else {
                 break;
             };
             sigma = sigma.min(smin);
-            if smin < s.singular_threshold {
+            if smin < self.settings.singular_threshold {
                 flags |= flags::NEAR_SINGULAR;
             }
-            let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
-            if big > s.max_step {
-                let k = s.max_step / big;
-                dq[..n].iter_mut().for_each(|d| *d *= k);
-            }
-            // Correction 6: a joint leaving its range is locked at the limit and the task
-            // re-solved with the others.
-            let mut newly = false;
-            for j in 0..n {
-                if locked[j] {
-                    continue;
-                }
-                let qn = self.q[j] + dq[j];
-                let (lo, hi) = self.limits[j];
-                if qn < lo || qn > hi {
-                    locked[j] = true;
-                    newly = true;
-                    self.q[j] = qn.clamp(lo, hi);
-                    flags |= flags::AT_JOINT_LIMIT;
-                }
-            }
+            self.cap_step(&mut dq);
+            let newly = self.lock_at_limits(&dq, &mut locked, &mut flags);
             if !newly || pass == n {
-                for j in 0..n {
-                    if !locked[j] {
-                        self.q[j] += dq[j];
-                    }
-                }
+                self.integrate(&dq, &locked);
                 break;
             }
         }
         (first_error, sigma, flags)
     }
 
+    /// The task velocity times dt, `v dt = x_target - p(q)` (SPEC section 6, eq. 12 with
+    /// correction 2: from the forward kinematics), capped, with its Jacobian (correction 1:
+    /// orientation rows only when tracked).
+    fn task_velocity<const R: usize>(
+        &mut self,
+        target: &Vector3<f64>,
+        orient: Option<Matrix3<f64>>,
+        locked: &[bool; MAX_DOF],
+    ) -> TaskRows<R> {
+        let n = self.model.dof();
+        let s = self.settings;
+        let h = self.model.hand;
+        let hand_joint = self.model.landmarks[h].joint;
+        self.ensure_fk();
+        let p = point_position(&self.data, hand_joint, &self.points[h]);
+        let mut lin = [Vector3::zeros(); MAX_DOF];
+        let mut ang = [Vector3::zeros(); MAX_DOF];
+        point_jacobian(&self.data, hand_joint, &p, &mut lin);
+        if R == 6 {
+            angular_jacobian(&self.data, hand_joint, &mut ang);
+        }
+        let mut e = SVector::<f64, R>::zeros();
+        let mut ep = target - p;
+        let error = ep.norm();
+        let norm = ep.norm();
+        if norm > s.max_task_step {
+            ep *= s.max_task_step / norm;
+        }
+        e.fixed_rows_mut::<3>(0).copy_from(&ep);
+        if let (6, Some(rt)) = (R, orient) {
+            let cur = hand_rotation(&self.model, &self.data);
+            let ew = rotation_log(&(rt * cur.transpose())) * s.orientation_weight;
+            e.fixed_rows_mut::<3>(3).copy_from(&ew);
+        }
+        // Task Jacobian columns (locked joints removed).
+        let mut cols = [SVector::<f64, R>::zeros(); MAX_DOF];
+        for j in 0..n {
+            if locked[j] {
+                continue;
+            }
+            cols[j].fixed_rows_mut::<3>(0).copy_from(&lin[j]);
+            if R == 6 {
+                cols[j]
+                    .fixed_rows_mut::<3>(3)
+                    .copy_from(&(ang[j] * s.orientation_weight));
+            }
+        }
+        TaskRows {
+            lin,
+            ang,
+            cols,
+            ep,
+            e,
+            error,
+        }
+    }
+
+    /// The joint step `J+ v dt + (I - J+ J) qd0 dt` by damped least squares (SPEC section 6,
+    /// eqs. 6/8, correction 5), the 6-D task by priority when configured (`dls`).
+    fn dls_step<const R: usize>(
+        &self,
+        task: &TaskRows<R>,
+        orient: Option<Matrix3<f64>>,
+        locked: &[bool; MAX_DOF],
+        null: Option<&[f64; MAX_DOF]>,
+    ) -> Option<([f64; MAX_DOF], f64)> {
+        let n = self.model.dof();
+        let s = self.settings;
+        let primary = Damping {
+            damping: s.damping,
+            threshold: s.singular_threshold,
+        };
+        match orient {
+            Some(rt) if s.task_priority => {
+                // The hand position first, its orientation in the position's null space.
+                let cur = hand_rotation(&self.model, &self.data);
+                let mut e2 = rotation_log(&(rt * cur.transpose()));
+                // Like `max_task_step`: an orientation that returns after a marker gap is
+                // taken up over a few frames, not in one jump of q.
+                let angle = e2.norm();
+                if angle > s.max_orientation_step {
+                    e2 *= s.max_orientation_step / angle;
+                }
+                let active = locked.map(|l| !l);
+                let mut ang_d = task.ang;
+                if s.orientation_distal {
+                    ang_d[..self.distal_from.min(n)].fill(Vector3::zeros());
+                }
+                resolve_prioritized(
+                    &task.lin,
+                    &ang_d,
+                    n,
+                    &active,
+                    &task.ep,
+                    &e2,
+                    null,
+                    &primary,
+                    &Damping {
+                        damping: s.orientation_damping,
+                        threshold: s.orientation_threshold,
+                    },
+                )
+                .map(|p| (p.dq, p.sigma_primary))
+            }
+            _ => {
+                // Correction 5: damped least squares, lambda growing as sigma_min falls.
+                let smin = smallest_eigenvalue(&gram(&task.cols, n)).max(0.0).sqrt();
+                resolve(
+                    &task.cols,
+                    n,
+                    &task.e,
+                    null.map(|z| (z, locked)),
+                    primary.lambda2(smin),
+                )
+                .map(|dq| (dq, smin))
+            }
+        }
+    }
+
+    /// Scales the step down to `max_step` (infinity norm): one update stays a local one.
+    fn cap_step(&self, dq: &mut [f64; MAX_DOF]) {
+        let n = self.model.dof();
+        let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
+        if big > self.settings.max_step {
+            let k = self.settings.max_step / big;
+            dq[..n].iter_mut().for_each(|d| *d *= k);
+        }
+    }
+
+    /// Joint ranges (SPEC section 6, correction 6): a joint the step carries out of its range
+    /// is locked at the limit; returns whether any was newly locked (the task is then
+    /// re-solved with the others).
+    fn lock_at_limits(
+        &mut self,
+        dq: &[f64; MAX_DOF],
+        locked: &mut [bool; MAX_DOF],
+        flags: &mut u32,
+    ) -> bool {
+        let mut newly = false;
+        for j in 0..self.model.dof() {
+            if locked[j] {
+                continue;
+            }
+            let qn = self.q[j] + dq[j];
+            let (lo, hi) = self.limits[j];
+            if qn < lo || qn > hi {
+                locked[j] = true;
+                newly = true;
+                self.q[j] = qn.clamp(lo, hi);
+                *flags |= flags::AT_JOINT_LIMIT;
+            }
+        }
+        newly
+    }
+
+    /// Integrates `q(t+dt) = q_t + qd dt` over the joints not locked (SPEC section 6).
+    fn integrate(&mut self, dq: &[f64; MAX_DOF], locked: &[bool; MAX_DOF]) {
+        for j in 0..self.model.dof() {
+            if !locked[j] {
+                self.q[j] += dq[j];
+            }
+        }
+    }
+
+    /// Finishes frame `index`: zero-lag rates, inverse dynamics (SPEC section 4, `rnea`) and
+    /// comfort (section 5, eqs. 1, 2, 7) at its angles.
     fn finalize(&mut self, index: usize) -> Option<FrameState> {
         let pos = self.buf.iter().position(|s| s.index == index)?;
         let c = self.buf[pos];
@@ -2191,52 +2320,6 @@ impl Solver {
     }
 }
 
-/// `J J^T` from the Jacobian's columns.
-fn gram<const R: usize>(cols: &[SVector<f64, R>; MAX_DOF], n: usize) -> SMatrix<f64, R, R> {
-    let mut a = SMatrix::<f64, R, R>::zeros();
-    for c in cols.iter().take(n) {
-        a += c * c.transpose();
-    }
-    a
-}
-
-/// Damped least squares with gradient projection:
-/// `dq = J+ e + (I - J+ J) z`, `J+ = J^T (J J^T + lambda^2 I)^-1`, J given by its columns.
-/// Joints flagged in the mask of `null` take no null-space motion (their columns are zero).
-pub fn resolve<const R: usize>(
-    cols: &[SVector<f64, R>; MAX_DOF],
-    n: usize,
-    e: &SVector<f64, R>,
-    null: Option<(&[f64; MAX_DOF], &[bool; MAX_DOF])>,
-    lambda2: f64,
-) -> Option<[f64; MAX_DOF]> {
-    let mut a = gram(cols, n);
-    for i in 0..R {
-        a[(i, i)] += lambda2 + 1e-12;
-    }
-    let chol = a.cholesky()?;
-    let y = chol.solve(e);
-    let mut dq = [0.0; MAX_DOF];
-    for j in 0..n {
-        dq[j] = cols[j].dot(&y);
-    }
-    if let Some((z, locked)) = null {
-        let mut jz = SVector::<f64, R>::zeros();
-        for j in 0..n {
-            if !locked[j] {
-                jz += cols[j] * z[j];
-            }
-        }
-        let y2 = chol.solve(&jz);
-        for j in 0..n {
-            if !locked[j] {
-                dq[j] += z[j] - cols[j].dot(&y2);
-            }
-        }
-    }
-    Some(dq)
-}
-
 fn check_input(input: &FrameInput) -> Result<(), SolveError> {
     let t = input.time;
     let bad = |what| Err(SolveError::NonFinite { time: t, what });
@@ -2282,61 +2365,6 @@ pub fn lagrange3(ts: [f64; 3], ys: [f64; 3], t: f64) -> (f64, f64) {
     (first, second)
 }
 
-/// Smallest eigenvalue of a symmetric positive semi-definite matrix: closed form for 3x3
-/// (the position task, every frame), inverse iteration otherwise.
-pub(crate) fn smallest_eigenvalue<const R: usize>(a: &SMatrix<f64, R, R>) -> f64 {
-    if R == 3 {
-        return smallest_eigenvalue_3(
-            a[(0, 0)],
-            a[(1, 1)],
-            a[(2, 2)],
-            a[(0, 1)],
-            a[(0, 2)],
-            a[(1, 2)],
-        );
-    }
-    let mut m = *a;
-    let scale = (0..R).map(|i| a[(i, i)]).fold(0.0, f64::max).max(1e-300);
-    for i in 0..R {
-        m[(i, i)] += 1e-12 * scale;
-    }
-    let Some(chol) = m.cholesky() else {
-        return 0.0;
-    };
-    let mut x = SVector::<f64, R>::from_element(1.0);
-    let mut lambda = 0.0;
-    for _ in 0..30 {
-        let y = chol.solve(&x);
-        let nrm = y.norm();
-        if nrm <= 0.0 || !nrm.is_finite() {
-            return 0.0;
-        }
-        lambda = x.dot(&y) / y.dot(&y) * 1.0;
-        x = y / nrm;
-    }
-    let ax = a * x;
-    ax.dot(&x).min(lambda.max(0.0) + 1e-12 * scale).max(0.0)
-}
-
-/// Smallest eigenvalue of a symmetric 3x3 matrix (trigonometric method, Smith 1961).
-fn smallest_eigenvalue_3(a00: f64, a11: f64, a22: f64, a01: f64, a02: f64, a12: f64) -> f64 {
-    let p1 = a01 * a01 + a02 * a02 + a12 * a12;
-    let q = (a00 + a11 + a22) / 3.0;
-    if p1 <= 1e-300 {
-        return a00.min(a11).min(a22);
-    }
-    let p2 = (a00 - q).powi(2) + (a11 - q).powi(2) + (a22 - q).powi(2) + 2.0 * p1;
-    let p = (p2 / 6.0).sqrt();
-    let (b00, b11, b22) = ((a00 - q) / p, (a11 - q) / p, (a22 - q) / p);
-    let (b01, b02, b12) = (a01 / p, a02 / p, a12 / p);
-    let det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
-        + b02 * (b01 * b12 - b11 * b02);
-    let r = (det / 2.0).clamp(-1.0, 1.0);
-    let phi = r.acos() / 3.0;
-    // Eigenvalues q + 2p cos(phi + 2k pi/3); the smallest is k = 1.
-    q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -2350,19 +2378,5 @@ mod tests {
             assert!((d1 - (6.0 * t - 2.0)).abs() < 1e-9, "{d1}");
             assert!((d2 - 6.0).abs() < 1e-7, "{d2}");
         }
-    }
-
-    #[test]
-    fn smallest_eigenvalue_matches_a_diagonalised_matrix() {
-        // R diag(0.01, 2, 5) R^T for a generic rotation.
-        let r = nalgebra::Rotation3::from_scaled_axis(Vector3::new(0.3, -0.7, 0.4)).into_inner();
-        let a = r * Matrix3::from_diagonal(&Vector3::new(0.01, 2.0, 5.0)) * r.transpose();
-        let l3 = smallest_eigenvalue(&a);
-        assert!((l3 - 0.01).abs() < 1e-12, "{l3}");
-        let mut m6 = SMatrix::<f64, 6, 6>::zeros();
-        m6.fixed_view_mut::<3, 3>(0, 0).copy_from(&a);
-        m6.fixed_view_mut::<3, 3>(3, 3).copy_from(&(a * 2.0));
-        let l6 = smallest_eigenvalue(&m6);
-        assert!((l6 - 0.01).abs() < 1e-9, "{l6}");
     }
 }

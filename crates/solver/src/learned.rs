@@ -33,6 +33,7 @@ pub const POSITION_FEATURES: usize = 16;
 /// The fitted coefficients: per feature, its weight on the elbow's x, y, z.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ElbowRegression {
+    /// Name of the fit.
     pub name: String,
     /// Where the numbers come from (data, subjects, command).
     pub source: String,
@@ -55,6 +56,7 @@ impl ElbowRegression {
         )
     }
 
+    /// Parses a fit from TOML; `what` names the source in errors.
     pub fn from_toml(text: &str, what: &str) -> Result<ElbowRegression, ModelError> {
         let r: ElbowRegression =
             toml::from_str(text).map_err(|e| crate::error::toml_error(text, what, &e))?;
@@ -82,6 +84,7 @@ impl ElbowRegression {
         Ok(r)
     }
 
+    /// The fit as TOML.
     pub fn to_toml(&self) -> Result<String, ModelError> {
         toml::to_string(self).map_err(|e| ModelError::Parse {
             what: self.name.clone(),
@@ -121,6 +124,7 @@ impl ElbowRegression {
 pub struct Normalisation {
     /// Upper arm plus forearm (m).
     pub scale: f64,
+    /// Whether the arm is a left one, mirrored onto the right.
     pub mirror: bool,
 }
 
@@ -165,15 +169,20 @@ impl Normalisation {
 /// frame) and the fitted elbow, chain base frame (m).
 #[derive(Clone, Copy, Debug)]
 pub struct FirstFrame {
+    /// Hand target (m).
     pub hand: Vector3<f64>,
+    /// Hand orientation, when tracked.
     pub rotation: Option<Matrix3<f64>>,
+    /// Fitted elbow (m).
     pub elbow: Vector3<f64>,
 }
 
 /// One feature vector (`len` is `POSE_FEATURES` or `POSITION_FEATURES`).
 #[derive(Clone, Copy, Debug)]
 pub struct Features {
+    /// The feature values; only the first `len` are used.
     pub v: [f64; POSE_FEATURES],
+    /// Features in use.
     pub len: usize,
 }
 

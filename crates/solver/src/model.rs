@@ -14,11 +14,16 @@ pub const MAX_DOF: usize = 12;
 /// Most marker-measured directions (`[[axes]]`) a model may have.
 pub const MAX_AXES: usize = 4;
 
+/// Landmarks a model may have (shoulder, elbow, wrist, hand and a few more).
+pub const MAX_LANDMARKS: usize = 8;
+
 /// Which arm.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Side {
+    /// Right arm.
     Right,
+    /// Left arm (mirrored axes).
     Left,
 }
 
@@ -27,24 +32,34 @@ pub enum Side {
 #[serde(untagged, deny_unknown_fields)]
 pub enum InertiaSpec {
     /// A de Leva (1996) row by segment name (`upper_arm`, `forearm`, `hand`, `hand2`).
-    DeLeva { deleva: String },
+    DeLeva {
+        /// The row's segment name.
+        deleva: String,
+    },
     /// Explicit fractions (mass of body mass; centre of mass and radii of gyration of length).
     Explicit {
+        /// Mass, fraction of body mass.
         mass_fraction: f64,
+        /// Centre of mass, fraction of length from the proximal end.
         com_fraction: f64,
+        /// Radii of gyration, fractions of length.
         radii: [f64; 3],
+        /// Where the numbers come from.
         source: String,
     },
 }
 
+/// A segment of a model file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SegmentSpec {
+    /// Segment name (`upper_arm`, `forearm`, `hand`).
     pub name: String,
     /// The joint whose frame carries the segment.
     pub frame: String,
     /// Unit vector from the proximal to the distal end, in that frame.
     pub direction: [f64; 3],
+    /// Where its inertia comes from.
     pub inertia: InertiaSpec,
     /// Default length (m); the subject's measured length, else the de Leva mean, when absent.
     #[serde(default)]
@@ -62,23 +77,29 @@ pub enum OffsetSpec {
     Fixed([f64; 3]),
 }
 
+/// A joint of a model file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointSpec {
+    /// Joint name, e.g. `elbow_flexion`.
     pub name: String,
     /// Unit rotation axis in the joint's own frame (which equals the previous frame at q = 0).
     pub axis: [f64; 3],
+    /// Translation from the previous joint (none: zero).
     #[serde(default)]
     pub offset: Option<OffsetSpec>,
     /// Range of motion [lower, upper] in degrees.
     pub range_deg: [f64; 2],
+    /// Where the range comes from.
     #[serde(default)]
     pub range_source: String,
 }
 
+/// A landmark of a model file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LandmarkSpec {
+    /// Landmark name (`shoulder`, `elbow`, `wrist`, `hand`, ...).
     pub name: String,
     /// `base` or a joint name.
     pub frame: String,
@@ -95,11 +116,13 @@ pub struct LandmarkSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AxisSpec {
+    /// Axis name, e.g. `elbow_axis`.
     pub name: String,
     /// `base` or a joint name.
     pub frame: String,
     /// Unit direction in that frame.
     pub vector: [f64; 3],
+    /// Where the axis comes from.
     #[serde(default)]
     pub source: String,
 }
@@ -108,13 +131,20 @@ pub struct AxisSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
+    /// Model name.
     pub name: String,
+    /// Which arm.
     pub side: Side,
+    /// Where the model comes from.
     #[serde(default)]
     pub source: String,
+    /// Segments (inertia and lengths).
     pub segments: Vec<SegmentSpec>,
+    /// Joints, proximal to distal.
     pub joints: Vec<JointSpec>,
+    /// Landmarks (points fixed in joint frames).
     pub landmarks: Vec<LandmarkSpec>,
+    /// Marker-measured directions.
     #[serde(default)]
     pub axes: Vec<AxisSpec>,
 }
@@ -142,10 +172,12 @@ impl ModelSpec {
         )
     }
 
+    /// Parses a model file from TOML; `what` names it in errors.
     pub fn from_toml(text: &str, what: &str) -> Result<ModelSpec, ModelError> {
         toml::from_str(text).map_err(|e| crate::error::toml_error(text, what, &e))
     }
 
+    /// Parses a model file from JSON; `what` names it in errors.
     pub fn from_json(text: &str, what: &str) -> Result<ModelSpec, ModelError> {
         serde_json::from_str(text).map_err(|e| ModelError::Parse {
             what: what.to_string(),
@@ -180,49 +212,67 @@ impl ModelSpec {
 /// One revolute joint of a resolved model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
+    /// Joint name.
     pub name: String,
+    /// Unit rotation axis in the joint's own frame.
     pub axis: Vector3<f64>,
     /// Translation from the previous joint's frame (m).
     pub offset: Vector3<f64>,
+    /// Lower end of the range (rad).
     pub lower: f64,
+    /// Upper end of the range (rad).
     pub upper: f64,
+    /// Strength curves of both torque directions.
     pub strength: JointStrength,
 }
 
 /// A segment of a resolved model, for reporting and export.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Segment {
+    /// Segment name.
     pub name: String,
+    /// The joint whose frame carries it.
     pub joint: usize,
+    /// Unit vector proximal to distal, joint frame.
     pub direction: Vector3<f64>,
+    /// Length (m).
     pub length: f64,
+    /// Mass (kg).
     pub mass: f64,
     /// Centre of mass in the joint frame.
     pub com: Vector3<f64>,
     /// Inertia about the centre of mass, joint-frame axes.
     pub inertia: Matrix3<f64>,
+    /// Where its inertia comes from.
     pub source: String,
 }
 
 /// Everything moving with one joint frame, combined (segments and a hand load).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct BodyInertial {
+    /// Mass (kg).
     pub mass: f64,
+    /// Centre of mass in the joint frame (m).
     pub com: Vector3<f64>,
+    /// Inertia about the centre of mass, joint-frame axes (kg m^2).
     pub inertia: Matrix3<f64>,
 }
 
+/// A point fixed in a joint frame (or the base).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Landmark {
+    /// Landmark name.
     pub name: String,
     /// `None` = the base frame.
     pub joint: Option<usize>,
+    /// Point in that frame (m).
     pub point: Vector3<f64>,
 }
 
 /// A resolved [`AxisSpec`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct BodyAxis {
+    /// Axis name.
     pub name: String,
     /// `None` = the base frame.
     pub joint: Option<usize>,
@@ -233,18 +283,29 @@ pub struct BodyAxis {
 /// An immutable, subject-specific arm model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Model {
+    /// Model name.
     pub name: String,
+    /// Which arm.
     pub side: Side,
+    /// Where the model comes from.
     pub source: String,
+    /// Joints, proximal to distal.
     pub joints: Vec<Joint>,
+    /// Segments, for reporting and export.
     pub segments: Vec<Segment>,
+    /// Landmarks; `hand` is the task point.
     pub landmarks: Vec<Landmark>,
+    /// Marker-measured directions.
     pub axes: Vec<BodyAxis>,
     /// One combined inertial per joint (zero mass for the dummy links).
     pub bodies: Vec<BodyInertial>,
+    /// Point mass (kg) held at the hand landmark.
     pub hand_load_kg: f64,
+    /// Name of the strength profile.
     pub strength_profile: String,
+    /// Where the strength profile comes from.
     pub strength_source: String,
+    /// Factor on every tau_max (lean body mass relative to the source subject, or set).
     pub strength_scale: f64,
     /// Index of the `hand` landmark (the task point).
     pub hand: usize,
@@ -260,22 +321,27 @@ impl Model {
         )
     }
 
+    /// Number of joints.
     pub fn dof(&self) -> usize {
         self.joints.len()
     }
 
+    /// Joint names, proximal to distal.
     pub fn joint_names(&self) -> Vec<String> {
         self.joints.iter().map(|j| j.name.clone()).collect()
     }
 
+    /// Index of the landmark named `name`.
     pub fn landmark(&self, name: &str) -> Option<usize> {
         self.landmarks.iter().position(|l| l.name == name)
     }
 
+    /// Index of the axis named `name`.
     pub fn axis(&self, name: &str) -> Option<usize> {
         self.axes.iter().position(|a| a.name == name)
     }
 
+    /// The segment named `name`.
     pub fn segment(&self, name: &str) -> Option<&Segment> {
         self.segments.iter().find(|s| s.name == name)
     }

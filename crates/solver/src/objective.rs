@@ -10,6 +10,7 @@ use crate::rnea_derivatives::weighted_torque_gradient;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+/// What the null-space descent minimises (SPEC section 6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Objective {
@@ -31,6 +32,7 @@ pub enum Objective {
 }
 
 impl Objective {
+    /// The objective's name on the command line and in files.
     pub fn as_str(&self) -> &'static str {
         match self {
             Objective::Comfort => "comfort",
@@ -40,6 +42,7 @@ impl Objective {
             Objective::Learned => "learned",
         }
     }
+    /// The objective named `s` (see `as_str`).
     pub fn parse(s: &str) -> Option<Objective> {
         match s {
             "comfort" => Some(Objective::Comfort),
@@ -60,7 +63,10 @@ pub enum Aggregate {
     Max,
     /// `(1/k) ln sum exp(k dcl_i)`: a smooth max that does not chatter when two joints are
     /// close to limiting; approaches `max` as k grows.
-    LogSumExp { sharpness: f64 },
+    LogSumExp {
+        /// k (larger: closer to `max`).
+        sharpness: f64,
+    },
 }
 
 /// Value of H at the posture of `q` (runs FK and RNEA on `data`).

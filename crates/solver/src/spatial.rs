@@ -10,18 +10,23 @@ use std::ops::{Add, AddAssign, Mul, Neg, Sub};
 /// that momentarily coincides with the base origin.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Motion {
+    /// Angular velocity.
     pub w: Vector3<f64>,
+    /// Linear velocity of the point at the base origin.
     pub v: Vector3<f64>,
 }
 
 /// Spatial force vector: moment `n` about the base origin and force `f`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Force {
+    /// Moment about the base origin.
     pub n: Vector3<f64>,
+    /// Force.
     pub f: Vector3<f64>,
 }
 
 impl Motion {
+    /// No motion.
     pub const ZERO: Motion = Motion {
         w: Vector3::new(0.0, 0.0, 0.0),
         v: Vector3::new(0.0, 0.0, 0.0),
@@ -116,6 +121,7 @@ impl Neg for Motion {
 }
 
 impl Force {
+    /// No force.
     pub const ZERO: Force = Force {
         n: Vector3::new(0.0, 0.0, 0.0),
         f: Vector3::new(0.0, 0.0, 0.0),
@@ -153,8 +159,11 @@ impl AddAssign for Force {
 /// inertia about the centre of mass (world axes).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Inertia {
+    /// Mass (kg).
     pub mass: f64,
+    /// Centre of mass (base frame).
     pub com: Vector3<f64>,
+    /// Inertia about the centre of mass (base-frame axes).
     pub inertia_com: Matrix3<f64>,
 }
 

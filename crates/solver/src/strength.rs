@@ -13,11 +13,14 @@ pub const TAU_MAX_FLOOR: f64 = 0.5;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
+    /// Positive joint torque.
     Positive,
+    /// Negative joint torque.
     Negative,
 }
 
 impl Direction {
+    /// +1 or -1.
     pub fn sign(self) -> f64 {
         match self {
             Direction::Positive => 1.0,
@@ -30,9 +33,13 @@ impl Direction {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SourceSubject {
+    /// Sex.
     pub sex: Sex,
+    /// Body mass (kg).
     pub mass_kg: f64,
+    /// Height (m).
     pub height_m: f64,
+    /// Free text.
     #[serde(default)]
     pub description: String,
 }
@@ -47,18 +54,23 @@ pub struct StrengthEntry {
     pub direction: Direction,
     /// The muscle group, e.g. `elbow extension`.
     pub group: String,
+    /// Where the data come from.
     pub source: String,
     /// True when the data stand in for a DOF the source did not measure.
     #[serde(default)]
     pub proxy: bool,
+    /// Free text (angle mappings, proxies).
     #[serde(default)]
     pub note: String,
     /// Joint-angle range (rad) the quadratic was fitted over; q is clamped to it.
     pub fit_range: [f64; 2],
     /// Muscle angular velocity (rad/s), positive = concentric (shortening), ascending.
     pub velocities: Vec<f64>,
+    /// Constant coefficient per velocity (N m).
     pub a0: Vec<f64>,
+    /// Linear coefficient per velocity (N m/rad).
     pub a1: Vec<f64>,
+    /// Quadratic coefficient per velocity (N m/rad^2).
     pub a2: Vec<f64>,
 }
 
@@ -66,13 +78,17 @@ pub struct StrengthEntry {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StrengthProfile {
+    /// Profile name.
     pub name: String,
+    /// Where the data come from.
     pub source: String,
+    /// How the data were adapted.
     #[serde(default)]
     pub adaptation: String,
     /// Present when strength scales with lean body mass relative to this subject.
     #[serde(default)]
     pub source_subject: Option<SourceSubject>,
+    /// One entry per DOF and direction.
     pub entries: Vec<StrengthEntry>,
 }
 
@@ -86,6 +102,7 @@ impl StrengthProfile {
         )
     }
 
+    /// Parses a profile from TOML; `what` names it in errors.
     pub fn from_toml(text: &str, what: &str) -> Result<StrengthProfile, ModelError> {
         let p: StrengthProfile =
             toml::from_str(text).map_err(|e| crate::error::toml_error(text, what, &e))?;
@@ -93,6 +110,7 @@ impl StrengthProfile {
         Ok(p)
     }
 
+    /// The profile as TOML.
     pub fn to_toml(&self) -> Result<String, ModelError> {
         toml::to_string(self).map_err(|e| ModelError::Parse {
             what: self.name.clone(),
@@ -100,6 +118,7 @@ impl StrengthProfile {
         })
     }
 
+    /// Checks the entries (grids ascending, coefficients finite); `what` names it in errors.
     pub fn validate(&self, what: &str) -> Result<(), ModelError> {
         if self.entries.is_empty() {
             return Err(ModelError::invalid(
@@ -174,6 +193,7 @@ impl StrengthProfile {
         Ok(())
     }
 
+    /// The entry for `joint` and `direction`.
     pub fn entry(&self, joint: &str, direction: Direction) -> Option<&StrengthEntry> {
         self.entries
             .iter()
@@ -204,14 +224,18 @@ impl StrengthProfile {
 /// One direction's curve, resolved for a model joint and scaled for a subject.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StrengthCurve {
+    /// The muscle group.
     pub group: String,
+    /// True when the data stand in for a DOF the source did not measure.
     pub proxy: bool,
+    /// Joint-angle range (rad) of the fit; q is clamped to it.
     pub fit_range: [f64; 2],
     velocities: Vec<f64>,
     coeffs: Vec<[f64; 3]>,
 }
 
 impl StrengthCurve {
+    /// The curve of `e` with every coefficient times `scale`.
     pub fn from_entry(e: &StrengthEntry, scale: f64) -> StrengthCurve {
         StrengthCurve {
             group: e.group.clone(),
@@ -285,7 +309,9 @@ impl StrengthCurve {
 /// Both directions of one DOF.
 #[derive(Clone, Debug, PartialEq)]
 pub struct JointStrength {
+    /// Positive-torque direction.
     pub positive: StrengthCurve,
+    /// Negative-torque direction.
     pub negative: StrengthCurve,
 }
 

@@ -51,11 +51,17 @@ struct MapSpec {
 /// One source curve: `tau_iso * tA(theta) * tV(w / w_max)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SourceCurve {
+    /// Isometric peak torque (N m).
     pub tau_iso: f64,
+    /// Largest shortening velocity (rad/s).
     pub w_max: f64,
+    /// Angle of the peak (rad).
     pub theta_peak: f64,
+    /// Width of the angle Gaussian (rad).
     pub sigma: f64,
+    /// tV at -w_max (eccentric plateau).
     pub tv_eccentric: f64,
+    /// tV at 0.5 w_max.
     pub tv_half: f64,
 }
 
@@ -88,6 +94,7 @@ impl SourceCurve {
         }
     }
 
+    /// Torque (N m) at source angle `theta` and muscle velocity `w`.
     pub fn torque(&self, theta: f64, w: f64) -> f64 {
         self.tau_iso * self.t_a(theta) * self.t_v(w)
     }
@@ -96,14 +103,23 @@ impl SourceCurve {
 /// A model DOF and direction with its source curve and angle mapping.
 #[derive(Clone, Debug)]
 pub struct MappedCurve {
+    /// Model joint name.
     pub joint: String,
+    /// Torque direction.
     pub direction: Direction,
+    /// Source row name.
     pub row: String,
+    /// Where the row comes from.
     pub origin: String,
+    /// The source curve.
     pub curve: SourceCurve,
+    /// Sign of the model angle in the source's.
     pub sign: f64,
+    /// Offset (rad) of the source angle.
     pub offset: f64,
+    /// True when it stands in for an unmeasured DOF.
     pub proxy: bool,
+    /// Free text.
     pub note: String,
     /// The model joint's range (rad).
     pub range: [f64; 2],
@@ -118,8 +134,11 @@ impl MappedCurve {
 
 /// The parsed source data set, mapped onto a model's joints.
 pub struct SourceSet {
+    /// Where the data come from.
     pub source: String,
+    /// The subject measured.
     pub subject: SourceSubject,
+    /// One curve per model DOF and direction.
     pub curves: Vec<MappedCurve>,
 }
 

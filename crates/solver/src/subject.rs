@@ -6,15 +6,19 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
+/// Sex of a subject (de Leva's tables differ).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Sex {
+    /// Male.
     #[default]
     Male,
+    /// Female.
     Female,
 }
 
 impl Sex {
+    /// Lower-case name.
     pub fn as_str(&self) -> &'static str {
         match self {
             Sex::Male => "male",
@@ -34,10 +38,13 @@ fn default_height() -> f64 {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Subject {
+    /// Sex.
     #[serde(default)]
     pub sex: Sex,
+    /// Body mass (kg).
     #[serde(default = "default_mass")]
     pub mass_kg: f64,
+    /// Height (m).
     #[serde(default = "default_height")]
     pub height_m: f64,
     /// Measured segment lengths in metres by segment name (`upper_arm`, `forearm`, `hand`);
@@ -79,6 +86,7 @@ impl Subject {
         Ok(s)
     }
 
+    /// Checks the values are physical; `what` names the source in errors.
     pub fn validate(&self, what: &str) -> Result<(), ModelError> {
         if !(self.mass_kg.is_finite() && (10.0..=400.0).contains(&self.mass_kg)) {
             return Err(ModelError::invalid(
@@ -127,11 +135,17 @@ impl Subject {
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct DeLevaRow {
+    /// Segment length (mm) of the reference subject.
     pub length_mm: f64,
+    /// Mass, fraction of body mass.
     pub mass: f64,
+    /// Centre of mass, fraction of length from the proximal end.
     pub com: f64,
+    /// Sagittal radius of gyration, fraction of length.
     pub r_sag: f64,
+    /// Transverse radius of gyration, fraction of length.
     pub r_trans: f64,
+    /// Longitudinal radius of gyration, fraction of length.
     pub r_long: f64,
 }
 
@@ -145,10 +159,13 @@ struct DeLevaSegment {
     female: DeLevaRow,
 }
 
+/// De Leva's reference subject of one sex.
 #[derive(Clone, Copy, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReferenceSubject {
+    /// Body mass (kg).
     pub mass_kg: f64,
+    /// Height (m).
     pub height_m: f64,
 }
 
@@ -163,6 +180,7 @@ struct References {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DeLeva {
+    /// Where the table comes from.
     pub source: String,
     reference: References,
     segment: Vec<DeLevaSegment>,
@@ -185,6 +203,7 @@ impl DeLeva {
             .map_err(Clone::clone)
     }
 
+    /// The row of `segment` for `sex`.
     pub fn row(&self, segment: &str, sex: Sex) -> Option<&DeLevaRow> {
         self.segment
             .iter()
@@ -195,6 +214,7 @@ impl DeLeva {
             })
     }
 
+    /// The reference subject of `sex`.
     pub fn reference(&self, sex: Sex) -> ReferenceSubject {
         match sex {
             Sex::Male => self.reference.male,
@@ -202,6 +222,7 @@ impl DeLeva {
         }
     }
 
+    /// Segment names in the table.
     pub fn segment_names(&self) -> impl Iterator<Item = &str> {
         self.segment.iter().map(|s| s.name.as_str())
     }
@@ -210,7 +231,9 @@ impl DeLeva {
 /// Inertial parameters of one segment for a subject.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SegmentInertial {
+    /// Length (m).
     pub length: f64,
+    /// Mass (kg).
     pub mass: f64,
     /// Distance of the centre of mass from the proximal joint centre (m).
     pub com: f64,

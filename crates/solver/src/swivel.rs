@@ -311,7 +311,9 @@ pub const REACH_DIRECTIONS: usize = 100;
 /// ranges it was chosen in.
 #[derive(Clone, Copy, Debug)]
 pub struct SwivelPosture {
+    /// Joint angles (rad).
     pub q: [f64; MAX_DOF],
+    /// How far outside the ranges (rad, summed).
     pub outside: f64,
 }
 

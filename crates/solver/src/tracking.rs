@@ -68,9 +68,13 @@ pub struct TrackWeights {
     /// so a base pinned to it cannot also pass through the elbow. 0 pins the base to the
     /// shoulder marker, as `Track::Hand` always does.
     pub shoulder: f64,
+    /// Weight of the elbow landmark.
     pub elbow: f64,
+    /// Weight of the wrist landmark.
     pub wrist: f64,
+    /// Weight of the hand landmark.
     pub hand: f64,
+    /// Weight (m/rad) of the hand's orientation.
     pub orientation: f64,
     /// m per unit of direction error of the measured `elbow_axis` (the epicondyles): it holds
     /// the humerus's axial rotation.
