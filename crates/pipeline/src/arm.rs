@@ -201,7 +201,7 @@ impl ArmPipeline {
         let gap = GapFiller::new(used.len(), max_gap).map_err(|e| e.to_string())?;
         let channels = HAND_FRAME
             + resolved
-                .indices(crate::landmarks::Landmark::HandFrame)
+                .indices(crate::landmarks::MarkerRole::HandFrame)
                 .map_or(0, <[usize]>::len);
         let filter = match setup.cutoff_hz {
             Some(fc) => {

@@ -331,10 +331,10 @@ mod tests {
     fn the_corpus_map_parses() {
         let m = ue_adl_map();
         assert_eq!(
-            m.markers(crate::landmarks::Landmark::Wrist),
+            m.markers(crate::landmarks::MarkerRole::Wrist),
             ["WRIST_RAD", "WRIST_ULN"]
         );
-        assert_eq!(m.markers(crate::landmarks::Landmark::HandFrame).len(), 4);
+        assert_eq!(m.markers(crate::landmarks::MarkerRole::HandFrame).len(), 4);
     }
 
     #[test]

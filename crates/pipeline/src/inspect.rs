@@ -1,7 +1,7 @@
 //! `armcomfort inspect`: what an MCAP holds and what `convert` would make of it.
 
 use crate::error::PipelineError;
-use crate::landmarks::{Landmark, LandmarkMap, Preset, resolve};
+use crate::landmarks::{LandmarkMap, MarkerRole, Preset, resolve};
 use armcomfort_reader::mcap_input::MarkerSupport;
 use armcomfort_reader::{marker_channel_stats, scan};
 use std::fmt::Write as _;
@@ -127,7 +127,7 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
         match m.and_then(|m| resolve(&m, &st.names).map(|r| (m, r))) {
             Ok((m, r)) => {
                 let _ = writeln!(out, "landmarks convert would use ({label}):");
-                for l in Landmark::ALL {
+                for l in MarkerRole::ALL {
                     let mk = m.markers(l);
                     if mk.is_empty() {
                         continue;

@@ -14,11 +14,13 @@
 use std::collections::BTreeSet;
 use std::fmt;
 
-/// The landmarks the solver uses. Positions are the mean of their markers; `ElbowAxis` and
+/// What a group of mapped markers stands for: a landmark the solver uses, a trunk point, an
+/// axis or the hand's frame (the map's keys). Not to be confused with the model's landmark
+/// points, `armcomfort_solver::model::Landmark`. Positions are the mean of their markers; `ElbowAxis` and
 /// `WristAxis` are directions from a second marker to a first (for the first-frame fit);
 /// `HandFrame` is a set of 3+ hand markers that give the hand's orientation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Landmark {
+pub enum MarkerRole {
     /// The shoulder (acromion).
     Shoulder,
     /// The elbow (lateral epicondyle, or the mean of both).
@@ -45,51 +47,51 @@ pub enum Landmark {
 
 const N_LANDMARKS: usize = 11;
 
-impl Landmark {
+impl MarkerRole {
     /// Every landmark, in map order.
-    pub const ALL: [Landmark; N_LANDMARKS] = [
-        Landmark::Shoulder,
-        Landmark::Elbow,
-        Landmark::Wrist,
-        Landmark::Hand,
-        Landmark::C7,
-        Landmark::T8,
-        Landmark::Ij,
-        Landmark::Px,
-        Landmark::ElbowAxis,
-        Landmark::WristAxis,
-        Landmark::HandFrame,
+    pub const ALL: [MarkerRole; N_LANDMARKS] = [
+        MarkerRole::Shoulder,
+        MarkerRole::Elbow,
+        MarkerRole::Wrist,
+        MarkerRole::Hand,
+        MarkerRole::C7,
+        MarkerRole::T8,
+        MarkerRole::Ij,
+        MarkerRole::Px,
+        MarkerRole::ElbowAxis,
+        MarkerRole::WristAxis,
+        MarkerRole::HandFrame,
     ];
 
     /// The map key.
     pub fn name(self) -> &'static str {
         match self {
-            Landmark::Shoulder => "shoulder",
-            Landmark::Elbow => "elbow",
-            Landmark::Wrist => "wrist",
-            Landmark::Hand => "hand",
-            Landmark::C7 => "c7",
-            Landmark::T8 => "t8",
-            Landmark::Ij => "ij",
-            Landmark::Px => "px",
-            Landmark::ElbowAxis => "elbow_axis",
-            Landmark::WristAxis => "wrist_axis",
-            Landmark::HandFrame => "hand_frame",
+            MarkerRole::Shoulder => "shoulder",
+            MarkerRole::Elbow => "elbow",
+            MarkerRole::Wrist => "wrist",
+            MarkerRole::Hand => "hand",
+            MarkerRole::C7 => "c7",
+            MarkerRole::T8 => "t8",
+            MarkerRole::Ij => "ij",
+            MarkerRole::Px => "px",
+            MarkerRole::ElbowAxis => "elbow_axis",
+            MarkerRole::WristAxis => "wrist_axis",
+            MarkerRole::HandFrame => "hand_frame",
         }
     }
 
     /// Other accepted map keys.
     pub fn aliases(self) -> &'static [&'static str] {
         match self {
-            Landmark::C7 => &["t1"],
-            Landmark::T8 => &["t10"],
+            MarkerRole::C7 => &["t1"],
+            MarkerRole::T8 => &["t10"],
             _ => &[],
         }
     }
 
     /// Map key (or alias), ASCII case-insensitive.
-    pub fn from_key(key: &str) -> Option<Landmark> {
-        Landmark::ALL.into_iter().find(|l| {
+    pub fn from_key(key: &str) -> Option<MarkerRole> {
+        MarkerRole::ALL.into_iter().find(|l| {
             l.name().eq_ignore_ascii_case(key)
                 || l.aliases().iter().any(|a| a.eq_ignore_ascii_case(key))
         })
@@ -99,22 +101,22 @@ impl Landmark {
     pub fn is_required(self) -> bool {
         matches!(
             self,
-            Landmark::Shoulder | Landmark::Elbow | Landmark::Wrist | Landmark::Hand
+            MarkerRole::Shoulder | MarkerRole::Elbow | MarkerRole::Wrist | MarkerRole::Hand
         )
     }
 
     /// Fewest markers that make this landmark.
     pub fn min_markers(self) -> usize {
         match self {
-            Landmark::HandFrame => 3,
-            Landmark::ElbowAxis | Landmark::WristAxis => 2,
+            MarkerRole::HandFrame => 3,
+            MarkerRole::ElbowAxis | MarkerRole::WristAxis => 2,
             _ => 1,
         }
     }
 
     /// A direction (first marker minus second), not a point.
     pub fn is_axis(self) -> bool {
-        matches!(self, Landmark::ElbowAxis | Landmark::WristAxis)
+        matches!(self, MarkerRole::ElbowAxis | MarkerRole::WristAxis)
     }
 
     fn index(self) -> usize {
@@ -122,7 +124,7 @@ impl Landmark {
     }
 }
 
-impl fmt::Display for Landmark {
+impl fmt::Display for MarkerRole {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }
@@ -153,7 +155,7 @@ pub enum LandmarkError {
     )]
     MissingRequired {
         /// The landmark.
-        landmark: Landmark,
+        landmark: MarkerRole,
     },
     /// A mapped marker is not in the recording.
     #[error(
@@ -166,7 +168,7 @@ pub enum LandmarkError {
     )]
     NotFound {
         /// The landmark.
-        landmark: Landmark,
+        landmark: MarkerRole,
         /// The markers it is mapped to.
         looked_for: Vec<String>,
         /// Those the recording lacks.
@@ -185,7 +187,7 @@ pub enum LandmarkError {
     /// A mapped marker matches several prefixed labels.
     Ambiguous {
         /// The landmark.
-        landmark: Landmark,
+        landmark: MarkerRole,
         /// The marker as mapped.
         marker: String,
         /// The labels it matches.
@@ -213,7 +215,7 @@ pub enum LandmarkError {
 }
 
 fn key_list() -> String {
-    Landmark::ALL
+    MarkerRole::ALL
         .iter()
         .map(|l| {
             let mut s = l.name().to_string();
@@ -260,7 +262,7 @@ impl LandmarkMap {
                 return Err(bad("no `=` between landmark and marker".into()));
             };
             let key = key.trim();
-            let Some(landmark) = Landmark::from_key(key) else {
+            let Some(landmark) = MarkerRole::from_key(key) else {
                 return Err(bad(format!("unknown landmark `{key}`")));
             };
             if !map.markers[landmark.index()].is_empty() {
@@ -272,7 +274,7 @@ impl LandmarkMap {
                 other => other,
             })?;
         }
-        for l in Landmark::ALL {
+        for l in MarkerRole::ALL {
             if l.is_required() && map.markers[l.index()].is_empty() {
                 return Err(LandmarkError::MissingRequired { landmark: l });
             }
@@ -281,7 +283,7 @@ impl LandmarkMap {
     }
 
     /// Sets (replaces) the markers of one landmark; an empty list unmaps it.
-    pub fn set(&mut self, landmark: Landmark, markers: Vec<String>) -> Result<(), LandmarkError> {
+    pub fn set(&mut self, landmark: MarkerRole, markers: Vec<String>) -> Result<(), LandmarkError> {
         let item = || format!("{landmark}={}", markers.join("+"));
         if markers.is_empty() {
             self.markers[landmark.index()] = markers;
@@ -325,13 +327,13 @@ impl LandmarkMap {
     }
 
     /// The marker names of a landmark (empty = not mapped).
-    pub fn markers(&self, landmark: Landmark) -> &[String] {
+    pub fn markers(&self, landmark: MarkerRole) -> &[String] {
         &self.markers[landmark.index()]
     }
 
     /// The map of a built-in marker set.
     pub fn preset(preset: Preset) -> Self {
-        let spec: &[(Landmark, &[&str])] = match preset {
+        let spec: &[(MarkerRole, &[&str])] = match preset {
             Preset::PlugInGait(Side::Right) => PIG_RIGHT,
             Preset::PlugInGait(Side::Left) => PIG_LEFT,
             Preset::PyomecaBoxTransfer => PYOMECA,
@@ -344,8 +346,8 @@ impl LandmarkMap {
     }
 
     /// Required markers (those of the required landmarks), in map order.
-    fn required_markers(&self) -> impl Iterator<Item = (Landmark, &str)> {
-        Landmark::ALL
+    fn required_markers(&self) -> impl Iterator<Item = (MarkerRole, &str)> {
+        MarkerRole::ALL
             .into_iter()
             .filter(|l| l.is_required())
             .flat_map(move |l| self.markers(l).iter().map(move |m| (l, m.as_str())))
@@ -356,7 +358,7 @@ impl LandmarkMap {
 impl fmt::Display for LandmarkMap {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let mut first = true;
-        for l in Landmark::ALL {
+        for l in MarkerRole::ALL {
             let m = self.markers(l);
             if m.is_empty() {
                 continue;
@@ -386,41 +388,41 @@ pub enum Preset {
     PyomecaBoxTransfer,
 }
 
-const PIG_RIGHT: &[(Landmark, &[&str])] = &[
-    (Landmark::Shoulder, &["RSHO"]),
-    (Landmark::Elbow, &["RELB"]),
-    (Landmark::Wrist, &["RWRA", "RWRB"]),
-    (Landmark::Hand, &["RFIN"]),
-    (Landmark::C7, &["C7"]),
-    (Landmark::T8, &["T10"]),
-    (Landmark::Ij, &["CLAV"]),
-    (Landmark::Px, &["STRN"]),
-    (Landmark::WristAxis, &["RWRA", "RWRB"]),
+const PIG_RIGHT: &[(MarkerRole, &[&str])] = &[
+    (MarkerRole::Shoulder, &["RSHO"]),
+    (MarkerRole::Elbow, &["RELB"]),
+    (MarkerRole::Wrist, &["RWRA", "RWRB"]),
+    (MarkerRole::Hand, &["RFIN"]),
+    (MarkerRole::C7, &["C7"]),
+    (MarkerRole::T8, &["T10"]),
+    (MarkerRole::Ij, &["CLAV"]),
+    (MarkerRole::Px, &["STRN"]),
+    (MarkerRole::WristAxis, &["RWRA", "RWRB"]),
 ];
-const PIG_LEFT: &[(Landmark, &[&str])] = &[
-    (Landmark::Shoulder, &["LSHO"]),
-    (Landmark::Elbow, &["LELB"]),
-    (Landmark::Wrist, &["LWRA", "LWRB"]),
-    (Landmark::Hand, &["LFIN"]),
-    (Landmark::C7, &["C7"]),
-    (Landmark::T8, &["T10"]),
-    (Landmark::Ij, &["CLAV"]),
-    (Landmark::Px, &["STRN"]),
-    (Landmark::WristAxis, &["LWRA", "LWRB"]),
+const PIG_LEFT: &[(MarkerRole, &[&str])] = &[
+    (MarkerRole::Shoulder, &["LSHO"]),
+    (MarkerRole::Elbow, &["LELB"]),
+    (MarkerRole::Wrist, &["LWRA", "LWRB"]),
+    (MarkerRole::Hand, &["LFIN"]),
+    (MarkerRole::C7, &["C7"]),
+    (MarkerRole::T8, &["T10"]),
+    (MarkerRole::Ij, &["CLAV"]),
+    (MarkerRole::Px, &["STRN"]),
+    (MarkerRole::WristAxis, &["LWRA", "LWRB"]),
 ];
 // The elbow joint centre lies between the epicondyles, hence the EPICl+EPICm mean.
-const PYOMECA: &[(Landmark, &[&str])] = &[
-    (Landmark::Shoulder, &["ACRO_tip"]),
-    (Landmark::Elbow, &["EPICl", "EPICm"]),
-    (Landmark::Wrist, &["STYLr", "STYLu"]),
-    (Landmark::Hand, &["INDEX", "LASTC"]),
-    (Landmark::C7, &["T1"]),
-    (Landmark::T8, &["T10"]),
-    (Landmark::Ij, &["STER"]),
-    (Landmark::Px, &["XIPH"]),
-    (Landmark::ElbowAxis, &["EPICl", "EPICm"]),
-    (Landmark::WristAxis, &["STYLr", "STYLu"]),
-    (Landmark::HandFrame, &["INDEX", "LASTC", "MEDH", "LATH"]),
+const PYOMECA: &[(MarkerRole, &[&str])] = &[
+    (MarkerRole::Shoulder, &["ACRO_tip"]),
+    (MarkerRole::Elbow, &["EPICl", "EPICm"]),
+    (MarkerRole::Wrist, &["STYLr", "STYLu"]),
+    (MarkerRole::Hand, &["INDEX", "LASTC"]),
+    (MarkerRole::C7, &["T1"]),
+    (MarkerRole::T8, &["T10"]),
+    (MarkerRole::Ij, &["STER"]),
+    (MarkerRole::Px, &["XIPH"]),
+    (MarkerRole::ElbowAxis, &["EPICl", "EPICm"]),
+    (MarkerRole::WristAxis, &["STYLr", "STYLu"]),
+    (MarkerRole::HandFrame, &["INDEX", "LASTC", "MEDH", "LATH"]),
 ];
 
 impl Preset {
@@ -508,7 +510,7 @@ impl<'a> Labels<'a> {
     }
 
     /// Exact label first, then prefix-stripped names. `Ok(None)` = absent.
-    fn find(&self, landmark: Landmark, name: &str) -> Result<Option<usize>, LandmarkError> {
+    fn find(&self, landmark: MarkerRole, name: &str) -> Result<Option<usize>, LandmarkError> {
         let exact: Vec<usize> = (0..self.full.len())
             .filter(|&i| self.full[i] == name)
             .collect();
@@ -578,7 +580,7 @@ pub fn resolve<S: AsRef<str>>(
     let labels = Labels::new(marker_names);
     let mut indices: [Vec<usize>; N_LANDMARKS] = Default::default();
     let mut warnings = Vec::new();
-    for l in Landmark::ALL {
+    for l in MarkerRole::ALL {
         let names = map.markers(l);
         if names.is_empty() {
             continue;
@@ -642,35 +644,35 @@ pub struct LandmarkFrame {
 
 impl LandmarkFrame {
     /// Position of a point landmark; `None` for [`Landmark::HandFrame`] (see `hand_frame`).
-    pub fn get(&self, landmark: Landmark) -> Option<[f64; 3]> {
+    pub fn get(&self, landmark: MarkerRole) -> Option<[f64; 3]> {
         match landmark {
-            Landmark::Shoulder => self.shoulder,
-            Landmark::Elbow => self.elbow,
-            Landmark::Wrist => self.wrist,
-            Landmark::Hand => self.hand,
-            Landmark::C7 => self.c7,
-            Landmark::T8 => self.t8,
-            Landmark::Ij => self.ij,
-            Landmark::Px => self.px,
-            Landmark::ElbowAxis => self.elbow_axis,
-            Landmark::WristAxis => self.wrist_axis,
-            Landmark::HandFrame => None,
+            MarkerRole::Shoulder => self.shoulder,
+            MarkerRole::Elbow => self.elbow,
+            MarkerRole::Wrist => self.wrist,
+            MarkerRole::Hand => self.hand,
+            MarkerRole::C7 => self.c7,
+            MarkerRole::T8 => self.t8,
+            MarkerRole::Ij => self.ij,
+            MarkerRole::Px => self.px,
+            MarkerRole::ElbowAxis => self.elbow_axis,
+            MarkerRole::WristAxis => self.wrist_axis,
+            MarkerRole::HandFrame => None,
         }
     }
 
-    fn slot(&mut self, landmark: Landmark) -> Option<&mut Option<[f64; 3]>> {
+    fn slot(&mut self, landmark: MarkerRole) -> Option<&mut Option<[f64; 3]>> {
         Some(match landmark {
-            Landmark::Shoulder => &mut self.shoulder,
-            Landmark::Elbow => &mut self.elbow,
-            Landmark::Wrist => &mut self.wrist,
-            Landmark::Hand => &mut self.hand,
-            Landmark::C7 => &mut self.c7,
-            Landmark::T8 => &mut self.t8,
-            Landmark::Ij => &mut self.ij,
-            Landmark::Px => &mut self.px,
-            Landmark::ElbowAxis => &mut self.elbow_axis,
-            Landmark::WristAxis => &mut self.wrist_axis,
-            Landmark::HandFrame => return None,
+            MarkerRole::Shoulder => &mut self.shoulder,
+            MarkerRole::Elbow => &mut self.elbow,
+            MarkerRole::Wrist => &mut self.wrist,
+            MarkerRole::Hand => &mut self.hand,
+            MarkerRole::C7 => &mut self.c7,
+            MarkerRole::T8 => &mut self.t8,
+            MarkerRole::Ij => &mut self.ij,
+            MarkerRole::Px => &mut self.px,
+            MarkerRole::ElbowAxis => &mut self.elbow_axis,
+            MarkerRole::WristAxis => &mut self.wrist_axis,
+            MarkerRole::HandFrame => return None,
         })
     }
 }
@@ -685,7 +687,7 @@ fn present(points: &[Option<[f64; 3]>], i: usize) -> Option<[f64; 3]> {
 
 impl ResolvedMap {
     /// Marker indices of a landmark; `None` when unmapped or left out.
-    pub fn indices(&self, landmark: Landmark) -> Option<&[usize]> {
+    pub fn indices(&self, landmark: MarkerRole) -> Option<&[usize]> {
         let v = &self.indices[landmark.index()];
         (!v.is_empty()).then_some(v.as_slice())
     }
@@ -700,7 +702,7 @@ impl ResolvedMap {
     /// allocates.
     pub fn new_frame(&self) -> LandmarkFrame {
         LandmarkFrame {
-            hand_frame: Vec::with_capacity(self.indices[Landmark::HandFrame.index()].len()),
+            hand_frame: Vec::with_capacity(self.indices[MarkerRole::HandFrame.index()].len()),
             ..LandmarkFrame::default()
         }
     }
@@ -708,7 +710,7 @@ impl ResolvedMap {
     /// Landmark positions: the mean of the landmark's markers, missing if any of them is
     /// missing (a `None`, a non-finite coordinate, or an index beyond `points`).
     pub fn compute(&self, points: &[Option<[f64; 3]>], out: &mut LandmarkFrame) {
-        for l in Landmark::ALL {
+        for l in MarkerRole::ALL {
             let idx = &self.indices[l.index()];
             let Some(slot) = out.slot(l) else { continue };
             *slot = if l.is_axis() {
@@ -719,7 +721,7 @@ impl ResolvedMap {
         }
         out.hand_frame.clear();
         out.hand_frame.extend(
-            self.indices[Landmark::HandFrame.index()]
+            self.indices[MarkerRole::HandFrame.index()]
                 .iter()
                 .map(|&i| present(points, i)),
         );
@@ -760,9 +762,9 @@ mod tests {
         let spec = "shoulder=ACRO_tip,elbow=EPICl,wrist=STYLr+STYLu,hand=INDEX+LASTC,\
                     hand_frame=INDEX+LASTC+MEDH+LATH";
         let map = LandmarkMap::parse(spec).unwrap();
-        assert_eq!(map.markers(Landmark::Wrist), ["STYLr", "STYLu"]);
-        assert_eq!(map.markers(Landmark::HandFrame).len(), 4);
-        assert!(map.markers(Landmark::C7).is_empty());
+        assert_eq!(map.markers(MarkerRole::Wrist), ["STYLr", "STYLu"]);
+        assert_eq!(map.markers(MarkerRole::HandFrame).len(), 4);
+        assert!(map.markers(MarkerRole::C7).is_empty());
         assert_eq!(LandmarkMap::parse(&map.to_string()).unwrap(), map);
     }
 
@@ -772,9 +774,9 @@ mod tests {
             " Shoulder = RSHO , elbow=RELB, wrist=RWRA + RWRB, hand=RFIN, T1=C7, t10=T10, ",
         )
         .unwrap();
-        assert_eq!(map.markers(Landmark::C7), ["C7"]);
-        assert_eq!(map.markers(Landmark::T8), ["T10"]);
-        assert_eq!(map.markers(Landmark::Wrist), ["RWRA", "RWRB"]);
+        assert_eq!(map.markers(MarkerRole::C7), ["C7"]);
+        assert_eq!(map.markers(MarkerRole::T8), ["T10"]);
+        assert_eq!(map.markers(MarkerRole::Wrist), ["RWRA", "RWRB"]);
     }
 
     #[test]
@@ -810,7 +812,7 @@ mod tests {
         assert_eq!(
             err,
             LandmarkError::MissingRequired {
-                landmark: Landmark::Hand
+                landmark: MarkerRole::Hand
             }
         );
         assert!(err.to_string().contains("hand=MARKER"));
@@ -828,9 +830,9 @@ mod tests {
         ]);
         let map = Preset::PlugInGait(Side::Right).map();
         let r = resolve(&map, &names).unwrap();
-        assert_eq!(r.indices(Landmark::Wrist), Some(&[2usize, 3][..]));
-        assert_eq!(r.indices(Landmark::C7), Some(&[5usize][..]));
-        assert_eq!(r.indices(Landmark::T8), None);
+        assert_eq!(r.indices(MarkerRole::Wrist), Some(&[2usize, 3][..]));
+        assert_eq!(r.indices(MarkerRole::C7), Some(&[5usize][..]));
+        assert_eq!(r.indices(MarkerRole::T8), None);
         assert_eq!(r.warnings.len(), 3, "{:?}", r.warnings);
         assert!(r.warnings[0].contains("T10"));
         assert_eq!(r.used_markers(), vec![0, 1, 2, 3, 4, 5]);
@@ -911,7 +913,7 @@ mod tests {
                 available,
                 ..
             } => {
-                assert_eq!(*landmark, Landmark::Wrist);
+                assert_eq!(*landmark, MarkerRole::Wrist);
                 assert_eq!(missing, &["RWRB"]);
                 assert_eq!(available, &["RELB", "RSHO", "RWRA", "ZZ", "rfin"]);
             }
@@ -943,7 +945,7 @@ mod tests {
         let map =
             LandmarkMap::parse("shoulder=B:RSHO,elbow=RELB,wrist=RWRA+RWRB,hand=RFIN").unwrap();
         let r = resolve(&map, &names).unwrap();
-        assert_eq!(r.indices(Landmark::Shoulder), Some(&[1usize][..]));
+        assert_eq!(r.indices(MarkerRole::Shoulder), Some(&[1usize][..]));
         // A prefixed map name also matches an already-stripped label.
         let map = LandmarkMap::parse("shoulder=X:RELB,elbow=RELB,wrist=RELB,hand=RELB").unwrap();
         assert!(resolve(&map, &labels(&["RELB"])).is_ok());

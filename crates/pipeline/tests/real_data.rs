@@ -10,7 +10,7 @@ use armcomfort_pipeline::filter::{Biquad, DEFAULT_CUTOFF_HZ, ZeroLagFilter, filt
 use armcomfort_pipeline::gaps::{
     DEFAULT_MAX_GAP_S, GapFiller, fill_gaps_reference, max_gap_frames,
 };
-use armcomfort_pipeline::landmarks::{Landmark, Preset, Side, resolve};
+use armcomfort_pipeline::landmarks::{MarkerRole, Preset, Side, resolve};
 use armcomfort_reader::{Recording, import_path};
 
 const BOX: &str = "pyomeca_markers_analogs_box_transfer.c3d";
@@ -70,7 +70,7 @@ fn box_transfer_preset_and_landmarks() {
     );
     let r = resolve(&Preset::PyomecaBoxTransfer.map(), &rec.labels).unwrap();
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
-    for l in Landmark::ALL {
+    for l in MarkerRole::ALL {
         assert!(r.indices(l).is_some(), "{l}");
     }
     let mut lf = r.new_frame();
@@ -118,17 +118,17 @@ fn tennis_preset_and_landmarks() {
     for side in [Side::Right, Side::Left] {
         let r = resolve(&Preset::PlugInGait(side).map(), &rec.labels).unwrap();
         assert!(r.warnings.is_empty(), "{:?}", r.warnings);
-        assert!(r.indices(Landmark::HandFrame).is_none());
+        assert!(r.indices(MarkerRole::HandFrame).is_none());
         // Plug-in Gait has no medial epicondyle: the wrist bar gives the only axis.
-        assert!(r.indices(Landmark::ElbowAxis).is_none());
-        assert!(r.indices(Landmark::WristAxis).is_some());
+        assert!(r.indices(MarkerRole::ElbowAxis).is_none());
+        assert!(r.indices(MarkerRole::WristAxis).is_some());
         let mut lf = r.new_frame();
         let mut upper = vec![];
         for f in &rec.frames {
             r.compute(&f.points, &mut lf);
-            for l in Landmark::ALL
+            for l in MarkerRole::ALL
                 .into_iter()
-                .filter(|&l| !matches!(l, Landmark::HandFrame | Landmark::ElbowAxis))
+                .filter(|&l| !matches!(l, MarkerRole::HandFrame | MarkerRole::ElbowAxis))
             {
                 assert!(lf.get(l).is_some(), "{l} at {} s", f.time_s);
             }
