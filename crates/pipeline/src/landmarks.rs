@@ -643,7 +643,7 @@ pub struct LandmarkFrame {
 }
 
 impl LandmarkFrame {
-    /// Position of a point landmark; `None` for [`Landmark::HandFrame`] (see `hand_frame`).
+    /// Position of a point landmark; `None` for [`MarkerRole::HandFrame`] (see `hand_frame`).
     pub fn get(&self, landmark: MarkerRole) -> Option<[f64; 3]> {
         match landmark {
             MarkerRole::Shoulder => self.shoulder,
