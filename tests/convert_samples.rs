@@ -736,3 +736,46 @@ fn undecodable_schema_data_is_warned_and_the_marker_channel_gets_a_decodable_sch
     assert_eq!(f.channels["/markers"].decoded().len(), 580);
     assert_eq!(f.channels["/notes"].messages[0].data, b"\x0a\x02hi");
 }
+
+#[test]
+fn inspect_on_a_converted_file_offers_the_recording_not_the_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_armcomfort");
+    let out = dir.path().join("once.mcap");
+    let r = convert_with(bin, &sample("box_transfer.mcap"), &out, &["--quiet"]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    let r = run_bin(bin, &["inspect", out.to_str().unwrap()]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    let analysed: Vec<&str> = r
+        .stdout
+        .lines()
+        .filter(|l| l.starts_with("marker channel "))
+        .collect();
+    assert_eq!(analysed.len(), 1, "{}", r.stdout);
+    assert!(
+        analysed[0].starts_with("marker channel /markers:"),
+        "{}",
+        r.stdout
+    );
+    for topic in ["/arm/landmarks", "/arm/measured_landmarks"] {
+        let line = r
+            .stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with(topic))
+            .unwrap();
+        assert!(line.contains("armcomfort output"), "{line}");
+    }
+    // Converting it again solves the recording's markers, as the first conversion did.
+    let again = dir.path().join("twice.mcap");
+    let r = convert_with(bin, &out, &again, &["--quiet", "--no-viz"]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    let (a, b) = (read_mcap(&out), read_mcap(&again));
+    assert_eq!(
+        a.channels["/arm/joint_angles"].messages.len(),
+        b.channels["/arm/joint_angles"].messages.len()
+    );
+    assert_eq!(
+        a.channels["/arm/joint_angles"].messages[100].data,
+        b.channels["/arm/joint_angles"].messages[100].data
+    );
+}

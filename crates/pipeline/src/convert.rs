@@ -203,6 +203,12 @@ fn interrupted(opts: &ConvertOptions) -> Option<usize> {
 }
 
 /// Picks the marker channel, or explains why there is none.
+/// Whether `topic` is one of the channels `convert` writes (`/arm/...`): never taken as the
+/// recording's marker channel unless named with `--channel`.
+pub fn is_output_topic(topic: &str) -> bool {
+    topic.starts_with("/arm/")
+}
+
 pub(crate) fn marker_channel(
     path: &Path,
     name: &str,
@@ -219,8 +225,9 @@ fn marker_channel_in(
     wanted: Option<&str>,
 ) -> Result<Arc<ChannelInfo>, PipelineError> {
     let ov = scan(source, name)?;
-    let markers: Vec<&Arc<ChannelInfo>> = ov.marker_channels().map(|c| &c.channel).collect();
+    let all: Vec<&Arc<ChannelInfo>> = ov.marker_channels().map(|c| &c.channel).collect();
     if let Some(topic) = wanted {
+        let markers = &all;
         return markers
             .iter()
             .find(|c| c.topic == topic)
@@ -235,6 +242,12 @@ fn marker_channel_in(
                 )
             });
     }
+    // A converted file's own landmark channels are results, not a recording to solve.
+    let markers: Vec<&Arc<ChannelInfo>> = all
+        .iter()
+        .copied()
+        .filter(|c| !is_output_topic(&c.topic))
+        .collect();
     match markers.as_slice() {
         [one] => Ok(Arc::clone(one)),
         // Cut before a marker channel or any message: say so, not "no marker channel".
@@ -267,8 +280,8 @@ fn marker_channel_in(
             Err(PipelineError::file(
                 name,
                 format!(
-                    "no marker channel (schema armcomfort.MarkerFrame, protobuf or json); channels: {}; \
-                     make one with `armcomfort import`",
+                    "no marker channel (schema armcomfort.MarkerFrame, protobuf or json, or ROS 2 \
+                     mocap4r2_msgs/msg/Markers); channels: {}; make one with `armcomfort import`",
                     if why.is_empty() {
                         "none".into()
                     } else {

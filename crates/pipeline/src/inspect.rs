@@ -44,6 +44,9 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
     for c in &ov.channels {
         let ch = &c.channel;
         let kind = match &c.marker {
+            MarkerSupport::Supported(_) if crate::convert::is_output_topic(&ch.topic) => {
+                "armcomfort output (solved or measured landmarks, not a recording)".to_string()
+            }
             MarkerSupport::Supported(e) => format!("marker channel ({e:?})"),
             MarkerSupport::NotMarkerSchema => String::new(),
             MarkerSupport::Unsupported { reason } => format!("not usable as markers: {reason}"),
@@ -67,12 +70,13 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
     }
     let markers: Vec<_> = ov
         .marker_channels()
+        .filter(|c| !crate::convert::is_output_topic(&c.channel.topic))
         .map(|c| (c.channel.id, c.channel.topic.clone(), c.message_count))
         .collect();
     if markers.is_empty() {
         let _ = writeln!(
             out,
-            "no marker channel: `armcomfort convert` needs armcomfort.MarkerFrame (make one with `armcomfort import`)"
+            "no marker channel: `armcomfort convert` needs armcomfort.MarkerFrame (make one with `armcomfort import`) or ROS 2 mocap4r2_msgs/msg/Markers"
         );
         return Ok(out);
     }
