@@ -3,7 +3,7 @@
 //! with the same timestamps, not times restarted at 1970-01-01.
 use armcomfort_e2e::*;
 
-/// 2025-12-06 00:53:20 UTC plus the sample's own offsets.
+/// 2025-12-06 05:46:40 UTC plus the sample's own offsets.
 const EPOCH_NS: u64 = 1_765_000_000_000_000_000;
 
 #[test]
@@ -33,6 +33,17 @@ fn epoch_stamped_markers_keep_their_times_in_every_output_channel() {
             times.push(t + EPOCH_NS);
             Some((t + EPOCH_NS, encode(&m)))
         },
+    );
+    // inspect says when the recording was made.
+    let r = run_bin(
+        env!("CARGO_BIN_EXE_armcomfort"),
+        &["inspect", input.to_str().unwrap()],
+    );
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    assert!(
+        r.stdout.contains("time: 2025-12-06T05:46:40"),
+        "{}",
+        r.stdout.lines().nth(1).unwrap_or_default()
     );
     let out = dir.path().join("out.mcap");
     let r = convert_with(env!("CARGO_BIN_EXE_armcomfort"), &input, &out, &[]);

@@ -32,13 +32,24 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
         if ov.has_summary { "yes" } else { "no" }
     );
     if let (Some(a), Some(b)) = (ov.message_start_time, ov.message_end_time) {
-        let _ = writeln!(
-            out,
-            "time: {:.3} s to {:.3} s ({:.3} s)",
-            secs(a),
-            secs(b),
-            secs(b.saturating_sub(a))
-        );
+        match (utc(a), utc(b)) {
+            (Some(ua), Some(ub)) => {
+                let _ = writeln!(
+                    out,
+                    "time: {ua} to {ub} ({:.3} s)",
+                    secs(b.saturating_sub(a))
+                );
+            }
+            _ => {
+                let _ = writeln!(
+                    out,
+                    "time: {:.3} s to {:.3} s ({:.3} s)",
+                    secs(a),
+                    secs(b),
+                    secs(b.saturating_sub(a))
+                );
+            }
+        }
     }
     let _ = writeln!(out, "channels:");
     for c in &ov.channels {
@@ -153,4 +164,52 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
         }
     }
     Ok(out)
+}
+
+/// Log times from 1990 on are Unix time (rosbag2 and live recorders stamp so; `import` starts
+/// at 0): as UTC, e.g. `2025-12-06T05:46:40.000Z`. Written out here because nothing else in
+/// the build needs a date crate.
+fn utc(ns: u64) -> Option<String> {
+    const FROM_1990_NS: u64 = 631_152_000 * 1_000_000_000;
+    if ns < FROM_1990_NS {
+        return None;
+    }
+    let secs = ns / 1_000_000_000;
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's `civil_from_days`).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1_460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    Some(format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
+        rem / 3_600,
+        rem % 3_600 / 60,
+        rem % 60,
+        ns % 1_000_000_000 / 1_000_000
+    ))
+}
+
+#[cfg(test)]
+mod utc_tests {
+    use super::utc;
+
+    #[test]
+    fn unix_times_print_as_utc_and_small_times_do_not() {
+        assert_eq!(
+            utc(1_765_000_000_123_000_000).as_deref(),
+            Some("2025-12-06T05:46:40.123Z")
+        );
+        // 2000-02-29 (a leap day) 23:59:59.
+        assert_eq!(
+            utc(951_868_799_000_000_000).as_deref(),
+            Some("2000-02-29T23:59:59.000Z")
+        );
+        assert_eq!(utc(5_790_000_000), None);
+    }
 }
