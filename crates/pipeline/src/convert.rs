@@ -457,7 +457,9 @@ fn resolve_map(
     Ok((r, label))
 }
 
-/// Converts one file. `progress(done, total)` is called every few thousand messages.
+/// Converts one file. `progress(0, total)` is called once the first pass (a sample of the
+/// file for lengths, rate and heading) is done and the solve starts, then `progress(done,
+/// total)` every few thousand messages.
 pub fn convert(
     input: &Path,
     output: &Path,
@@ -471,6 +473,7 @@ pub fn convert(
     armcomfort_writer::check_output_path(output, &[input], opts.write.force)?;
     let (resolved, names, stats, map_label, total) = first_pass(input, &name, &channel, opts)?;
     let prepared = prepare(&stats, &opts.setup).map_err(|e| PipelineError::file(&name, e))?;
+    progress(0, total);
     let mut summary = ConvertSummary {
         input: input.display().to_string(),
         output: output.display().to_string(),

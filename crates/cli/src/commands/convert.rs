@@ -108,10 +108,7 @@ pub(crate) fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
     let show = !a.quiet && std::io::stderr().is_terminal();
     if a.inputs.len() == 1 && !a.output.is_dir() {
         let bar = progress_bar(show);
-        let tick = |done: u64, total: u64| {
-            bar.set_length(total.max(done));
-            bar.set_position(done);
-        };
+        let tick = |done: u64, total: u64| super::advance(&bar, done, total);
         let s = convert(&a.inputs[0], &a.output, &opts, &tick)
             .with_context(|| format!("converting {}", a.inputs[0].display()))?;
         bar.finish_and_clear();

@@ -16,12 +16,33 @@ pub(crate) fn progress_bar(show: bool) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(0);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} messages ({eta})",
-    ) {
+    // No bar until the first pass knows the message count: a bar of 0/0 draws as full.
+    if let Ok(style) = ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}") {
         bar.set_style(style);
     }
+    // The spinner and clock move during the first pass too, before any message count is known.
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    bar.set_message(FIRST_PASS);
     bar
+}
+
+/// The bar's message while the first pass samples the file.
+pub(crate) const FIRST_PASS: &str = "sampling the recording (lengths, rate, heading)";
+
+/// Moves `bar` on: `done == 0` marks the end of the first pass, from which the ETA is taken
+/// (counting the first pass's time in would put the first estimate far off).
+pub(crate) fn advance(bar: &ProgressBar, done: u64, total: u64) {
+    bar.set_length(total.max(done));
+    bar.set_position(done);
+    if done == 0 {
+        if let Ok(style) = ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {msg} {bar:40} {pos}/{len} messages ({eta})",
+        ) {
+            bar.set_style(style);
+        }
+        bar.set_message("solving");
+        bar.reset_eta();
+    }
 }
 
 /// Peak resident memory of this process (Linux `VmHWM`); `None` elsewhere.
