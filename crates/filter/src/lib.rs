@@ -24,6 +24,8 @@
 //! segment end are done exactly as in the reference. A missing sample ends a segment; each
 //! segment is filtered on its own, as a separate signal.
 
+#![warn(missing_docs)]
+
 /// Default cutoff (the caller chooses).
 pub const DEFAULT_CUTOFF_HZ: f64 = 6.0;
 
@@ -37,36 +39,62 @@ pub const TRUNCATION_TOL: f64 = 1e-12;
 /// Longest accepted lookahead in samples (memory is channels * (block + lookahead) frames).
 pub const LOOKAHEAD_LIMIT: usize = 1_000_000;
 
+/// Why a filter could not be designed or a frame could not be filtered.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FilterError {
+    /// The cutoff is not in (0, Nyquist).
     #[error(
         "low-pass filter: cutoff {cutoff_hz} Hz at {rate_hz} Hz sampling is not usable; the \
          cutoff must be > 0 and below the Nyquist frequency (half the frame rate), e.g. 6 Hz"
     )]
-    BadCutoff { cutoff_hz: f64, rate_hz: f64 },
+    BadCutoff {
+        /// Requested cutoff, in Hz.
+        cutoff_hz: f64,
+        /// Sampling rate, in Hz.
+        rate_hz: f64,
+    },
+    /// The coefficients are not finite, `a[0]` is zero or a pole is on or outside the unit
+    /// circle.
     #[error(
         "low-pass filter: coefficients b={b:?} a={a:?} are not a stable filter (a[0] must be \
          non-zero, all finite, poles inside the unit circle); design them with \
          Biquad::butterworth_zero_lag"
     )]
-    BadCoefficients { b: [f64; 3], a: [f64; 3] },
+    BadCoefficients {
+        /// Numerator coefficients as given.
+        b: [f64; 3],
+        /// Denominator coefficients as given.
+        a: [f64; 3],
+    },
+    /// The free response decays too slowly: the lookahead would exceed [`LOOKAHEAD_LIMIT`].
     #[error(
         "low-pass filter: its response decays so slowly that the streaming lookahead would be \
          {samples} samples (limit {limit}); choose a cutoff further from 0 Hz and from the \
          Nyquist frequency"
     )]
-    LookaheadTooLong { samples: usize, limit: usize },
+    LookaheadTooLong {
+        /// Lookahead the filter would need, in samples.
+        samples: usize,
+        /// Largest accepted lookahead, in samples.
+        limit: usize,
+    },
+    /// A block size of 0 samples was requested.
     #[error("low-pass filter: block size must be at least 1 sample, got 0")]
     ZeroBlock,
     #[error(
         "low-pass filter: frame {frame} has {got} points but the filter was made for \
          {expected} channels; push every frame with the same layout"
     )]
+    /// A frame's point count differs from the filter's channel count.
     ChannelCount {
+        /// 0-based index of the offending frame in push order.
         frame: u64,
+        /// Points in that frame.
         got: usize,
+        /// Channels the filter was made for.
         expected: usize,
     },
+    /// A frame was pushed after [`ZeroLagFilter::finish`].
     #[error("low-pass filter: frame pushed after finish(); make a new filter for a new recording")]
     Finished,
 }
@@ -118,10 +146,12 @@ impl Biquad {
         )
     }
 
+    /// Numerator coefficients, normalised so that `a[0] == 1`.
     pub fn b(&self) -> [f64; 3] {
         self.b
     }
 
+    /// Denominator coefficients, `a[0] == 1`.
     pub fn a(&self) -> [f64; 3] {
         self.a
     }
@@ -151,6 +181,7 @@ impl Biquad {
         self.magnitude(freq_hz, rate_hz).powi(2)
     }
 
+    /// Gain of one pass at 0 Hz: `sum(b) / sum(a)`.
     pub fn dc_gain(&self) -> f64 {
         self.b.iter().sum::<f64>() / self.a.iter().sum::<f64>()
     }
@@ -298,6 +329,7 @@ fn valid(p: Option<[f64; 3]>) -> Option<[f64; 3]> {
 pub struct FilteredFrame<'a> {
     /// 0-based index of the frame in push order.
     pub index: u64,
+    /// Time pushed with the frame, in seconds.
     pub time_s: f64,
     /// One per channel; `None` where the input was missing.
     pub points: &'a [Option<[f64; 3]>],
@@ -379,10 +411,12 @@ impl ZeroLagFilter {
         }
     }
 
+    /// Number of point channels per frame.
     pub fn channels(&self) -> usize {
         self.channels
     }
 
+    /// Backward-pass block size B, in samples.
     pub fn block(&self) -> usize {
         self.block
     }

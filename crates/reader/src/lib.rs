@@ -5,6 +5,7 @@
 //! [`mcap_input`] streams MCAP recordings (every message, in log-time order, bounded memory)
 //! and decodes their marker channels.
 
+#![warn(missing_docs)]
 // Input is untrusted: no panicking shortcuts outside tests.
 #![cfg_attr(
     not(test),

@@ -11,11 +11,13 @@ pub struct Recording {
     pub vendor: Option<String>,
     /// "c3d" or "trc".
     pub format: &'static str,
+    /// Frame rate, Hz.
     pub rate_hz: f64,
     /// As written in the file, e.g. "mm", "m".
     pub file_units: String,
     /// As in the file (a prefix like "Daphnee:" is kept; see [`Recording::strip_label_prefix`]).
     pub labels: Vec<String>,
+    /// One per frame, in time order.
     pub frames: Vec<MarkerFrameData>,
     /// Non-fatal problems found while importing, one sentence each starting with the file
     /// name, e.g. a truncated C3D ("...: truncated: the point data stops at frame 212 of 580

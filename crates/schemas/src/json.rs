@@ -52,18 +52,27 @@ pub fn marker_frame_json_schema() -> &'static str {
 /// Why a JSON document is not a valid [`MarkerFrame`].
 #[derive(Debug, thiserror::Error)]
 pub enum JsonError {
+    /// The bytes are not JSON.
     #[error("invalid JSON: {0}")]
     Syntax(#[from] serde_json::Error),
     #[error("MarkerFrame JSON: field `{field}` must be {expected}")]
+    /// A field has the wrong type.
     Field {
+        /// Name of the field.
         field: &'static str,
+        /// What it must be, e.g. "a string".
         expected: &'static str,
     },
     #[error("MarkerFrame JSON: {names} names need {want} values in `{field}`, found {found}")]
+    /// An array field does not match the number of names.
     Length {
+        /// Name of the array field.
         field: &'static str,
+        /// Number of names in the frame.
         names: usize,
+        /// Values the field must hold for that many names.
         want: usize,
+        /// Values it holds.
         found: usize,
     },
 }

@@ -6,12 +6,15 @@
 //! so Foxglove can address e.g.
 //! `/arm/joint_angles.joints[:]{name=="elbow_flexion"}.angle`.
 
+#![warn(missing_docs)]
+
 use std::collections::{HashMap, HashSet};
 use std::sync::OnceLock;
 
 use prost::Message as _;
 use prost_types::{DescriptorProto, FileDescriptorProto, FileDescriptorSet};
 
+// The types are generated from `schemas/*.proto` by prost-build (see build.rs).
 mod generated {
     #![allow(clippy::all, missing_docs)]
     include!(concat!(env!("OUT_DIR"), "/armcomfort.rs"));
@@ -33,23 +36,34 @@ pub const PACKAGE: &str = "armcomfort";
 
 /// Full protobuf names, as used for MCAP schema names.
 pub mod names {
+    /// [`MarkerFrame`](crate::MarkerFrame): named 3D points of one frame.
     pub const MARKER_FRAME: &str = "armcomfort.MarkerFrame";
+    /// [`JointAngles`](crate::JointAngles): the solved joint angles of one frame.
     pub const JOINT_ANGLES: &str = "armcomfort.JointAngles";
+    /// [`JointTorques`](crate::JointTorques): the joint torques of one frame.
     pub const JOINT_TORQUES: &str = "armcomfort.JointTorques";
+    /// [`Comfort`](crate::Comfort): the comfort result of one frame.
     pub const COMFORT: &str = "armcomfort.Comfort";
+    /// [`MarkerErrors`](crate::MarkerErrors): solved-to-measured landmark distances.
     pub const MARKER_ERRORS: &str = "armcomfort.MarkerErrors";
 }
 
 /// Topic names of the channels `armcomfort convert` writes (and `armcomfort report` reads).
 pub mod topics {
+    /// Joint angles per frame ([`names::JOINT_ANGLES`](super::names::JOINT_ANGLES)).
     pub const JOINT_ANGLES: &str = "/arm/joint_angles";
+    /// Joint torques per frame ([`names::JOINT_TORQUES`](super::names::JOINT_TORQUES)).
     pub const JOINT_TORQUES: &str = "/arm/joint_torques";
+    /// Comfort per frame ([`names::COMFORT`](super::names::COMFORT)).
     pub const COMFORT: &str = "/arm/comfort";
+    /// The solved model's landmarks per frame ([`names::MARKER_FRAME`](super::names::MARKER_FRAME)).
     pub const LANDMARKS: &str = "/arm/landmarks";
     /// The measured landmarks the solver was given (after gap filling and filtering).
     pub const MEASURED_LANDMARKS: &str = "/arm/measured_landmarks";
     /// Distance from each solved landmark to the measured one, per frame.
     pub const MARKER_ERRORS: &str = "/arm/marker_errors";
+    /// Imported markers, written by `armcomfort import`
+    /// ([`names::MARKER_FRAME`](super::names::MARKER_FRAME)).
     pub const MARKERS: &str = "/markers";
 }
 

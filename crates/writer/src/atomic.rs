@@ -80,6 +80,7 @@ impl AtomicFile {
         self.tmp.path()
     }
 
+    /// Where the file appears on [`finish`](Self::finish).
     pub fn final_path(&self) -> &Path {
         &self.final_path
     }

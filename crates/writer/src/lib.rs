@@ -14,6 +14,8 @@
 //! | `/arm/landmarks` | `armcomfort.MarkerFrame` |
 //! | `/markers` | `armcomfort.MarkerFrame` (import command) |
 
+#![warn(missing_docs)]
+
 use std::collections::{BTreeMap, HashMap};
 use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
@@ -45,9 +47,12 @@ pub use armcomfort_schemas::topics;
 pub enum Compression {
     /// Zstandard; `level` 0 means zstd's default (3).
     Zstd {
+        /// zstd compression level.
         level: u32,
     },
+    /// LZ4 (fast, larger files).
     Lz4,
+    /// Uncompressed chunks.
     None,
 }
 
@@ -75,6 +80,7 @@ pub struct WriteOptions {
 }
 
 /// The MCAP profile of an output file.
+/// The MCAP profile of an output file.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Profile {
     /// armcomfort's and Foxglove's protobuf schemas (the header's profile is empty).
@@ -101,6 +107,7 @@ impl ChannelId {
 pub struct ArmFrame<'a> {
     /// Nanoseconds; used as log time, publish time and message timestamp.
     pub log_time_ns: u64,
+    /// Names of the model's joints.
     pub joint_names: &'a [String],
     /// Joint angles, rad.
     pub q: &'a [f64],
@@ -120,18 +127,23 @@ pub struct ArmFrame<'a> {
     pub limiting_joint: usize,
     /// [`armcomfort_schemas::flags`] bits.
     pub flags: u32,
+    /// Names of the solved landmarks.
     pub landmark_names: &'a [String],
     /// Metres; a point with any non-finite coordinate is written as occluded
     /// at the origin, since MarkerFrame never carries NaN.
     pub landmarks: &'a [[f64; 3]],
+    /// Coordinate frame id stamped on the messages (e.g. the lab frame).
     pub frame_id: &'a str,
 }
 
 /// What [`OutputWriter::finish`] produced.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Finished {
+    /// The final path the file was renamed to.
     pub path: PathBuf,
+    /// Messages written, over all channels.
     pub message_count: u64,
+    /// File size in bytes.
     pub bytes: u64,
 }
 
@@ -139,39 +151,77 @@ pub struct Finished {
 /// their own (causes are inlined, not chained), so `{}` is enough to report.
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
+    /// The output exists and `force` was not given.
     #[error("output file {} already exists; pass --force to overwrite it", .path.display())]
-    OutputExists { path: PathBuf },
+    OutputExists {
+        /// The output path.
+        path: PathBuf,
+    },
+    /// The output's parent directory does not exist.
     #[error("output directory {} does not exist", .dir.display())]
-    OutputDirMissing { dir: PathBuf },
+    OutputDirMissing {
+        /// The parent directory.
+        dir: PathBuf,
+    },
+    /// The output's parent path is not a directory.
     #[error("cannot write into {}: not a directory", .dir.display())]
-    OutputDirNotDirectory { dir: PathBuf },
+    OutputDirNotDirectory {
+        /// The parent path.
+        dir: PathBuf,
+    },
+    /// The output path is a directory.
     #[error("output path {} is a directory, not a file", .path.display())]
-    OutputIsDirectory { path: PathBuf },
+    OutputIsDirectory {
+        /// The output path.
+        path: PathBuf,
+    },
+    /// The output path has no file name (e.g. `..` or `/`).
     #[error("output path {} has no file name", .path.display())]
-    InvalidOutputPath { path: PathBuf },
+    InvalidOutputPath {
+        /// The output path.
+        path: PathBuf,
+    },
+    /// The output path is (a link to) one of the inputs.
     #[error("refusing to overwrite input file {} with output", .path.display())]
-    OutputIsInput { path: PathBuf },
+    OutputIsInput {
+        /// The output path.
+        path: PathBuf,
+    },
+    /// A file-system operation failed.
     #[error("{context} {}: {error}{}", .path.display(), io_hint(.error).map(|h| format!("; {h}")).unwrap_or_default())]
     Io {
+        /// What was being done, e.g. "cannot sync".
         context: &'static str,
+        /// The file or directory it was done on.
         path: PathBuf,
+        /// The underlying error.
         error: io::Error,
     },
+    /// The mcap crate's writer failed.
     #[error("writing MCAP failed: {}", mcap_message(.0))]
     Mcap(mcap::McapError),
+    /// A frame field (e.g. a per-joint slice, or the URDF) has the wrong number of values.
     #[error("frame field `{field}` has {actual} values, expected {expected}")]
     FrameShape {
+        /// Name of the field, e.g. `tau`.
         field: &'static str,
+        /// Number of values it must have (e.g. the joint count).
         expected: usize,
+        /// Number of values it has.
         actual: usize,
     },
+    /// The background record-writing thread failed, stopped or panicked.
     #[error("writing the output failed: {0}")]
     Thread(String),
+    /// No schema is known for the named message.
     #[error("no protobuf schema data for {0}")]
     MissingSchema(&'static str),
+    /// Protobuf encoding of a message failed.
     #[error("encoding {message} failed: {error}")]
     Encode {
+        /// Name of the message type.
         message: &'static str,
+        /// The underlying error.
         error: prost::EncodeError,
     },
 }

@@ -56,13 +56,19 @@ use crate::{ChannelId, OutputWriter, Profile, WriteError, ros2};
 
 /// Topic names written by [`VizWriter`].
 pub mod topics {
+    /// The URDF as `std_msgs/msg/String`, once.
     pub const ROBOT_DESCRIPTION: &str = "/robot_description";
+    /// The moving transforms, every frame.
     pub const TF: &str = "/tf";
     /// `sensor_msgs/msg/JointState` in the ROS 2 profile, where ROS expects it.
     pub const ROS2_JOINT_STATES: &str = "/joint_states";
+    /// The fixed (landmark) transforms, once.
     pub const TF_STATIC: &str = "/tf_static";
+    /// The measured markers as a `foxglove.PointCloud` (lab frame, m).
     pub const MARKER_POINTS: &str = "/markers/points";
+    /// The comfort-coloured arm as a `foxglove.SceneUpdate`.
     pub const ARM_SCENE: &str = "/arm/scene";
+    /// `foxglove.JointStates` in the protobuf profile.
     pub const JOINT_STATES: &str = "/arm/joint_states";
 }
 
@@ -75,8 +81,9 @@ pub const ROBOT_DESCRIPTION_SCHEMA: &str = "std_msgs/msg/String";
 /// The [`SceneEntity`] id on `/arm/scene`.
 pub const SCENE_ENTITY_ID: &str = "arm";
 
-/// Segment colour at cl = 1 (at ease) and at cl <= 0 (at or beyond capacity), RGB.
+/// Segment colour at cl = 1 (at ease), RGB; see [`COMFORT_RED`].
 pub const COMFORT_GREEN: [f64; 3] = [0.0, 0.8, 0.2];
+/// Segment colour at cl <= 0 (at or beyond capacity), RGB.
 pub const COMFORT_RED: [f64; 3] = [0.9, 0.1, 0.1];
 /// Segment colour when its comfort is unknown (NaN, or no driving joint).
 pub const COMFORT_UNKNOWN: [f64; 3] = [0.6, 0.6, 0.6];
@@ -93,9 +100,13 @@ const TEXT_LIFT_M: f64 = 0.08;
 
 /// Index of each landmark in [`VizFrame::predicted`] / [`VizFrame::measured`].
 pub mod landmark {
+    /// The shoulder (the chain's base).
     pub const SHOULDER: usize = 0;
+    /// The elbow.
     pub const ELBOW: usize = 1;
+    /// The wrist.
     pub const WRIST: usize = 2;
+    /// The hand.
     pub const HAND: usize = 3;
 }
 

@@ -20,7 +20,9 @@ use crate::ros2::{MarkersFrame, MarkersSchema};
 pub struct DecodedMarkers {
     /// The frame's own timestamp (ns since the epoch), if it has one.
     pub timestamp_ns: Option<u64>,
+    /// Coordinate frame the positions are in (may be empty).
     pub frame_id: String,
+    /// Marker names, one per position.
     pub names: Vec<String>,
     /// Metres, indexed like `names`; `None` = occluded.
     pub positions: Vec<Option<[f64; 3]>>,
@@ -33,24 +35,37 @@ pub struct DecodedMarkers {
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum MarkerDecodeErrorKind {
+    /// The protobuf bytes do not decode.
     #[error("malformed protobuf: {0}; the message is damaged or is not an armcomfort.MarkerFrame")]
     Protobuf(String),
+    /// The JSON does not parse as a marker frame.
     #[error("malformed JSON: {0}; the message is damaged or is not an armcomfort.MarkerFrame")]
     Json(String),
+    /// `positions` does not hold 3 values per name.
     #[error(
         "{names} marker names need {want} position values (3 per marker), found {found}; the \
          recorder wrote an inconsistent frame"
     )]
     PositionsLength {
+        /// Number of names.
         names: usize,
+        /// Position values needed (3 per name).
         want: usize,
+        /// Position values found.
         found: usize,
     },
+    /// `occluded` holds neither one flag per name nor none.
     #[error(
         "{names} marker names need {names} occluded flags (or none), found {found}; the \
          recorder wrote an inconsistent frame"
     )]
-    OccludedLength { names: usize, found: usize },
+    OccludedLength {
+        /// Number of names.
+        names: usize,
+        /// Flags found.
+        found: usize,
+    },
+    /// A marker not marked occluded has a non-finite coordinate.
     #[error(
         "marker {:?} (#{marker_index}) in frame {frame}{at} has a non-finite coordinate \
          ({coords}) but is not marked occluded; mark missing markers as occluded in the \
@@ -58,22 +73,38 @@ pub enum MarkerDecodeErrorKind {
         crate::shown::name(marker)
     )]
     NonFinite {
+        /// The marker's name.
         marker: String,
+        /// Its 0-based index in the frame.
         marker_index: usize,
+        /// 0-based index of the frame on its channel.
         frame: u64,
         /// `", timestamp 12.5 s"` or empty.
         at: String,
+        /// The coordinates, formatted.
         coords: String,
     },
+    /// The timestamp is before the Unix epoch or its nanoseconds are out of range.
     #[error(
         "invalid timestamp ({seconds} s + {nanos} ns); it must be at or after the Unix epoch \
          with 0 <= nanos < 1e9"
     )]
-    BadTimestamp { seconds: i64, nanos: i64 },
+    BadTimestamp {
+        /// Seconds as stored.
+        seconds: i64,
+        /// Nanoseconds as stored.
+        nanos: i64,
+    },
+    /// A string field is not valid UTF-8.
     #[error("field {field} is not valid UTF-8")]
-    InvalidUtf8 { field: &'static str },
+    InvalidUtf8 {
+        /// Name of the field.
+        field: &'static str,
+    },
+    /// A ROS 2 `Markers` CDR message does not decode.
     #[error("{0}; the message is damaged or does not match the channel's ros2msg schema")]
     Ros2(#[from] crate::ros2::MarkersError),
+    /// A ROS 2 CDR channel without a usable schema.
     #[error("no ros2msg schema to decode CDR with; build the decoder with MarkerDecoder::new")]
     Ros2NoSchema,
 }
@@ -83,8 +114,11 @@ pub enum MarkerDecodeErrorKind {
 #[derive(Debug, Error)]
 #[error("{file}: marker channel {topic:?}, message {index}: {kind}")]
 pub struct MarkerDecodeError {
+    /// File name.
     pub file: String,
+    /// The channel's topic.
     pub topic: String,
+    /// 0-based index of the message on the channel.
     pub index: u64,
     /// Boxed to keep `Result`s small.
     pub kind: Box<MarkerDecodeErrorKind>,
@@ -146,6 +180,8 @@ impl MarkerDecoder {
         }
     }
 
+    /// A decoder for `encoding` without checking a channel (no ROS 2 schema: CDR messages
+    /// are then a [`MarkerDecodeErrorKind::Ros2NoSchema`] error).
     pub fn with_encoding(file: &str, topic: &str, encoding: MarkerEncoding) -> Self {
         Self {
             file: file.to_string(),
@@ -162,6 +198,7 @@ impl MarkerDecoder {
         }
     }
 
+    /// The encoding the decoder decodes.
     pub fn encoding(&self) -> MarkerEncoding {
         self.encoding
     }

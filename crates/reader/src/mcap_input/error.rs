@@ -10,45 +10,69 @@ use crate::error::thousands;
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum McapInputError {
+    /// The file could not be read.
     #[error("{file}: cannot read the file: {source}; check the path and permissions")]
     Io {
+        /// File name.
         file: String,
+        /// The underlying I/O error.
         #[source]
         source: std::io::Error,
     },
 
+    /// The file has 0 bytes.
     #[error(
         "{file}: the file is empty (0 bytes); it is not an MCAP recording: re-copy or re-record it"
     )]
-    Empty { file: String },
+    Empty {
+        /// File name.
+        file: String,
+    },
 
+    /// The file does not start (or end) like an MCAP file.
     #[error("{file}: not an MCAP file: {detail}")]
-    NotMcap { file: String, detail: String },
+    NotMcap {
+        /// File name.
+        file: String,
+        /// What was found instead.
+        detail: String,
+    },
 
+    /// A chunk fails its CRC or does not decompress.
     #[error(
         "{file}: corrupted chunk at byte {offset}: {reason}; the messages in this chunk cannot \
          be read. If the file was damaged in transfer, copy it again; otherwise convert it with \
          --skip-corrupt-chunks to keep the rest of the recording"
     )]
     CorruptChunk {
+        /// File name.
         file: String,
+        /// Byte offset of the chunk record, with thousands separators.
         offset: String,
+        /// What is wrong with it.
         reason: String,
     },
 
+    /// A record is larger than [`ReadOptions::max_record_bytes`](super::ReadOptions::max_record_bytes).
     #[error(
         "{file}: the {what} at byte {offset} is {size} bytes, more than the {limit}-byte limit; \
          the length field is probably damaged (if the file is genuine, raise the record size \
          limit)"
     )]
     RecordTooLarge {
+        /// File name.
         file: String,
+        /// Which record, e.g. "chunk".
         what: &'static str,
+        /// Byte offset of the record, with thousands separators.
         offset: String,
+        /// Its declared size in bytes, with thousands separators.
         size: String,
+        /// The limit in bytes, with thousands separators.
         limit: String,
     },
 
+    /// A chunk declares an implausible uncompressed size (a possible decompression bomb).
     #[error(
         "{file}: the chunk at byte {} declares {} bytes of records in {} compressed bytes, \
          {reason}; its size field is damaged or the file is a decompression bomb, so it was \
@@ -59,54 +83,78 @@ pub enum McapInputError {
         thousands(*.compressed)
     )]
     ImplausibleChunk {
+        /// File name.
         file: String,
+        /// Byte offset of the chunk record.
         offset: u64,
+        /// Its compressed size in bytes.
         compressed: u64,
+        /// Its declared uncompressed size in bytes.
         uncompressed: u64,
         /// E.g. "more than 1000 times as many".
         reason: String,
     },
 
+    /// A record's fields cannot be parsed.
     #[error("{file}: damaged {what} record at byte {offset}: {reason}; the file is corrupt")]
     Malformed {
+        /// File name.
         file: String,
+        /// Which record, e.g. "channel".
         what: &'static str,
+        /// Byte offset of the record, with thousands separators.
         offset: String,
+        /// What is wrong with it.
         reason: String,
     },
 
+    /// A message uses a channel id not defined before it.
     #[error(
         "{file}: a message at byte {offset} uses channel id {channel_id}, which is not defined \
          before it; the file is corrupt or was written incorrectly"
     )]
     UnknownChannel {
+        /// File name.
         file: String,
+        /// The undefined channel id.
         channel_id: u16,
+        /// Byte offset of the message, with thousands separators.
         offset: String,
     },
 
+    /// A channel uses a schema id not defined before it.
     #[error(
         "{file}: channel {topic:?} (id {channel_id}) uses schema id {schema_id}, which is not \
          defined before it; the file is corrupt or was written incorrectly"
     )]
     UnknownSchema {
+        /// File name.
         file: String,
+        /// The channel's topic.
         topic: String,
+        /// The channel's id.
         channel_id: u16,
+        /// The undefined schema id.
         schema_id: u16,
     },
 
+    /// A schema or channel id is defined twice with different content.
     #[error(
         "{file}: {what} id {id} is defined twice with different content (second time at byte \
          {offset}); the file is corrupt or was written incorrectly"
     )]
     Conflicting {
+        /// File name.
         file: String,
+        /// "schema" or "channel".
         what: &'static str,
+        /// The id defined twice.
         id: u16,
+        /// Byte offset of the second definition, with thousands separators.
         offset: String,
     },
 
+    /// Without a chunk index, a message is older than one already passed on by more than the reorder window.
     #[error(
         "{file}: message on channel {topic:?} has log time {log_time}, but a message at log \
          time {emitted} was already passed on: the file is out of log-time order by more than \
@@ -114,34 +162,55 @@ pub enum McapInputError {
          `mcap recover {file} -o indexed.mcap`, which writes a chunk index) and read that file"
     )]
     OutOfOrder {
+        /// File name.
         file: String,
+        /// The message's channel topic.
         topic: String,
+        /// Its log time, formatted.
         log_time: String,
+        /// Log time of the latest message already passed on, formatted.
         emitted: String,
+        /// The reorder window, formatted.
         window: String,
     },
 
+    /// The chunk index does not match the chunks.
     #[error(
         "{file}: the chunk index does not match the chunks: {reason}; re-index the file (e.g. \
          `mcap recover {file} -o indexed.mcap`) and read that file"
     )]
-    BadIndex { file: String, reason: String },
-
-    #[error("{file}: channel {topic:?} (id {channel_id}) is not a usable marker channel: {reason}")]
-    NotMarkerChannel {
+    BadIndex {
+        /// File name.
         file: String,
-        topic: String,
-        channel_id: u16,
+        /// What does not match.
         reason: String,
     },
 
+    /// A channel asked for as a marker channel is not one we can decode.
+    #[error("{file}: channel {topic:?} (id {channel_id}) is not a usable marker channel: {reason}")]
+    NotMarkerChannel {
+        /// File name.
+        file: String,
+        /// The channel's topic.
+        topic: String,
+        /// The channel's id.
+        channel_id: u16,
+        /// Why it cannot be decoded.
+        reason: String,
+    },
+
+    /// No channel has the requested id.
     #[error("{file}: no channel with id {channel_id}; channels in the file: {available}")]
     NoSuchChannel {
+        /// File name.
         file: String,
+        /// The requested channel id.
         channel_id: u16,
+        /// The channels in the file, formatted for the message.
         available: String,
     },
 
+    /// A marker message could not be decoded.
     #[error(transparent)]
     Decode(#[from] MarkerDecodeError),
 }

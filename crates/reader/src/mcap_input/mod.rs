@@ -134,9 +134,13 @@ impl Default for ReadOptions {
 /// A schema record.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SchemaInfo {
+    /// Schema id (never 0).
     pub id: u16,
+    /// Schema name, e.g. `armcomfort.MarkerFrame`.
     pub name: String,
+    /// Schema encoding, e.g. `protobuf`.
     pub encoding: String,
+    /// Schema data, as stored.
     pub data: Arc<[u8]>,
 }
 
@@ -144,14 +148,21 @@ pub struct SchemaInfo {
 /// schema (schema id 0) has empty schema name, encoding and data.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChannelInfo {
+    /// Channel id.
     pub id: u16,
+    /// Topic name.
     pub topic: String,
     /// 0 = no schema.
     pub schema_id: u16,
+    /// Name of the channel's schema; empty without one.
     pub schema_name: String,
+    /// Encoding of the channel's schema; empty without one.
     pub schema_encoding: String,
+    /// Data of the channel's schema; empty without one.
     pub schema_data: Arc<[u8]>,
+    /// Message encoding, e.g. `protobuf`, `json`, `cdr`.
     pub message_encoding: String,
+    /// The channel record's metadata.
     pub metadata: BTreeMap<String, String>,
 }
 
@@ -190,7 +201,10 @@ pub enum MarkerSupport {
     /// Some other schema (or none): not a marker channel.
     NotMarkerSchema,
     /// `armcomfort.MarkerFrame`, but in an encoding we cannot decode; `reason` says why.
-    Unsupported { reason: String },
+    Unsupported {
+        /// Why it cannot be decoded.
+        reason: String,
+    },
 }
 
 impl MarkerSupport {
@@ -263,12 +277,15 @@ impl ChannelInfo {
 /// One message, with its bytes exactly as stored in the input.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct InputMessage {
+    /// The message's channel.
     pub channel: Arc<ChannelInfo>,
+    /// Sequence number as stored.
     pub sequence: u32,
     /// Nanoseconds.
     pub log_time: u64,
     /// Nanoseconds.
     pub publish_time: u64,
+    /// The message bytes, unchanged.
     pub data: Vec<u8>,
 }
 

@@ -205,6 +205,7 @@ impl MessageReader<File> {
         Self::open_with_options(path, ReadOptions::default())
     }
 
+    /// Like [`open`](Self::open), with options.
     pub fn open_with_options(path: &Path, opts: ReadOptions) -> Result<Self> {
         let name = path.file_name().map_or_else(
             || path.display().to_string(),
@@ -221,6 +222,7 @@ impl<R: Read + Seek> MessageReader<R> {
         Self::with_options(source, name, ReadOptions::default())
     }
 
+    /// Like [`new`](Self::new), with options.
     pub fn with_options(source: R, name: &str, opts: ReadOptions) -> Result<Self> {
         let Opened {
             mut src,
@@ -306,6 +308,7 @@ impl<R: Read + Seek> MessageReader<R> {
         &self.file
     }
 
+    /// Whether the file is read by its chunk index or front to back.
     pub fn mode(&self) -> ReadMode {
         match self.inner {
             Inner::Linear(_) => ReadMode::Linear,
@@ -341,6 +344,7 @@ impl<R: Read + Seek> MessageReader<R> {
         }
     }
 
+    /// The options it reads with.
     pub fn options(&self) -> &ReadOptions {
         &self.opts
     }

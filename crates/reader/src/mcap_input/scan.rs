@@ -16,7 +16,9 @@ use super::{
 /// One channel of a [`McapOverview`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelOverview {
+    /// The channel and its schema.
     pub channel: Arc<ChannelInfo>,
+    /// Messages on the channel.
     pub message_count: u64,
     /// Whether (and why not) this is a marker channel we can decode.
     pub marker: MarkerSupport,
@@ -25,27 +27,36 @@ pub struct ChannelOverview {
 /// One schema of a [`McapOverview`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SchemaOverview {
+    /// Schema id.
     pub id: u16,
+    /// Schema name.
     pub name: String,
+    /// Schema encoding.
     pub encoding: String,
+    /// Schema data length in bytes.
     pub data_len: usize,
 }
 
 /// What [`scan`] found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct McapOverview {
+    /// File name.
     pub file: String,
+    /// File size in bytes.
     pub file_size: u64,
     /// From the header record.
     pub profile: String,
+    /// Writing library, from the header record.
     pub library: String,
     /// By channel id.
     pub channels: Vec<ChannelOverview>,
     /// By schema id.
     pub schemas: Vec<SchemaOverview>,
+    /// Messages in the file.
     pub message_count: u64,
     /// Log times (ns) of the earliest and latest message; `None` without messages.
     pub message_start_time: Option<u64>,
+    /// Log time (ns) of the latest message; see `message_start_time`.
     pub message_end_time: Option<u64>,
     /// The file has a readable summary section.
     pub has_summary: bool,
@@ -53,6 +64,7 @@ pub struct McapOverview {
     pub has_chunk_index: bool,
     /// The file ends with a footer (it is complete).
     pub has_footer: bool,
+    /// Chunk records in the file.
     pub chunk_count: u64,
     /// Chunk compressions, sorted: `"lz4"`, `"none"`, `"zstd"`.
     pub compressions: Vec<String>,
@@ -70,10 +82,12 @@ impl McapOverview {
             .filter(|c| matches!(c.marker, MarkerSupport::Supported(_)))
     }
 
+    /// The channel with id `id`.
     pub fn channel(&self, id: u16) -> Option<&ChannelOverview> {
         self.channels.iter().find(|c| c.channel.id == id)
     }
 
+    /// The channels on `topic`.
     pub fn channels_by_topic<'a>(
         &'a self,
         topic: &'a str,
@@ -225,8 +239,11 @@ fn schema_overviews(reg: &Registry) -> Vec<SchemaOverview> {
 /// Per-marker and timing statistics of one marker channel, from [`marker_channel_stats`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct MarkerChannelStats {
+    /// The channel and its schema.
     pub channel: Arc<ChannelInfo>,
+    /// How its messages are encoded.
     pub encoding: MarkerEncoding,
+    /// Frames (messages) on the channel.
     pub frames: u64,
     /// Every marker name seen, in order of first appearance.
     pub names: Vec<String>,
@@ -234,6 +251,7 @@ pub struct MarkerChannelStats {
     pub missing: Vec<u64>,
     /// Frame times: the frame's own timestamp when it has one, else the log time (ns).
     pub first_time_ns: Option<u64>,
+    /// Latest frame time (ns); see `first_time_ns`.
     pub last_time_ns: Option<u64>,
     /// Median of the positive intervals between consecutive frames (ns): the mean of the
     /// intervals in the median 1 µs bin.

@@ -20,26 +20,35 @@ pub const MAX_METADATA_BYTES: u64 = 16 << 20;
 /// Where an attachment's bytes are, and what they are.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct AttachmentRef {
+    /// Attachment name.
     pub name: String,
+    /// Media type, e.g. `application/xml`.
     pub media_type: String,
+    /// Log time, ns.
     pub log_time: u64,
+    /// Creation time, ns.
     pub create_time: u64,
     /// Byte offset of the data in the file, and its length.
     pub data_offset: u64,
+    /// Length of the data in bytes; see `data_offset`.
     pub data_len: u64,
 }
 
 /// A metadata record.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MetadataRecord {
+    /// Metadata record name.
     pub name: String,
+    /// Its key-value pairs.
     pub metadata: BTreeMap<String, String>,
 }
 
 /// The attachments and metadata of a file, in file order, with what could not be read.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct SideRecords {
+    /// Attachments, in file order.
     pub attachments: Vec<AttachmentRef>,
+    /// Metadata records, in file order.
     pub metadata: Vec<MetadataRecord>,
     /// One sentence each, naming the file and the record's byte offset.
     pub warnings: Vec<String>,

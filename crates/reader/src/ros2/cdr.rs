@@ -15,13 +15,19 @@ use super::msgdef::{ArrayKind, BaseType, Field, Primitive, Schema};
 /// A decoded value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
+    /// A `bool`.
     Bool(bool),
+    /// A signed integer.
     Int(i64),
+    /// An unsigned integer (`uint8` outside arrays is one too).
     UInt(u64),
+    /// A `float32` or `float64`.
     Float(f64),
+    /// A `string`.
     String(String),
     /// `uint8[]`, `byte[]`, `char[]`, kept as bytes.
     Bytes(Vec<u8>),
+    /// An array or sequence of non-byte elements.
     Array(Vec<Value>),
     /// Fields in definition order.
     Message(Vec<(Arc<str>, Value)>),
@@ -36,6 +42,7 @@ impl Value {
         }
     }
 
+    /// The number, converted to `f64`.
     pub fn as_f64(&self) -> Option<f64> {
         match *self {
             Value::Float(f) => Some(f),
@@ -45,6 +52,7 @@ impl Value {
         }
     }
 
+    /// An integer or bool as `i64`, if it fits.
     pub fn as_i64(&self) -> Option<i64> {
         match *self {
             Value::Int(i) => Some(i),
@@ -54,6 +62,7 @@ impl Value {
         }
     }
 
+    /// The string.
     pub fn as_str(&self) -> Option<&str> {
         match self {
             Value::String(s) => Some(s),
@@ -61,6 +70,7 @@ impl Value {
         }
     }
 
+    /// The elements of an array.
     pub fn as_array(&self) -> Option<&[Value]> {
         match self {
             Value::Array(a) => Some(a),
@@ -73,44 +83,80 @@ impl Value {
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[non_exhaustive]
 pub enum CdrError {
+    /// The message is shorter than the 4-byte header; its length in bytes.
     #[error("the message is {0} bytes, shorter than the 4-byte CDR encapsulation header")]
     NoHeader(usize),
+    /// The encapsulation kind bytes are not plain CDR.
     #[error(
         "encapsulation kind 0x{0:02x}{1:02x} is not plain CDR (0x0000 big endian, 0x0001 \
          little endian)"
     )]
     Encapsulation(u8, u8),
+    /// The message ends inside a field.
     #[error("field {field}: the message ends at byte {len}, {need} bytes needed at byte {at}")]
     Truncated {
+        /// Dotted path of the field.
         field: String,
+        /// Byte offset the field starts at.
         at: usize,
+        /// Bytes it needs.
         need: usize,
+        /// Message length in bytes.
         len: usize,
     },
+    /// A sequence count needs more bytes than are left.
     #[error(
         "field {field}: count {count} needs at least {need} bytes, only {left} are left; the \
          message is damaged"
     )]
     Count {
+        /// Dotted path of the field.
         field: String,
+        /// The count as read.
         count: u64,
+        /// Bytes its elements need at least.
         need: u128,
+        /// Bytes left in the message.
         left: usize,
     },
+    /// A bounded sequence or string has more elements than its bound.
     #[error("field {field}: {count} elements, more than its bound of {bound}")]
     Bound {
+        /// Dotted path of the field.
         field: String,
+        /// The count as read.
         count: u64,
+        /// The field's bound.
         bound: usize,
     },
+    /// A string is not valid UTF-8.
     #[error("field {field}: string is not valid UTF-8")]
-    Utf8 { field: String },
+    Utf8 {
+        /// Dotted path of the field.
+        field: String,
+    },
+    /// A string does not end with a NUL byte.
     #[error("field {field}: string of length {len} does not end with a NUL byte")]
-    NoNul { field: String, len: usize },
+    NoNul {
+        /// Dotted path of the field.
+        field: String,
+        /// Its length in bytes, as read.
+        len: usize,
+    },
+    /// A `wstring` field, which is not supported.
     #[error("field {field}: wstring is not supported")]
-    WString { field: String },
+    WString {
+        /// Dotted path of the field.
+        field: String,
+    },
+    /// A field's type is not defined in the schema.
     #[error("field {field}: type {ty} is not in the schema")]
-    Undefined { field: String, ty: String },
+    Undefined {
+        /// Dotted path of the field.
+        field: String,
+        /// The type name.
+        ty: String,
+    },
 }
 
 struct Reader<'a> {

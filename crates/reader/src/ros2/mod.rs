@@ -22,20 +22,34 @@ pub fn is_markers_type(schema_name: &str) -> bool {
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[non_exhaustive]
 pub enum MarkersSchemaError {
+    /// The schema text does not parse.
     #[error("its ros2msg schema does not parse: {0}")]
     Schema(#[from] SchemaError),
+    /// A field `Markers` needs is missing or has the wrong type.
     #[error("its ros2msg schema has no field {field} of {what}")]
-    Missing { field: String, what: &'static str },
+    Missing {
+        /// Name of the field (`(root)` for the root type).
+        field: String,
+        /// What it must be, e.g. "an array of Marker messages".
+        what: &'static str,
+    },
 }
 
 /// What is wrong with one decoded `Markers` message.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[non_exhaustive]
 pub enum MarkersError {
+    /// The CDR bytes do not decode.
     #[error("malformed CDR: {0}")]
     Cdr(#[from] CdrError),
+    /// A field has an unusable value.
     #[error("field {field}: {what}")]
-    Field { field: String, what: String },
+    Field {
+        /// Dotted path of the field.
+        field: String,
+        /// What is wrong with it.
+        what: String,
+    },
 }
 
 /// One `Markers` message, borrowed out of the decoded value.
@@ -43,6 +57,7 @@ pub enum MarkersError {
 pub struct MarkersFrame {
     /// `header.stamp` as (sec, nanosec); `None` when zero (a driver that did not stamp).
     pub stamp: Option<(i64, i64)>,
+    /// `header.frame_id`.
     pub frame_id: String,
     /// Per marker: its name (from `marker_name`, or `marker_<index>`) and position in metres,
     /// `None` when any coordinate is not finite (the drivers' way of saying occluded).
@@ -59,6 +74,7 @@ pub struct MarkersSchema {
 }
 
 impl MarkersSchema {
+    /// Parses the `ros2msg` schema `text` of `schema_name` and checks it is a usable `Markers`.
     pub fn parse(schema_name: &str, text: &str) -> Result<Self, MarkersSchemaError> {
         let schema = Schema::parse(schema_name, text)?;
         let missing = |field: &str, what: &'static str| MarkersSchemaError::Missing {

@@ -14,16 +14,28 @@ pub const MAX_DEPTH: usize = 32;
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[non_exhaustive]
 pub enum SchemaError {
+    /// A line cannot be parsed.
     #[error("schema line {line}: {what}")]
-    Syntax { line: usize, what: String },
+    Syntax {
+        /// 1-based line number in the schema text.
+        line: usize,
+        /// What is wrong.
+        what: String,
+    },
+    /// A field uses a type that is not defined.
     #[error("type {ty} (field {field} of {parent}) is not defined in the schema")]
     Undefined {
+        /// The undefined type.
         ty: String,
+        /// The field using it.
         field: String,
+        /// The type the field belongs to.
         parent: String,
     },
+    /// A type is defined twice; its name.
     #[error("type {0} is defined twice in the schema")]
     Duplicate(String),
+    /// A type nests too deep or contains itself; its name.
     #[error("type {0} nests deeper than {MAX_DEPTH} levels (or contains itself)")]
     TooDeep(String),
 }
@@ -31,17 +43,27 @@ pub enum SchemaError {
 /// A primitive type of the format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Primitive {
+    /// `bool`.
     Bool,
     /// `byte`, `char`, `uint8`.
     U8,
+    /// `int8`.
     I8,
+    /// `int16`.
     I16,
+    /// `uint16`.
     U16,
+    /// `int32`.
     I32,
+    /// `uint32`.
     U32,
+    /// `int64`.
     I64,
+    /// `uint64`.
     U64,
+    /// `float32`.
     F32,
+    /// `float64`.
     F64,
 }
 
@@ -77,13 +99,16 @@ impl Primitive {
 /// The type of one element (a field's type without its array suffix).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum BaseType {
+    /// A primitive type.
     Primitive(Primitive),
     /// `string` or `string<=N`.
     String {
+        /// Longest length, if bounded.
         bound: Option<usize>,
     },
     /// `wstring` or `wstring<=N`.
     WString {
+        /// Longest length, if bounded.
         bound: Option<usize>,
     },
     /// A message type, by its normalised name (`pkg/Type`).
@@ -93,38 +118,52 @@ pub enum BaseType {
 /// Whether (and how) a field is an array.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ArrayKind {
+    /// Not an array: one element.
     Single,
     /// `T[N]`: exactly N elements, no count on the wire.
     Fixed(usize),
     /// `T[]` (no bound) or `T[<=N]`: a uint32 count, then the elements.
     Sequence {
+        /// Most elements, if bounded.
         bound: Option<usize>,
     },
 }
 
+/// A field of a message definition.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Field {
+    /// Field name.
     pub name: Arc<str>,
+    /// Element type.
     pub ty: BaseType,
+    /// Whether it is an array.
     pub array: ArrayKind,
 }
 
+/// A constant of a message definition (`TYPE NAME=VALUE`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Constant {
+    /// Constant name.
     pub name: String,
+    /// Its type, as written.
     pub ty: String,
+    /// Its value, as written.
     pub value: String,
 }
 
+/// One message type's definition.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MessageDef {
     /// Normalised, `pkg/Type`.
     pub name: String,
+    /// Fields in definition order.
     pub fields: Vec<Field>,
+    /// Constants in definition order.
     pub constants: Vec<Constant>,
 }
 
 impl MessageDef {
+    /// The field called `name` and its index in `fields`.
     pub fn field(&self, name: &str) -> Option<(usize, &Field)> {
         self.fields
             .iter()
@@ -132,6 +171,7 @@ impl MessageDef {
             .find(|(_, f)| &*f.name == name)
     }
 
+    /// The constant called `name`.
     pub fn constant(&self, name: &str) -> Option<&Constant> {
         self.constants.iter().find(|c| c.name == name)
     }
@@ -140,6 +180,7 @@ impl MessageDef {
 /// A parsed schema: the root type and every definition it depends on, all resolved.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Schema {
+    /// Normalised name (`pkg/Type`) of the root type.
     pub root: String,
     defs: HashMap<String, MessageDef>,
     /// Per message type, see [`Schema::min_size`].
@@ -218,10 +259,12 @@ impl Schema {
         Ok(schema)
     }
 
+    /// The root type's definition.
     pub fn root(&self) -> Option<&MessageDef> {
         self.defs.get(&self.root)
     }
 
+    /// The definition of type `name` (normalised, `pkg/Type`).
     pub fn get(&self, name: &str) -> Option<&MessageDef> {
         self.defs.get(name)
     }
