@@ -127,7 +127,7 @@ impl AtomicFile {
 
 /// Checks that `final_path` can be created as an output: its directory
 /// exists, it is not (a link to) one of `inputs`, and it does not exist
-/// unless `force`. [`OutputWriter::create`] runs this too; call it directly
+/// unless `force`. [`crate::OutputWriter::create`] runs this too; call it directly
 /// to fail before doing any work.
 pub fn check_output_path(
     final_path: &Path,
