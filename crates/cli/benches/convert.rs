@@ -123,6 +123,10 @@ fn main() {
     // BENCH_DIR=path keeps the recordings and outputs there (to profile one conversion).
     let kept = std::env::var_os("BENCH_DIR").map(std::path::PathBuf::from);
     let dir = kept.as_deref().unwrap_or(tmp.path());
+    if let Err(e) = std::fs::create_dir_all(dir) {
+        eprintln!("cannot create {}: {e}", dir.display());
+        std::process::exit(1);
+    }
     let bin = env!("CARGO_BIN_EXE_armcomfort");
     println!(
         "| recording | frames | compression | viewer channels | time (s) | frames/s | peak memory (MB) | output MB |"
