@@ -7,6 +7,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::Relaxed};
 
+/// The counting global allocator: [`System`] plus live/peak byte counts and the cap set by [`set_cap`].
 pub struct CappedAlloc;
 
 static LIVE: AtomicUsize = AtomicUsize::new(0);
@@ -22,6 +23,7 @@ pub fn set_cap(bytes: usize) {
     CAP.store(bytes, Relaxed);
 }
 
+/// The current cap on live heap bytes (0 = none).
 pub fn cap() -> usize {
     CAP.load(Relaxed)
 }
@@ -31,6 +33,7 @@ pub fn installed() -> bool {
     INSTALLED.load(Relaxed)
 }
 
+/// The heap bytes currently allocated through [`CappedAlloc`].
 pub fn live() -> usize {
     LIVE.load(Relaxed)
 }
@@ -40,6 +43,7 @@ pub fn reset_peak() {
     PEAK.store(LIVE.load(Relaxed), Relaxed);
 }
 
+/// The most live heap bytes seen since the last [`reset_peak`].
 pub fn peak() -> usize {
     PEAK.load(Relaxed)
 }

@@ -11,27 +11,40 @@ use crate::{bytes, values};
 /// One parameter-section entry (a group or a parameter).
 #[derive(Debug, Clone)]
 pub struct Entry {
+    /// Byte offset of the entry (its name-length byte).
     pub pos: usize,
+    /// Whether this entry is a group (negative id) rather than a parameter.
     pub group: bool,
+    /// The group id, without its sign.
     pub gid: u8,
+    /// The name, upper-cased (lossy UTF-8).
     pub name: String,
     /// The u16 offset to the next entry.
     pub next_at: usize,
     /// Parameters only: data type byte, dimension count byte, dimensions, data.
     pub ty_at: Option<usize>,
+    /// Byte range (start, end) of the dimension bytes; (0, 0) for groups.
     pub dims: (usize, usize),
+    /// Byte range (start, end) of the parameter data; (0, 0) for groups.
     pub data: (usize, usize),
 }
 
 /// Where things are in a C3D file.
 #[derive(Debug, Clone)]
 pub struct Layout {
+    /// The processor type byte (84 Intel, 85 DEC, 86 MIPS).
     pub processor: u8,
+    /// Byte offset of the parameter section.
     pub param_off: usize,
+    /// The parameter-section entries, in file order.
     pub entries: Vec<Entry>,
+    /// Byte offset of the frame data.
     pub data_off: usize,
+    /// Bytes per frame (points and analog samples).
     pub frame_size: usize,
+    /// Whole frames that fit between the data start and the end of the file.
     pub frames: usize,
+    /// Whether the data is float (negative scale) rather than integer.
     pub float: bool,
 }
 
@@ -223,6 +236,7 @@ fn mutate_value(rng: &mut impl Rng, b: &mut [u8], l: &Layout, e: &Entry) {
     }
 }
 
+/// Returns a copy of `seed` with one to three layout-aware mutations applied.
 pub fn mutate(rng: &mut impl Rng, seed: &[u8], l: &Layout) -> Vec<u8> {
     let mut b = seed.to_vec();
     let p = l.processor;

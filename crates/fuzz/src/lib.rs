@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Structure-aware mutation fuzzing of the armcomfort readers, on stable Rust.
 //!
 //! Each execution takes one seed (the sample recordings and small files derived from them, see

@@ -10,26 +10,41 @@ use rand::Rng;
 
 use crate::{bytes, payload, values};
 
+/// The MCAP magic that opens and closes a file.
 pub const MAGIC: &[u8] = mcap::MAGIC;
 
+/// MCAP record opcodes.
 pub mod op {
+    /// Opcode of the Header record.
     pub const HEADER: u8 = 0x01;
+    /// Opcode of the Footer record.
     pub const FOOTER: u8 = 0x02;
+    /// Opcode of the Schema record.
     pub const SCHEMA: u8 = 0x03;
+    /// Opcode of the Channel record.
     pub const CHANNEL: u8 = 0x04;
+    /// Opcode of the Message record.
     pub const MESSAGE: u8 = 0x05;
+    /// Opcode of the Chunk record.
     pub const CHUNK: u8 = 0x06;
+    /// Opcode of the Message Index record.
     pub const MESSAGE_INDEX: u8 = 0x07;
+    /// Opcode of the Chunk Index record.
     pub const CHUNK_INDEX: u8 = 0x08;
+    /// Opcode of the Statistics record.
     pub const STATISTICS: u8 = 0x0B;
+    /// Opcode of the Summary Offset record.
     pub const SUMMARY_OFFSET: u8 = 0x0E;
+    /// Opcode of the Data End record.
     pub const DATA_END: u8 = 0x0F;
 }
 
 /// One record: opcode and body (the length prefix is written from the body).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Rec {
+    /// The record opcode.
     pub op: u8,
+    /// The record body, without opcode and length prefix.
     pub body: Vec<u8>,
 }
 
@@ -37,7 +52,9 @@ pub struct Rec {
 /// closing magic.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct McapFile {
+    /// The records after the leading magic, up to and including the footer.
     pub records: Vec<Rec>,
+    /// Whether the closing magic follows the footer.
     pub end_magic: bool,
 }
 
@@ -61,6 +78,7 @@ pub fn split_records(b: &[u8], stop_at_footer: bool) -> Option<Vec<Rec>> {
     (p == b.len() || stop_at_footer).then_some(out)
 }
 
+/// Appends `recs` to `out`, each as opcode, u64 little-endian body length and body.
 pub fn join_records(recs: &[Rec], out: &mut Vec<u8>) {
     for r in recs {
         out.push(r.op);
@@ -69,6 +87,9 @@ pub fn join_records(recs: &[Rec], out: &mut Vec<u8>) {
     }
 }
 
+/// Parses a file: the leading magic, then records up to and including the footer (whether
+/// the closing magic follows is recorded, not required); `None` without the leading magic or
+/// if a record overruns.
 pub fn parse(b: &[u8]) -> Option<McapFile> {
     let rest = b.strip_prefix(MAGIC)?;
     let records = split_records(rest, true)?;
@@ -182,12 +203,17 @@ pub fn fields(opcode: u8, b: &[u8]) -> Vec<(usize, usize)> {
 /// A chunk body's header, as far as needed to rebuild it.
 #[derive(Debug, Clone)]
 pub struct ChunkHead {
+    /// The compression name (`""`, `"zstd"` or `"lz4"`).
     pub compression: String,
+    /// Byte offset in the chunk body where the (compressed) records start.
     pub records_at: usize,
+    /// Length of the compressed records, in bytes.
     pub compressed: usize,
+    /// The uncompressed size of the records, in bytes, as the chunk states it.
     pub uncompressed: u64,
 }
 
+/// Reads a chunk body's header; `None` if it is truncated or the records overrun the body.
 pub fn chunk_head(body: &[u8]) -> Option<ChunkHead> {
     let clen = u32_at(body, 28)?;
     let name = body.get(32..32 + clen)?;
@@ -221,6 +247,7 @@ pub fn inflate(h: &ChunkHead, body: &[u8]) -> Option<Vec<u8>> {
     }
 }
 
+/// Compresses `raw` with `compression` (`""`, `"zstd"` or `"lz4"`); `None` for another name or a failure.
 pub fn deflate(compression: &str, raw: &[u8]) -> Option<Vec<u8>> {
     match compression {
         "" => Some(raw.to_vec()),

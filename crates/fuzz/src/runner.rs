@@ -20,8 +20,11 @@ use crate::{alloc, c3d_mut, hash, mcap_mut, trc_mut};
 /// How a run goes.
 #[derive(Debug, Clone)]
 pub struct Config {
+    /// The reader to fuzz.
     pub target: Target,
+    /// The run's seed; with the execution index it fixes every input.
     pub seed: u64,
+    /// How many executions to run.
     pub execs: u64,
     /// Failing inputs are written here as `<target>-<hash>.bin`; `None`: kept in the report.
     pub crash_dir: Option<PathBuf>,
@@ -34,6 +37,7 @@ pub struct Config {
 }
 
 impl Config {
+    /// A config with defaults: no crash directory, a 2 s timeout, a 256 MiB memory cap and no progress lines.
     pub fn new(target: Target, seed: u64, execs: u64) -> Config {
         Config {
             target,
@@ -47,32 +51,48 @@ impl Config {
     }
 }
 
+/// What kind of failure an execution had.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FailureKind {
+    /// The target panicked (caught by `catch_unwind`).
     Panic,
     /// An oracle of [`crate::targets`] failed.
     Insane,
 }
 
+/// One failing execution.
 #[derive(Debug, Clone)]
 pub struct Failure {
+    /// The index of the execution in the run.
     pub exec: u64,
+    /// Panic or failed oracle.
     pub kind: FailureKind,
+    /// The panic message, or the oracle's reason.
     pub message: String,
+    /// [`crate::hash`] of the input (the name of the saved file).
     pub hash: u64,
+    /// Where the input was saved, if a crash directory was set and the write worked.
     pub saved: Option<PathBuf>,
+    /// The failing input; empty past the first 100 failures.
     pub input: Vec<u8>,
 }
 
 /// What a run did.
 #[derive(Debug, Clone)]
 pub struct Report {
+    /// The target that was run.
     pub target: Target,
+    /// The run's seed.
     pub seed: u64,
+    /// Executions done.
     pub execs: u64,
+    /// Executions the reader accepted (read, maybe with warnings).
     pub accepted: u64,
+    /// Executions the reader refused with an error.
     pub refused: u64,
+    /// Wall-clock time of the whole run.
     pub elapsed: Duration,
+    /// Wall-clock time of the slowest single execution.
     pub slowest: Duration,
     /// Most heap bytes one execution had live above what was live before it (0 without
     /// `CappedAlloc`).
@@ -82,6 +102,7 @@ pub struct Report {
 }
 
 impl Report {
+    /// Executions per second of wall-clock time.
     pub fn execs_per_sec(&self) -> f64 {
         self.execs as f64 / self.elapsed.as_secs_f64().max(1e-9)
     }
@@ -249,6 +270,7 @@ pub fn run(target: Target, seed: u64, execs: u64) -> Report {
     run_with(&Config::new(target, seed, execs))
 }
 
+/// Runs `cfg.target` as `cfg` says (executions, crash directory, timeout, memory cap, progress).
 pub fn run_with(cfg: &Config) -> Report {
     let t = cfg.target;
     run_with_executor(cfg, &|data| t.execute(data))

@@ -13,30 +13,45 @@ use thiserror::Error;
 
 use crate::{c3d_mut, mcap_mut, trc_mut};
 
+/// Why the seed corpus could not be built.
 #[derive(Debug, Error)]
 pub enum SeedError {
+    /// A sample file could not be read.
     #[error("{path}: cannot read a seed: {source}; run from a checkout of the repository")]
     Io {
+        /// The file that could not be read.
         path: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// A sample was read but seeds could not be derived from it.
     #[error("{name}: cannot derive seeds from it: {reason}")]
-    Bad { name: String, reason: String },
+    Bad {
+        /// The sample file, or the derived seed, that failed.
+        name: String,
+        /// Why no seeds could be derived from it.
+        reason: String,
+    },
 }
 
 /// One seed input.
 #[derive(Debug, Clone)]
 pub struct Seed {
+    /// The seed's name: the sample file it came from, or `<stem>-<layout>.mcap` for a rewritten MCAP.
     pub name: String,
+    /// The seed's bytes.
     pub bytes: Vec<u8>,
 }
 
 /// Seeds by format, with what the mutators need parsed once.
 #[derive(Debug, Clone)]
 pub struct Seeds {
+    /// MCAP seeds, each with its parsed records.
     pub mcap: Vec<(Seed, mcap_mut::McapFile)>,
+    /// C3D seeds, each with its layout.
     pub c3d: Vec<(Seed, c3d_mut::Layout)>,
+    /// TRC seeds.
     pub trc: Vec<Seed>,
     /// Records of every MCAP seed, for splicing into others.
     pub donors: Vec<mcap_mut::Rec>,

@@ -24,6 +24,7 @@ pub enum Outcome {
     Refused,
 }
 
+/// A reader to fuzz.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Target {
     /// `read_c3d`.
@@ -37,8 +38,10 @@ pub enum Target {
 }
 
 impl Target {
+    /// Every target.
     pub const ALL: [Target; 4] = [Target::Mcap, Target::C3d, Target::Trc, Target::FirstPass];
 
+    /// The target's name, as on the command line and in saved file names.
     pub fn name(self) -> &'static str {
         match self {
             Target::C3d => "c3d",
@@ -48,6 +51,7 @@ impl Target {
         }
     }
 
+    /// The target named `s` (see [`Target::name`]), if any.
     pub fn parse(s: &str) -> Option<Target> {
         Target::ALL.into_iter().find(|t| t.name() == s)
     }

@@ -7,6 +7,7 @@ use rand::Rng;
 
 use crate::{bytes, values};
 
+/// Splits a file into its lines at `\n` (a `\r` stays on its line).
 pub fn lines(b: &[u8]) -> Vec<Vec<u8>> {
     b.split(|&c| c == b'\n').map(<[u8]>::to_vec).collect()
 }
@@ -60,6 +61,7 @@ const HEADER_VALUES: &[&str] = &[
     "1e-300",
 ];
 
+/// Returns a copy of `seed` with one to three line- and cell-level mutations applied.
 pub fn mutate(rng: &mut impl Rng, seed: &[u8]) -> Vec<u8> {
     let mut ls = lines(seed);
     for _ in 0..rng.random_range(1..=3) {
