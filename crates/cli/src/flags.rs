@@ -103,6 +103,16 @@ pub(crate) enum CompressionArg {
 }
 
 impl CompressionArg {
+    /// The argument naming `c` (zstd at another level than 1 names zstd's default).
+    pub(crate) fn of(c: Compression) -> CompressionArg {
+        match c {
+            Compression::Zstd { level: 1 } => CompressionArg::Zstd1,
+            Compression::Zstd { .. } => CompressionArg::Zstd,
+            Compression::Lz4 => CompressionArg::Lz4,
+            Compression::None => CompressionArg::None,
+        }
+    }
+
     pub(crate) fn get(self) -> Compression {
         match self {
             CompressionArg::Zstd => Compression::Zstd { level: 0 },
@@ -148,7 +158,7 @@ pub(crate) struct ImportArgs {
     /// Replace an existing output file (never the input).
     #[arg(long)]
     pub(crate) force: bool,
-    #[arg(long, value_enum, default_value = "zstd1")]
+    #[arg(long, value_enum, default_value_t = CompressionArg::of(options::DEFAULT_IMPORT_COMPRESSION))]
     pub(crate) compression: CompressionArg,
 }
 
@@ -310,7 +320,7 @@ pub(crate) struct ConvertArgs {
     #[arg(long)]
     pub(crate) skip_corrupt_chunks: bool,
     /// Output chunk compression; lz4 is the fastest (see README for the measurements).
-    #[arg(long, value_enum, default_value = "lz4")]
+    #[arg(long, value_enum, default_value_t = CompressionArg::of(options::DEFAULT_CONVERT_COMPRESSION))]
     pub(crate) compression: CompressionArg,
     /// What the output's messages are (README, "ROS 2").
     #[arg(long, value_enum, default_value = "protobuf")]

@@ -306,6 +306,15 @@ fn solve(
     Ok((out, elbow, wrist, pipeline.task()))
 }
 
+/// What `evaluate` compares by default: every objective, in its tables' order.
+pub const EVERY_OBJECTIVE: [Objective; 5] = [
+    Objective::Comfort,
+    Objective::MinTorque,
+    Objective::MinNorm,
+    Objective::Manipulability,
+    Objective::Learned,
+];
+
 /// Solves `input` with `opts` as they are (`convert`'s solve, nothing written): every finished
 /// frame, and the subject's model it was solved with. For studies over a corpus, such as the
 /// fit of `Objective::Learned` (`examples/fit_learned.rs`).

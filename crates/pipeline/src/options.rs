@@ -24,6 +24,13 @@ pub const DEFAULT_UNITS: Units = Units::M;
 pub const DEFAULT_OBJECTIVE: Objective = Objective::Comfort;
 /// What drives the solver: every measured landmark (the recorded arm).
 pub const DEFAULT_TRACK: Track = Track::All;
+/// `convert`'s chunk compression: lz4, the only one fast enough for its speed target (README,
+/// "Speed and memory").
+pub const DEFAULT_CONVERT_COMPRESSION: armcomfort_writer::Compression =
+    armcomfort_writer::Compression::Lz4;
+/// `import`'s chunk compression: zstd level 1, small files at a good speed.
+pub const DEFAULT_IMPORT_COMPRESSION: armcomfort_writer::Compression =
+    armcomfort_writer::Compression::Zstd { level: 1 };
 /// Where the subject comes from when no file is given (the metadata's `subject_source`).
 pub const DEFAULT_SUBJECT_SOURCE: &str = "defaults (male, 75 kg, 1.75 m)";
 /// Where the strength profile comes from when no file gives one.
@@ -69,7 +76,10 @@ impl ConvertOptions {
             map: None,
             setup,
             channel: None,
-            write: armcomfort_writer::WriteOptions::default(),
+            write: armcomfort_writer::WriteOptions {
+                compression: DEFAULT_CONVERT_COMPRESSION,
+                ..armcomfort_writer::WriteOptions::default()
+            },
             skip_corrupt_chunks: false,
             viz_rate_hz: Some(0.0),
             subject_source: DEFAULT_SUBJECT_SOURCE.into(),

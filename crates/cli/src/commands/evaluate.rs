@@ -10,13 +10,7 @@ use crate::hiargs::*;
 pub(crate) fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
     let opts = evaluate_options(&a)?;
     let objectives: Vec<Objective> = match a.objective {
-        EvalObjective::All => vec![
-            Objective::Comfort,
-            Objective::MinTorque,
-            Objective::MinNorm,
-            Objective::Manipulability,
-            Objective::Learned,
-        ],
+        EvalObjective::All => armcomfort_pipeline::evaluate::EVERY_OBJECTIVE.to_vec(),
         EvalObjective::Comfort => vec![Objective::Comfort],
         EvalObjective::MinTorque => vec![Objective::MinTorque],
         EvalObjective::MinNorm => vec![Objective::MinNorm],
