@@ -263,12 +263,34 @@ struct FirstPass {
     stats: crate::stats::RecordingStats,
 }
 
+impl FirstPass {
+    /// The marker channel of `input` and the first pass over it.
+    fn read(input: &Path, opts: &ConvertOptions) -> Result<FirstPass, PipelineError> {
+        let name = file_name(input);
+        let channel = marker_channel(input, &name, opts.channel.as_deref())?;
+        let (resolved, names, stats, _, _) = first_pass(input, &name, &channel, opts)?;
+        Ok(FirstPass {
+            name,
+            channel,
+            resolved,
+            names,
+            stats,
+        })
+    }
+}
+
+/// One objective's solve of a file.
+struct Solved {
+    frames: Vec<ArmOutput>,
+    /// The model's elbow and wrist landmark indices.
+    elbow: usize,
+    wrist: usize,
+    task: &'static str,
+    model: armcomfort_solver::Model,
+}
+
 /// Solves `input` (no output written): every frame, and the model's elbow and wrist indices.
-fn solve(
-    input: &Path,
-    opts: &ConvertOptions,
-    first: &FirstPass,
-) -> Result<(Vec<ArmOutput>, usize, usize, &'static str), PipelineError> {
+fn solve(input: &Path, opts: &ConvertOptions, first: &FirstPass) -> Result<Solved, PipelineError> {
     let FirstPass {
         name,
         channel,
@@ -303,7 +325,13 @@ fn solve(
             Ok(())
         })
         .map_err(|e| PipelineError::file(name, e))?;
-    Ok((out, elbow, wrist, pipeline.task()))
+    Ok(Solved {
+        frames: out,
+        elbow,
+        wrist,
+        task: pipeline.task(),
+        model: prepared.setup.model,
+    })
 }
 
 /// What `evaluate` compares by default: every objective, in its tables' order.
@@ -322,20 +350,8 @@ pub fn solve_file(
     input: &Path,
     opts: &ConvertOptions,
 ) -> Result<(Vec<ArmOutput>, armcomfort_solver::Model), PipelineError> {
-    let name = file_name(input);
-    let channel = marker_channel(input, &name, opts.channel.as_deref())?;
-    let (resolved, names, stats, _, _) = first_pass(input, &name, &channel, opts)?;
-    let first = FirstPass {
-        name,
-        channel,
-        resolved,
-        names,
-        stats,
-    };
-    let prepared =
-        prepare(&first.stats, &opts.setup).map_err(|e| PipelineError::file(&first.name, e))?;
-    let (frames, _, _, _) = solve(input, opts, &first)?;
-    Ok((frames, prepared.setup.model))
+    let s = solve(input, opts, &FirstPass::read(input, opts)?)?;
+    Ok((s.frames, s.model))
 }
 
 /// Evaluates one file for each objective and the floor. Each objective runs with
@@ -347,16 +363,7 @@ pub fn evaluate_file(
     objectives: &[Objective],
     alpha: Option<f64>,
 ) -> Result<FileEvaluation, PipelineError> {
-    let name = file_name(input);
-    let channel = marker_channel(input, &name, opts.channel.as_deref())?;
-    let (resolved, names, stats, _, _) = first_pass(input, &name, &channel, opts)?;
-    let first = FirstPass {
-        name,
-        channel,
-        resolved,
-        names,
-        stats,
-    };
+    let first = FirstPass::read(input, opts)?;
     let prepared =
         prepare(&first.stats, &opts.setup).map_err(|e| PipelineError::file(&first.name, e))?;
     let segments = prepared
@@ -383,7 +390,13 @@ pub fn evaluate_file(
         o.setup.settings.objective = objective;
         o.setup.settings.alpha =
             alpha.unwrap_or_else(|| armcomfort_solver::Settings::for_objective(objective).alpha);
-        let (frames, model_elbow, model_wrist, t) = solve(input, &o, &first)?;
+        let Solved {
+            frames,
+            elbow: model_elbow,
+            wrist: model_wrist,
+            task: t,
+            ..
+        } = solve(input, &o, &first)?;
         task = t;
         let measured: Vec<[Option<[f64; 3]>; 4]> = frames.iter().map(|f| f.measured).collect();
         let pred = |k: usize| -> Vec<[f64; 3]> {
