@@ -1,7 +1,9 @@
 //! Fits `Objective::Learned` (`crates/solver/src/learned.rs`) on the UE_ADL corpus: every trial
-//! of subjects 1-6 tracked as `convert` does (every landmark), and per frame the hand's pose and
-//! the measured elbow in the chain's base frame. Subjects 7-8 are solved too, only to report
-//! the fit's error on people it has not seen.
+//! of subjects 1-6 solved in the paper's mode (`--track hand`, as `evaluate` runs it), and per
+//! frame what the solver then knows (the hand target, its orientation target, the first
+//! frame's fit) against the measured elbow, in the chain's base frame. The features are those
+//! the solver computes, whatever the objective (the first frame's fit uses no objective).
+//! Subjects 7-8 are solved too, only to report the fit's error on people it has not seen.
 //!
 //! ```text
 //! cargo run --release -p armcomfort-pipeline --example fit_learned -- [corpus dir] [--ridge r] [--write]
@@ -12,12 +14,12 @@
 use armcomfort_pipeline::convert::ConvertOptions;
 use armcomfort_pipeline::corpus::{TASKS, Trial, import_trial, mean_sd, trial_options, trials};
 use armcomfort_pipeline::evaluate::solve_file;
-use armcomfort_solver::kinematics::{Data, forward_kinematics, hand_rotation};
 use armcomfort_solver::learned::{
     ElbowRegression, Features, FirstFrame, Normalisation, POSE_FEATURES, POSITION_FEATURES,
     features, fit, target,
 };
-use nalgebra::{Matrix3, Vector3};
+use armcomfort_solver::{Objective, Track};
+use nalgebra::Vector3;
 use std::path::PathBuf;
 
 /// One trial's samples: (pose features, position features, normalised elbow, arm length m).
@@ -39,36 +41,39 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             _ => dir = PathBuf::from(a),
         }
     }
-    let opts = ConvertOptions::defaults()?;
+    let mut opts = ConvertOptions::defaults()?;
+    opts.setup.settings.track = Track::Hand;
+    opts.setup.settings.objective = Objective::MinNorm;
     let work = tempfile::tempdir()?;
     let mut all = Vec::new();
     for t in trials(&dir)? {
         let mcap = import_trial(&t, work.path())?;
         let (frames, model) = solve_file(&mcap, &trial_options(&t, &opts))?;
-        let (Some(norm), Some(shoulder)) = (Normalisation::of(&model), model.landmark("shoulder"))
-        else {
+        let (Some(norm), Some(shoulder), Some(elbow)) = (
+            Normalisation::of(&model),
+            model.landmark("shoulder"),
+            model.landmark("elbow"),
+        ) else {
             return Err(format!("{}: the model lacks the arm's segments", t.name).into());
         };
-        let mut data = Data::new(&model);
-        let n = model.dof();
         let mut first: Option<FirstFrame> = None;
         let mut rows = Vec::new();
         for f in &frames {
             let rt = f.base_rotation.transpose();
             let origin = f.state.landmarks[shoulder];
             let chain = |p: [f64; 3]| rt * (Vector3::from(p) - origin);
-            forward_kinematics(&model, &mut data, &f.state.q[..n]);
-            let rot: Matrix3<f64> = hand_rotation(&model, &data);
-            let (Some(hand), Some(e)) = (f.measured[3], f.measured[1]) else {
+            let (Some(rot), Some(hand), Some(e)) =
+                (f.state.orientation_target, f.measured[3], f.measured[1])
+            else {
                 continue;
             };
             let (hand, e) = (chain(hand), chain(e));
             // What `--track hand` knows after its first frame: the hand there, its frame, and
-            // the elbow its fit put on the measured one.
+            // the elbow its fit gave.
             let first = *first.get_or_insert(FirstFrame {
                 hand,
                 rotation: Some(rot),
-                elbow: e,
+                elbow: rt * (f.state.landmarks[elbow] - origin),
             });
             let pose = features(&norm, &hand, Some(&rot), &first);
             let position = features(&norm, &hand, None, &first);
@@ -108,7 +113,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "ridge regression of the measured lateral epicondyle (UE_ADLdatabase, MiaH-kin, commit \
              d196e59b, MIT licence) on the hand's pose and the first frame's, chain base frame, \
              normalised by upper arm + forearm, left arms mirrored; subjects {} ({} trials, \
-             every task), tracked by `convert`'s defaults; fitted by `cargo run --release -p \
+             every task), the solver's inputs under `--track hand`; fitted by `cargo run --release -p \
              armcomfort-pipeline --example fit_learned -- --ridge {ridge} --write`",
             subjects.join(", "),
             train.len()

@@ -315,6 +315,9 @@ pub struct FrameState {
     pub flags: u32,
     /// Predicted landmarks in the world frame, by model landmark index.
     pub landmarks: [Vector3<f64>; MAX_LANDMARKS],
+    /// The hand frame's orientation target, base frame (the hand-frame markers' orientation
+    /// with the first frame's offset); `None` without an orientation task.
+    pub orientation_target: Option<Matrix3<f64>>,
 }
 
 /// Tracking errors after a frame's updates.
@@ -422,6 +425,7 @@ struct Solved {
     base_position: Vector3<f64>,
     base_rotation: Matrix3<f64>,
     base_offset: Vector3<f64>,
+    orientation_target: Option<Matrix3<f64>>,
     /// The low-passed angles once the angle filter has given them (`with_angle_filter`).
     qf: Option<[f64; MAX_DOF]>,
 }
@@ -852,6 +856,7 @@ impl Solver {
             base_position: input.base_position,
             base_rotation: input.base_rotation,
             base_offset: self.base_offset,
+            orientation_target: self.orientation_target(input, &input.base_rotation.transpose()),
             qf: None,
         };
         self.buf.push_back(solved);
@@ -2316,6 +2321,7 @@ impl Solver {
             sigma_min: c.sigma_min,
             flags,
             landmarks,
+            orientation_target: c.orientation_target,
         })
     }
 }

@@ -6,7 +6,8 @@
 //! raises the elbow. This one is learned from people doing it: a ridge regression from the
 //! hand's target pose (and the first frame's fitted posture, which carries the subject's own
 //! way of holding the arm) to the elbow, fitted on the UE_ADL corpus's subjects 1-6 and checked
-//! on subjects 7-8 (`examples/corpus.rs --fit-learned` writes `data/learned_elbow.toml`).
+//! on subjects 7-8 (`crates/pipeline/examples/fit_learned.rs` writes `data/learned_elbow.toml`),
+//! on the inputs the solver has under `--track hand`.
 //! In the null space of the hand task it minimises
 //!
 //! ```text
