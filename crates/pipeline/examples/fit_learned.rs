@@ -16,7 +16,7 @@ use armcomfort_pipeline::corpus::{TASKS, Trial, import_trial, mean_sd, trial_opt
 use armcomfort_pipeline::evaluate::solve_file;
 use armcomfort_solver::learned::{
     ElbowRegression, Features, FirstFrame, Normalisation, POSE_FEATURES, POSITION_FEATURES,
-    features, fit, target,
+    SideFit, features, fit, target,
 };
 use armcomfort_solver::{Objective, Track};
 use nalgebra::Vector3;
@@ -87,20 +87,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         });
     }
     let train: Vec<&TrialSamples> = all.iter().filter(|s| s.trial.subject <= 6).collect();
-    let pose: Vec<(Features, Vector3<f64>)> = train
-        .iter()
-        .flat_map(|s| s.rows.iter().map(|r| (r.0, r.2)))
-        .collect();
-    let position: Vec<(Features, Vector3<f64>)> = train
-        .iter()
-        .flat_map(|s| s.rows.iter().map(|r| (r.1, r.2)))
-        .collect();
-    let (Some(wp), Some(wq)) = (
-        fit(&pose, POSE_FEATURES, ridge),
-        fit(&position, POSITION_FEATURES, ridge),
-    ) else {
-        return Err("the normal equations are singular".into());
+    // One fit per side (left arms mirrored onto the right).
+    let side_fit = |left: bool| -> Result<SideFit, Box<dyn std::error::Error>> {
+        let rows = || {
+            train
+                .iter()
+                .flat_map(|s| s.rows.iter())
+                .filter(move |r| r.0.left == left)
+        };
+        let pose: Vec<(Features, Vector3<f64>)> = rows().map(|r| (r.0, r.2)).collect();
+        let position: Vec<(Features, Vector3<f64>)> = rows().map(|r| (r.1, r.2)).collect();
+        let (Some(wp), Some(wq)) = (
+            fit(&pose, POSE_FEATURES, ridge),
+            fit(&position, POSITION_FEATURES, ridge),
+        ) else {
+            return Err("the normal equations are singular".into());
+        };
+        Ok(SideFit {
+            samples: [pose.len(), position.len()],
+            pose: wp,
+            position: wq,
+        })
     };
+    let (right, left) = (side_fit(false)?, side_fit(true)?);
     let subjects: Vec<String> = {
         let mut v: Vec<u32> = train.iter().map(|s| s.trial.subject).collect();
         v.sort_unstable();
@@ -112,16 +121,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         source: format!(
             "ridge regression of the measured lateral epicondyle (UE_ADLdatabase, MiaH-kin, commit \
              d196e59b, MIT licence) on the hand's pose and the first frame's, chain base frame, \
-             normalised by upper arm + forearm, left arms mirrored; subjects {} ({} trials, \
+             normalised by upper arm + forearm, left arms mirrored and fitted apart; subjects {} ({} trials, \
              every task), the solver's inputs under `--track hand`; fitted by `cargo run --release -p \
              armcomfort-pipeline --example fit_learned -- --ridge {ridge} --write`",
             subjects.join(", "),
             train.len()
         ),
         ridge,
-        samples: [pose.len(), position.len()],
-        pose: wp,
-        position: wq,
+        right,
+        left,
     };
     // The fit's own error on the elbow (mm, mean |error| over x, y, z as the MRE), per task
     // for the subjects it was fitted on and for the others.

@@ -16,8 +16,9 @@
 //!
 //! with `L` the upper arm plus forearm, `M = diag(1, -1, 1)` for a left arm (the fit is in
 //! right-arm coordinates of the chain's base frame: x anterior, y left, z up, origin at the
-//! shoulder) and `f` the features below. Without the hand's orientation it uses a second fit
-//! on the hand's position alone.
+//! shoulder), `f` the features below and `W` the side's own fit (left arms are fitted apart,
+//! in those mirrored coordinates). Without the hand's orientation it uses a second fit on the
+//! hand's position alone.
 
 use crate::error::ModelError;
 use crate::kinematics::{Data, point_jacobian, point_position};
@@ -31,7 +32,8 @@ pub const POSE_FEATURES: usize = 34;
 /// Features from positions alone: 1, h (3), h0 (3), e0 (3), h_i h_j (6).
 pub const POSITION_FEATURES: usize = 16;
 
-/// The fitted coefficients: per feature, its weight on the elbow's x, y, z.
+/// The fitted coefficients, one set per side: people do not hold their two arms alike (on the
+/// corpus's check subjects one shared fit missed the left reaches' elbows by more).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ElbowRegression {
     /// Name of the fit.
@@ -40,6 +42,15 @@ pub struct ElbowRegression {
     pub source: String,
     /// Ridge penalty per sample on every coefficient but the intercept.
     pub ridge: f64,
+    /// The right arms' fit.
+    pub right: SideFit,
+    /// The left arms' fit, in their mirrored (right-arm) coordinates.
+    pub left: SideFit,
+}
+
+/// One side's fit: per feature, its weight on the elbow's x, y, z.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SideFit {
     /// Frames the pose fit and the position fit were made from.
     pub samples: [usize; 2],
     /// `POSE_FEATURES` rows.
@@ -61,26 +72,28 @@ impl ElbowRegression {
     pub fn from_toml(text: &str, what: &str) -> Result<ElbowRegression, ModelError> {
         let r: ElbowRegression =
             toml::from_str(text).map_err(|e| crate::error::toml_error(text, what, &e))?;
-        let bad = |field: &str, message: String| ModelError::invalid(what, field, message);
-        if r.pose.len() != POSE_FEATURES {
-            return Err(bad(
-                "pose",
-                format!("{} rows, expected {POSE_FEATURES}", r.pose.len()),
-            ));
-        }
-        if r.position.len() != POSITION_FEATURES {
-            return Err(bad(
-                "position",
-                format!("{} rows, expected {POSITION_FEATURES}", r.position.len()),
-            ));
-        }
-        if r.pose
-            .iter()
-            .chain(&r.position)
-            .flatten()
-            .any(|c| !c.is_finite())
-        {
-            return Err(bad("pose", "a coefficient is not finite".into()));
+        let bad = |field: String, message: String| ModelError::invalid(what, &field, message);
+        for (side, f) in [("right", &r.right), ("left", &r.left)] {
+            if f.pose.len() != POSE_FEATURES {
+                return Err(bad(
+                    format!("{side}.pose"),
+                    format!("{} rows, expected {POSE_FEATURES}", f.pose.len()),
+                ));
+            }
+            if f.position.len() != POSITION_FEATURES {
+                return Err(bad(
+                    format!("{side}.position"),
+                    format!("{} rows, expected {POSITION_FEATURES}", f.position.len()),
+                ));
+            }
+            if f.pose
+                .iter()
+                .chain(&f.position)
+                .flatten()
+                .any(|c| !c.is_finite())
+            {
+                return Err(bad(side.into(), "a coefficient is not finite".into()));
+            }
         }
         Ok(r)
     }
@@ -93,12 +106,13 @@ impl ElbowRegression {
         })
     }
 
-    /// The elbow (normalised, right-arm coordinates) the fit gives for `f`.
+    /// The elbow (normalised, right-arm coordinates) the fit of `f`'s side gives for `f`.
     pub fn predict(&self, f: &Features) -> Vector3<f64> {
+        let side = if f.left { &self.left } else { &self.right };
         let rows = if f.len == POSE_FEATURES {
-            &self.pose
+            &side.pose
         } else {
-            &self.position
+            &side.position
         };
         let mut e = Vector3::zeros();
         for (x, w) in f.v[..f.len].iter().zip(rows) {
@@ -185,6 +199,8 @@ pub struct Features {
     pub v: [f64; POSE_FEATURES],
     /// Features in use.
     pub len: usize,
+    /// From a left arm (mirrored): the left fit applies.
+    pub left: bool,
 }
 
 /// The features of a hand pose (chain base frame, m): the pose set when this frame and the
@@ -236,7 +252,11 @@ pub fn features(
         POSITION_FEATURES
     };
     debug_assert_eq!(k, len);
-    Features { v, len }
+    Features {
+        v,
+        len,
+        left: frame.mirror,
+    }
 }
 
 /// The normalised, right-arm elbow a measured frame gives the fit.
@@ -328,9 +348,16 @@ mod tests {
             name: "t".into(),
             source: "test".into(),
             ridge: 0.0,
-            samples: [0, 0],
-            pose: truth.clone(),
-            position: vec![[0.0; 3]; POSITION_FEATURES],
+            right: SideFit {
+                samples: [0, 0],
+                pose: truth.clone(),
+                position: vec![[0.0; 3]; POSITION_FEATURES],
+            },
+            left: SideFit {
+                samples: [0, 0],
+                pose: vec![[0.0; 3]; POSE_FEATURES],
+                position: vec![[0.0; 3]; POSITION_FEATURES],
+            },
         };
         let mut samples = Vec::new();
         for k in 0..400 {
@@ -345,7 +372,10 @@ mod tests {
         // intercept, so only the prediction (not each weight) is identified. Compare those.
         let w = fit(&samples, POSE_FEATURES, 1e-9).unwrap();
         let fitted = ElbowRegression {
-            pose: w,
+            right: SideFit {
+                pose: w,
+                ..reg.right.clone()
+            },
             ..reg.clone()
         };
         for (f, y) in &samples {
@@ -354,8 +384,12 @@ mod tests {
     }
 
     #[test]
-    fn a_left_arm_mirrors_the_right_arms_prediction() {
-        let reg = ElbowRegression::embedded().unwrap();
+    fn a_left_arm_mirrors_the_right_arms_prediction_under_the_same_fit_and_reads_its_own() {
+        let embedded = ElbowRegression::embedded().unwrap();
+        let reg = ElbowRegression {
+            left: embedded.right.clone(),
+            ..embedded.clone()
+        };
         let right = Normalisation {
             scale: 0.6,
             mirror: false,
@@ -376,6 +410,11 @@ mod tests {
         let er = reg.elbow(&right, &hand, Some(&rot), &f0);
         let el = reg.elbow(&left, &(m * hand), Some(&(m * rot * m)), &fl);
         assert!((m * er - el).norm() < 1e-12);
+        // The shipped fit has a set per side: the right arm's prediction is the shared one's,
+        // the left arm's its own.
+        assert_eq!(embedded.elbow(&right, &hand, Some(&rot), &f0), er);
+        let own = embedded.elbow(&left, &(m * hand), Some(&(m * rot * m)), &fl);
+        assert!((own - el).norm() > 1e-4, "{own} vs {el}");
     }
 
     #[test]
@@ -415,8 +454,11 @@ mod tests {
     #[test]
     fn the_embedded_fit_has_every_row() {
         let reg = ElbowRegression::embedded().unwrap();
-        assert_eq!(reg.pose.len(), POSE_FEATURES);
-        assert_eq!(reg.position.len(), POSITION_FEATURES);
+        for side in [&reg.right, &reg.left] {
+            assert_eq!(side.pose.len(), POSE_FEATURES);
+            assert_eq!(side.position.len(), POSITION_FEATURES);
+            assert!(side.samples[0] > 10_000, "{:?}", side.samples);
+        }
         assert!(reg.source.contains("UE_ADL"));
     }
 }
