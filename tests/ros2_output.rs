@@ -1,5 +1,6 @@
 //! `convert --profile ros2`: a rosbag2 file that `rosbags` (a ROS 2 client library) opens,
-//! every channel a ROS 2 type, with the values of the protobuf profile's conversion.
+//! every channel a ROS 2 type (the plot channels for Rerun too), with the values of the protobuf
+//! profile's conversion.
 use armcomfort_e2e::*;
 use std::process::Command;
 
@@ -42,6 +43,9 @@ fn the_ros2_profile_opens_in_rosbags_with_the_protobuf_profiles_values() {
         ("/tf", "tf2_msgs/msg/TFMessage"),
         ("/tf_static", "tf2_msgs/msg/TFMessage"),
         ("/robot_description", "std_msgs/msg/String"),
+        ("/arm/plot/capacity", "sensor_msgs/msg/JointState"),
+        ("/arm/plot/comfort", "sensor_msgs/msg/JointState"),
+        ("/arm/plot/discomfort", "sensor_msgs/msg/JointState"),
     ] {
         assert_eq!(topics[topic]["msgtype"], ty, "{topic}");
     }
@@ -59,6 +63,18 @@ fn the_ros2_profile_opens_in_rosbags_with_the_protobuf_profiles_values() {
         angles.len()
     );
     let num = |x: &serde_json::Value| x.as_f64().unwrap();
+    let a_time = |k: usize| p.channels["/arm/joint_angles"].messages[k].log_time;
+    for topic in [
+        "/arm/plot/capacity",
+        "/arm/plot/comfort",
+        "/arm/plot/discomfort",
+    ] {
+        assert_eq!(
+            msgs[topic].as_array().unwrap().len(),
+            angles.len(),
+            "{topic}"
+        );
+    }
     let mut worst = 0.0_f64;
     for k in 0..angles.len() {
         let a = &msgs["/arm/joint_angles"][k];
@@ -70,12 +86,48 @@ fn the_ros2_profile_opens_in_rosbags_with_the_protobuf_profiles_values() {
         let t = &msgs["/arm/joint_torques"][k]["msg"];
         let c = &msgs["/arm/comfort"][k]["msg"];
         let js = &msgs["/joint_states"][k]["msg"];
-        let (q, tau, tau_max, cl) = (
+        let (q, tau, tau_max, cl, dcl) = (
             joints(&angles[k], "angle"),
             joints(&torques[k], "torque"),
             joints(&torques[k], "max_torque"),
             joints(&comfort[k], "comfort"),
+            joints(&comfort[k], "discomfort"),
         );
+        // The plot channels: one array filled (the others empty), one entry per joint in the
+        // order of /arm/joint_angles, and dcl* last on the discomfort plot.
+        let names = a["name"].as_array().unwrap();
+        let plot = |topic: &str, filled: &str| {
+            let m = &msgs[topic][k];
+            assert_eq!(m["log_time"], a_time(k), "{topic}");
+            let m = &m["msg"];
+            for array in ["position", "velocity", "effort"] {
+                if array != filled {
+                    assert_eq!(m[array].as_array().unwrap().len(), 0, "{topic}.{array}");
+                }
+            }
+            m.clone()
+        };
+        let capacity = plot("/arm/plot/capacity", "effort");
+        let comfort_plot = plot("/arm/plot/comfort", "position");
+        let discomfort_plot = plot("/arm/plot/discomfort", "position");
+        assert_eq!(capacity["name"].as_array().unwrap(), names);
+        assert_eq!(comfort_plot["name"].as_array().unwrap(), names);
+        let dnames = discomfort_plot["name"].as_array().unwrap();
+        assert_eq!(&dnames[..names.len()], names.as_slice());
+        assert_eq!(dnames[names.len()], "dcl_star");
+        assert_eq!(dnames.len(), names.len() + 1);
+        let dcl_star = f64_of(&field(&comfort[k], "arm_discomfort"));
+        worst = worst.max((num(&discomfort_plot["position"][names.len()]) - dcl_star).abs());
+        for (i, name) in names.iter().enumerate() {
+            let name = name.as_str().unwrap();
+            for (got, want) in [
+                (num(&capacity["effort"][i]), tau_max[name]),
+                (num(&comfort_plot["position"][i]), cl[name]),
+                (num(&discomfort_plot["position"][i]), dcl[name]),
+            ] {
+                worst = worst.max((got - want).abs());
+            }
+        }
         for (i, name) in a["name"].as_array().unwrap().iter().enumerate() {
             let name = name.as_str().unwrap();
             // /joint_states starts with the three thorax joints.

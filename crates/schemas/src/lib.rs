@@ -62,6 +62,18 @@ pub mod topics {
     pub const MEASURED_LANDMARKS: &str = "/arm/measured_landmarks";
     /// Distance from each solved landmark to the measured one, per frame.
     pub const MARKER_ERRORS: &str = "/arm/marker_errors";
+    /// Plot channel for Rerun: `sensor_msgs/msg/JointState` whose `effort` is each joint's
+    /// torque capacity tau_max (N m); `position` and `velocity` are empty.
+    pub const PLOT_CAPACITY: &str = "/arm/plot/capacity";
+    /// Plot channel for Rerun: `sensor_msgs/msg/JointState` whose `position` is each joint's
+    /// comfort level cl (1 at ease, 0 at capacity); `velocity` and `effort` are empty.
+    pub const PLOT_COMFORT: &str = "/arm/plot/comfort";
+    /// Plot channel for Rerun: `sensor_msgs/msg/JointState` whose `position` is each joint's
+    /// discomfort dcl = 1 - cl, then one more entry named [`DCL_STAR`] holding dcl* (the
+    /// largest dcl, the arm's); `velocity` and `effort` are empty.
+    pub const PLOT_DISCOMFORT: &str = "/arm/plot/discomfort";
+    /// The name of dcl*'s entry in [`PLOT_DISCOMFORT`].
+    pub const DCL_STAR: &str = "dcl_star";
     /// Imported markers, written by `armcomfort import`
     /// ([`names::MARKER_FRAME`](super::names::MARKER_FRAME)).
     pub const MARKERS: &str = "/markers";

@@ -13,6 +13,9 @@
 //! | `/arm/comfort` | `armcomfort.Comfort` |
 //! | `/arm/landmarks` | `armcomfort.MarkerFrame` |
 //! | `/markers` | `armcomfort.MarkerFrame` (import command) |
+//!
+//! In the ROS 2 profile ([`Profile::Ros2`]) the `/arm/*` messages are their `armcomfort_msgs`
+//! twins in CDR, plus the plot channels `/arm/plot/*` for Rerun (see [`ros2`]).
 
 #![warn(missing_docs)]
 
@@ -278,6 +281,8 @@ struct ArmChannels {
     torques: ChannelId,
     comfort: ChannelId,
     landmarks: ChannelId,
+    /// The ROS 2 profile's plot channels (capacity, comfort, discomfort); see [`ros2`].
+    plots: Option<[ChannelId; 3]>,
 }
 
 /// An MCAP file being written; appears at its final path only on
@@ -494,6 +499,11 @@ impl OutputWriter {
                 torques: self.ros2_channel(topics::JOINT_TORQUES, ros2::names::JOINT_TORQUES)?,
                 comfort: self.ros2_channel(topics::COMFORT, ros2::names::COMFORT)?,
                 landmarks: self.ros2_channel(topics::LANDMARKS, ros2::names::LANDMARKS)?,
+                plots: Some([
+                    self.ros2_channel(topics::PLOT_CAPACITY, ros2::names::JOINT_STATE)?,
+                    self.ros2_channel(topics::PLOT_COMFORT, ros2::names::JOINT_STATE)?,
+                    self.ros2_channel(topics::PLOT_DISCOMFORT, ros2::names::JOINT_STATE)?,
+                ]),
             };
             self.arm = Some(arm);
             return Ok(arm);
@@ -503,6 +513,7 @@ impl OutputWriter {
             torques: self.own_channel(topics::JOINT_TORQUES, names::JOINT_TORQUES)?,
             comfort: self.own_channel(topics::COMFORT, names::COMFORT)?,
             landmarks: self.own_channel(topics::LANDMARKS, names::MARKER_FRAME)?,
+            plots: None,
         };
         self.arm = Some(arm);
         Ok(arm)
@@ -694,6 +705,36 @@ impl OutputWriter {
             &mut self.records,
             &mut self.sequences,
             ch.landmarks,
+            t,
+            c.bytes(),
+        )?;
+
+        let Some([capacity, comfort, discomfort]) = ch.plots else {
+            return Ok(());
+        };
+        let names = || f.joint_names.iter().map(String::as_str);
+        ros2::capacity(c, t, names().zip(f.tau_max.iter().copied()));
+        emit(
+            &mut self.records,
+            &mut self.sequences,
+            capacity,
+            t,
+            c.bytes(),
+        )?;
+        ros2::comfort(c, t, names().zip(f.comfort.iter().copied()));
+        emit(
+            &mut self.records,
+            &mut self.sequences,
+            comfort,
+            t,
+            c.bytes(),
+        )?;
+        let dcl = f.comfort.iter().map(|cl| 1.0 - cl);
+        ros2::discomfort(c, t, names().zip(dcl), f.arm_discomfort);
+        emit(
+            &mut self.records,
+            &mut self.sequences,
+            discomfort,
             t,
             c.bytes(),
         )

@@ -17,6 +17,17 @@
 //! | `armcomfort_msgs/msg/Landmarks` | header, name, position, occluded |
 //!
 //! The `armcomfort_msgs` definitions are the repository's `schemas/armcomfort_msgs/msg/*.msg`.
+//!
+//! Plot channels, for Rerun: its MCAP importer plots each array of a `JointState` on topic `T`
+//! as the series `T/position`, `T/velocity`, `T/effort`, one line per `name`. ROS tools ignore
+//! them (robot_state_publisher reads only `/joint_states`). Every frame, stamped as
+//! `/joint_states`, header `frame_id` empty; the arrays not listed are empty:
+//!
+//! | topic | array | value per joint |
+//! |---|---|---|
+//! | [`PLOT_CAPACITY`](crate::topics::PLOT_CAPACITY) | `effort` | torque capacity tau_max (N m), [`capacity`] |
+//! | [`PLOT_COMFORT`](crate::topics::PLOT_COMFORT) | `position` | comfort level cl, [`comfort`] |
+//! | [`PLOT_DISCOMFORT`](crate::topics::PLOT_DISCOMFORT) | `position` | dcl = 1 - cl, then [`DCL_STAR`](crate::topics::DCL_STAR) = dcl*, [`discomfort`] |
 
 /// Schema names.
 pub mod names {
@@ -255,6 +266,66 @@ pub fn joint_state(
     cdr.f64s(effort);
 }
 
+/// The `JointState` array a plot channel fills.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Array {
+    Position,
+    Effort,
+}
+
+/// A plot `JointState`: one (name, value) per entry in `array`, the other two arrays empty.
+fn plot<'a>(
+    cdr: &mut Cdr,
+    t_ns: u64,
+    array: Array,
+    entries: impl Iterator<Item = (&'a str, f64)> + Clone,
+) {
+    cdr.start();
+    cdr.header(t_ns, "");
+    cdr.count(entries.clone().count());
+    for (name, _) in entries.clone() {
+        cdr.string(name);
+    }
+    // position, velocity, effort
+    for filled in [array == Array::Position, false, array == Array::Effort] {
+        if filled {
+            cdr.count(entries.clone().count());
+            for (_, v) in entries.clone() {
+                cdr.f64(v);
+            }
+        } else {
+            cdr.count(0);
+        }
+    }
+}
+
+/// Encodes [`PLOT_CAPACITY`](crate::topics::PLOT_CAPACITY): `effort` = tau_max (N m) per
+/// (joint name, tau_max).
+pub fn capacity<'a>(
+    cdr: &mut Cdr,
+    t_ns: u64,
+    joints: impl Iterator<Item = (&'a str, f64)> + Clone,
+) {
+    plot(cdr, t_ns, Array::Effort, joints);
+}
+
+/// Encodes [`PLOT_COMFORT`](crate::topics::PLOT_COMFORT): `position` = cl per (joint name, cl).
+pub fn comfort<'a>(cdr: &mut Cdr, t_ns: u64, joints: impl Iterator<Item = (&'a str, f64)> + Clone) {
+    plot(cdr, t_ns, Array::Position, joints);
+}
+
+/// Encodes [`PLOT_DISCOMFORT`](crate::topics::PLOT_DISCOMFORT): `position` = dcl per (joint
+/// name, dcl), then dcl* named [`DCL_STAR`](crate::topics::DCL_STAR).
+pub fn discomfort<'a>(
+    cdr: &mut Cdr,
+    t_ns: u64,
+    joints: impl Iterator<Item = (&'a str, f64)> + Clone,
+    dcl_star: f64,
+) {
+    let star = std::iter::once((crate::topics::DCL_STAR, dcl_star));
+    plot(cdr, t_ns, Array::Position, joints.chain(star));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -291,6 +362,32 @@ mod tests {
         assert_eq!(&b[28..30], b"a\0");
         assert_eq!(u32_at(32), 1); // one position (after 2 bytes of padding)
         assert_eq!(f64::from_le_bytes(b[36..44].try_into().unwrap()), 0.5);
+    }
+
+    #[test]
+    fn plot_channels_are_joint_states_with_one_array_filled() {
+        // Against `joint_state`, whose layout the test above checks (and the pipeline's tests
+        // decode the plot channels with the reader's own CDR decoder).
+        let js = |names: &[&str], p: &[f64], v: &[f64], e: &[f64]| {
+            let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+            let mut c = Cdr::default();
+            joint_state(&mut c, 7_000_000_001, "", &names, p, v, e);
+            c.bytes().to_vec()
+        };
+        let joints = [("a", 40.5), ("b", -0.25)];
+        let mut c = Cdr::default();
+        capacity(&mut c, 7_000_000_001, joints.into_iter());
+        assert_eq!(c.bytes(), js(&["a", "b"], &[], &[], &[40.5, -0.25]));
+        comfort(&mut c, 7_000_000_001, joints.into_iter());
+        assert_eq!(c.bytes(), js(&["a", "b"], &[40.5, -0.25], &[], &[]));
+        discomfort(&mut c, 7_000_000_001, joints.into_iter(), 0.8);
+        assert_eq!(
+            c.bytes(),
+            js(&["a", "b", "dcl_star"], &[40.5, -0.25, 0.8], &[], &[])
+        );
+        // No joints: dcl* alone.
+        discomfort(&mut c, 7_000_000_001, std::iter::empty(), 0.5);
+        assert_eq!(c.bytes(), js(&["dcl_star"], &[0.5], &[], &[]));
     }
 
     #[test]

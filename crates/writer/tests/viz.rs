@@ -642,7 +642,8 @@ fn bad_frames_and_lab_names_are_refused() {
 
 /// The same frames in the ROS 2 profile, read by `rosbags` (a ROS 2 client library): every
 /// channel opens as rosbag2, `/tf` carries the protobuf profile's transforms, `/joint_states`
-/// the angles, rates and torques, and the `/arm/*` messages their values.
+/// the angles, rates and torques, the `/arm/*` messages their values, and the plot channels
+/// `/arm/plot/*` capacity, comfort and discomfort with dcl*.
 #[test]
 fn the_ros2_profile_is_a_rosbag2_file_with_the_protobuf_profiles_values() {
     use armcomfort_writer::{ArmFrame, Profile};
@@ -727,10 +728,13 @@ fn the_ros2_profile_is_a_rosbag2_file_with_the_protobuf_profiles_values() {
         ("/arm/joint_torques", "armcomfort_msgs/msg/JointTorques"),
         ("/arm/comfort", "armcomfort_msgs/msg/Comfort"),
         ("/arm/landmarks", "armcomfort_msgs/msg/Landmarks"),
+        ("/arm/plot/capacity", "sensor_msgs/msg/JointState"),
+        ("/arm/plot/comfort", "sensor_msgs/msg/JointState"),
+        ("/arm/plot/discomfort", "sensor_msgs/msg/JointState"),
     ] {
         assert_eq!(topics[topic]["msgtype"], ty, "{topic}: {topics}");
     }
-    assert_eq!(topics.as_object().unwrap().len(), 8, "{topics}");
+    assert_eq!(topics.as_object().unwrap().len(), 11, "{topics}");
     let msgs = &v["messages"];
     // serde_json parses floats to within an ulp, not exactly.
     let num = |x: &serde_json::Value| x.as_f64().unwrap();
@@ -787,6 +791,27 @@ fn the_ros2_profile_is_a_rosbag2_file_with_the_protobuf_profiles_values() {
         }
         assert!((num(&c["arm_discomfort"]) - f.arm_discomfort).abs() < 1e-12);
         assert_eq!(c["flags"], 5);
+        // The plot channels for Rerun: capacity, cl, and dcl then dcl*, each joint by name.
+        let plot = |topic: &str, array: &str| {
+            let m = &msgs[topic][k]["msg"];
+            let values: Vec<f64> = m[array].as_array().unwrap().iter().map(num).collect();
+            (m["name"].clone(), values)
+        };
+        let (names, capacity) = plot("/arm/plot/capacity", "effort");
+        assert_eq!(names, serde_json::json!(joint_names));
+        let (names, cl) = plot("/arm/plot/comfort", "position");
+        assert_eq!(names, serde_json::json!(joint_names));
+        let (names, dcl) = plot("/arm/plot/discomfort", "position");
+        let mut with_star = joint_names.clone();
+        with_star.push("dcl_star".into());
+        assert_eq!(names, serde_json::json!(with_star));
+        assert_eq!((capacity.len(), cl.len(), dcl.len()), (8, 8, 9));
+        for i in 0..f.q.len() {
+            assert!((capacity[i] - (f.tau[i].abs() + 10.0)).abs() < 1e-12);
+            assert!((cl[i] - f.comfort[i]).abs() < 1e-12);
+            assert!((dcl[i] - (1.0 - f.comfort[i])).abs() < 1e-12);
+        }
+        assert!((dcl[8] - f.arm_discomfort).abs() < 1e-12);
         let l = &msgs["/arm/landmarks"][k]["msg"];
         let p = f.predicted[3].unwrap();
         assert!((num(&l["position"][3]["z"]) - p[2]).abs() < 1e-12);
