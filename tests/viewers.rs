@@ -409,3 +409,333 @@ fn the_urdf_landmark_links_sit_on_the_written_landmarks() {
         );
     }
 }
+
+/// Rerun's entity for each plotted quantity (its importer names a JointState's arrays
+/// `TOPIC/position`, `TOPIC/velocity`, `TOPIC/effort`), and the protobuf output's value it
+/// plots: (topic, joint field) of the MCAP.
+const RERUN_PLOTS: [(&str, &str, &str); 6] = [
+    ("/joint_states/position", "/arm/joint_angles", "angle"),
+    ("/joint_states/velocity", "/arm/joint_angles", "velocity"),
+    ("/joint_states/effort", "/arm/joint_torques", "torque"),
+    (
+        "/arm/plot/capacity/effort",
+        "/arm/joint_torques",
+        "max_torque",
+    ),
+    ("/arm/plot/comfort/position", "/arm/comfort", "comfort"),
+    (
+        "/arm/plot/discomfort/position",
+        "/arm/comfort",
+        "discomfort",
+    ),
+];
+
+#[test]
+fn rerun_plots_every_joints_angle_velocity_torque_capacity_comfort_and_dcl_star_in_both_profiles() {
+    let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
+    if !tool_available(
+        "rerun",
+        Command::new("rerun").arg("--version"),
+        "pip install rerun-sdk",
+    ) || !tool_available(
+        "the Rerun SDK (python: rerun.chunk)",
+        Command::new(&python).args(["-c", "import rerun.chunk"]),
+        "pip install rerun-sdk",
+    ) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // The protobuf profile's values, which both recordings must plot.
+    let pb = dir.path().join("pb.mcap");
+    convert("box_transfer.mcap", &pb, &[]);
+    let f = read_mcap(&pb);
+    let decoded: BTreeMap<&str, Vec<prost_reflect::DynamicMessage>> =
+        ["/arm/joint_angles", "/arm/joint_torques", "/arm/comfort"]
+            .into_iter()
+            .map(|t| (t, f.channels[t].decoded()))
+            .collect();
+    let times: Vec<u64> = f.channels["/arm/comfort"]
+        .messages
+        .iter()
+        .map(|m| m.log_time)
+        .collect();
+    let joint_names: Vec<String> = joints(&decoded["/arm/joint_angles"][0], "angle")
+        .into_keys()
+        .collect();
+    assert_eq!(joint_names.len(), 8);
+
+    for (name, extra) in [("protobuf", &[][..]), ("ros2", &["--profile", "ros2"][..])] {
+        let out = dir.path().join(format!("{name}.mcap"));
+        let rrd = dir.path().join(format!("{name}.rrd"));
+        // The Rerun-ready copy goes to a temporary directory of its own, removed afterwards.
+        let tmp = dir.path().join(format!("tmp-{name}"));
+        std::fs::create_dir(&tmp).unwrap();
+        let mut args = vec![
+            "convert".to_string(),
+            sample("box_transfer.mcap").display().to_string(),
+            "-o".into(),
+            out.display().to_string(),
+            "--rrd".into(),
+            rrd.display().to_string(),
+            "--quiet".into(),
+        ];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let o = Command::new(env!("CARGO_BIN_EXE_armcomfort"))
+            .args(&args)
+            .env("TMPDIR", &tmp)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            std::fs::read_dir(&tmp).unwrap().count(),
+            0,
+            "{name}: left in TMPDIR"
+        );
+        // The conversion's own file stays lean: no plot channels in the protobuf profile.
+        let written = read_mcap(&out);
+        assert_eq!(
+            written.channels.contains_key("/arm/plot/comfort"),
+            name == "ros2",
+            "{name}"
+        );
+
+        // `rerun rrd print`: every entity holds Scalars.
+        let print = Command::new("rerun")
+            .args(["rrd", "print", "-vvv"])
+            .arg(&rrd)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&print.stdout);
+        for (entity, _, _) in RERUN_PLOTS {
+            assert!(
+                text.split("Chunk(").any(|c| {
+                    c.lines()
+                        .next()
+                        .is_some_and(|l| l.contains(&format!("- {entity} -")))
+                        && c.contains("Scalars:scalars")
+                }),
+                "{name}: no Scalars on {entity} in `rerun rrd print`"
+            );
+        }
+
+        // The values, read back through the Rerun SDK, are the MCAP's at every frame.
+        let o = Command::new(&python)
+            .arg(repo().join("tests/python/read_rerun_scalars.py"))
+            .arg(&rrd)
+            .args(RERUN_PLOTS.map(|p| p.0))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let mut worst = 0.0_f64;
+        for (entity, topic, value) in RERUN_PLOTS {
+            let e = &v[entity];
+            let names: Vec<&str> = e["names"]
+                .as_array()
+                .unwrap_or_else(|| panic!("{name}: {entity}: no Scalars with series names: {e}"))
+                .iter()
+                .map(|n| n.as_str().unwrap())
+                .collect();
+            for j in &joint_names {
+                assert!(names.contains(&j.as_str()), "{name}: {entity} lacks {j}");
+            }
+            let star = names.iter().position(|n| *n == "dcl_star");
+            assert_eq!(
+                star.is_some(),
+                entity.starts_with("/arm/plot/discomfort"),
+                "{name}: {entity}: {names:?}"
+            );
+            let rows = e["rows"].as_array().unwrap();
+            assert_eq!(
+                rows.len(),
+                times.len(),
+                "{name}: {entity}: one row per frame"
+            );
+            for (k, row) in rows.iter().enumerate() {
+                assert_eq!(row[0].as_u64(), Some(times[k]), "{name}: {entity} row {k}");
+                let got = row[1].as_array().unwrap();
+                assert_eq!(got.len(), names.len(), "{name}: {entity} row {k}");
+                let want = joints(&decoded[topic][k], value);
+                for (j, w) in &want {
+                    let i = names.iter().position(|n| n == j).unwrap();
+                    worst = worst.max((got[i].as_f64().unwrap() - w).abs());
+                }
+                if let Some(i) = star {
+                    let dcl_star = f64_of(&field(&decoded[topic][k], "arm_discomfort"));
+                    worst = worst.max((got[i].as_f64().unwrap() - dcl_star).abs());
+                }
+            }
+        }
+        assert!(worst < 1e-9, "{name}: largest difference {worst}");
+    }
+}
+
+#[test]
+fn view_refuses_an_mcap_that_is_not_an_armcomfort_output_and_says_what_to_do() {
+    // A marker recording, not converted: checked before rerun is looked for.
+    let input = sample("box_transfer.mcap");
+    let r = run(&["view", input.to_str().unwrap()]);
+    fails(
+        &r,
+        "box_transfer.mcap",
+        &[
+            "not an armcomfort output",
+            "/arm/joint_angles",
+            "armcomfort convert",
+        ],
+    );
+    // A converted file cut short.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("box.mcap");
+    convert("box_transfer.mcap", &out, &["--no-viz"]);
+    let bytes = std::fs::read(&out).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let r = run(&["view", cut.to_str().unwrap()]);
+    fails(
+        &r,
+        "cut.mcap",
+        &["truncated", "convert the recording again"],
+    );
+}
+
+#[test]
+fn view_checks_a_protobuf_output_before_looking_for_rerun_and_leaves_no_temporary_file() {
+    // No rerun on the PATH: the copy is made (and checked) first, then the command says how
+    // to get rerun, and the temporary copy is gone.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("box.mcap");
+    convert("box_transfer.mcap", &out, &[]);
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_armcomfort"))
+        .arg("view")
+        .arg(&out)
+        .env("PATH", "")
+        .env("TMPDIR", &tmp)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("`rerun` is not on the PATH"), "{err}");
+    assert!(err.contains("pip install rerun-sdk"), "{err}");
+    assert_eq!(
+        std::fs::read_dir(&tmp).unwrap().count(),
+        0,
+        "left in TMPDIR"
+    );
+}
+
+/// A stand-in `rerun` on the PATH (no window): it saves what it is given, then exits with
+/// `status`. Returns the directory to put first on the PATH.
+#[cfg(unix)]
+fn stub_rerun(dir: &Path, saved: &Path, status: i32) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let bin = dir.join("stub-bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let script = bin.join("rerun");
+    std::fs::write(
+        &script,
+        format!(
+            "#!/bin/sh\nprintf '%s\\n' \"$@\" > '{0}.args'\ncp \"$1\" '{0}'\nexit {status}\n",
+            saved.display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    bin
+}
+
+#[cfg(unix)]
+#[test]
+fn view_hands_rerun_a_temporary_copy_with_the_plot_channels_and_ros2_or_rrd_files_as_they_are() {
+    let dir = tempfile::tempdir().unwrap();
+    let pb = dir.path().join("box.mcap");
+    convert("box_transfer.mcap", &pb, &[]);
+    let r2 = dir.path().join("box-ros2.mcap");
+    convert("box_transfer.mcap", &r2, &["--profile", "ros2"]);
+    let rrd = dir.path().join("box.rrd");
+    std::fs::write(&rrd, b"not looked into").unwrap();
+    let frames = read_mcap(&pb).channels["/arm/comfort"].messages.len();
+    assert_eq!(frames, 580);
+
+    let saved = dir.path().join("given.mcap");
+    let bin = stub_rerun(dir.path(), &saved, 0);
+    let path = format!("{}:/usr/bin:/bin", bin.display());
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let view = |file: &Path| {
+        let o = Command::new(env!("CARGO_BIN_EXE_armcomfort"))
+            .arg("view")
+            .arg(file)
+            .env("PATH", &path)
+            .env("TMPDIR", &tmp)
+            .output()
+            .unwrap();
+        let args = std::fs::read_to_string(saved.with_extension("mcap.args")).unwrap();
+        (o, args.lines().map(str::to_string).collect::<Vec<_>>())
+    };
+
+    // The protobuf profile: a copy in TMPDIR, removed once rerun has exited.
+    let (o, args) = view(&pb);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(args.len(), 1, "{args:?}");
+    assert_eq!(
+        Path::new(&args[0]).parent().unwrap().parent().unwrap(),
+        tmp,
+        "{args:?}"
+    );
+    assert!(args[0].ends_with("box.rerun.mcap"), "{args:?}");
+    assert_eq!(
+        std::fs::read_dir(&tmp).unwrap().count(),
+        0,
+        "left in TMPDIR"
+    );
+    let given = read_mcap(&saved);
+    let original = read_mcap(&pb);
+    for (topic, c) in &original.channels {
+        let copied = &given.channels[topic].messages;
+        assert_eq!(copied.len(), c.messages.len(), "{topic}");
+        assert!(
+            copied
+                .iter()
+                .zip(&c.messages)
+                .all(|(a, b)| a.data == b.data
+                    && (a.log_time, a.sequence) == (b.log_time, b.sequence)),
+            "{topic}: copied as it is"
+        );
+    }
+    for topic in [
+        "/joint_states",
+        "/arm/plot/capacity",
+        "/arm/plot/comfort",
+        "/arm/plot/discomfort",
+    ] {
+        assert!(!original.channels.contains_key(topic), "{topic}");
+        let c = &given.channels[topic];
+        assert_eq!(c.schema_name, "sensor_msgs/msg/JointState", "{topic}");
+        assert_eq!(c.messages.len(), frames, "{topic}");
+    }
+    assert_eq!(
+        given.channels.len(),
+        original.channels.len() + 4,
+        "only the four channels added"
+    );
+
+    // The ros2 profile and an .rrd: the file itself.
+    for file in [&r2, &rrd] {
+        let (o, args) = view(file);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(args, [file.display().to_string()]);
+    }
+
+    // rerun's failure is view's.
+    let bin = stub_rerun(dir.path(), &saved, 3);
+    let o = Command::new(env!("CARGO_BIN_EXE_armcomfort"))
+        .arg("view")
+        .arg(&r2)
+        .env("PATH", format!("{}:/usr/bin:/bin", bin.display()))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+}

@@ -1,4 +1,5 @@
-//! The commands as library calls: [`import`], [`convert`], [`inspect`], [`evaluate`]; and what
+//! The commands as library calls: [`import`], [`convert`], [`inspect`], [`evaluate`], the
+//! Rerun-ready copy of a converted file ([`rerun`]); and what
 //! runs between the reader and the solver: marker names to arm landmarks ([`landmarks`]),
 //! short-gap filling ([`gaps`]), zero-lag low-pass filtering ([`filter`]), the first pass's
 //! measurements ([`stats`], [`setup`]) and the streaming arm pipeline ([`arm`]).
@@ -32,5 +33,6 @@ pub mod inspect;
 pub mod landmarks;
 pub mod marker_frames;
 pub mod options;
+pub mod rerun;
 pub mod setup;
 pub mod stats;

@@ -118,7 +118,8 @@ pub(crate) fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
             print_summary(&s);
         }
         if let Some(rrd) = &a.rrd {
-            write_rrd(&a.output, rrd, a.force)?;
+            let ready = opts.write.profile == armcomfort_writer::Profile::Ros2;
+            write_rrd(&a.output, rrd, a.force, ready)?;
             if !a.quiet {
                 say!("  Rerun recording: {}", rrd.display());
             }
@@ -173,8 +174,10 @@ pub(crate) fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
     })
 }
 
-/// `rerun mcap convert MCAP -o RRD`, through a temporary file renamed when complete.
-pub(crate) fn write_rrd(mcap: &Path, rrd: &Path, force: bool) -> Result<()> {
+/// `rerun mcap convert` of `mcap` (as it is when `ready`, the ros2 profile; else of a
+/// Rerun-ready copy in a temporary file, removed afterwards) to `rrd`, through a temporary
+/// file renamed when complete.
+pub(crate) fn write_rrd(mcap: &Path, rrd: &Path, force: bool, ready: bool) -> Result<()> {
     let Some(bin) = rerun() else {
         bail!(
             "{}: written, but no Rerun recording: `rerun` is not on the PATH; {RERUN_HINT}",
@@ -182,9 +185,13 @@ pub(crate) fn write_rrd(mcap: &Path, rrd: &Path, force: bool) -> Result<()> {
         );
     };
     let out = AtomicFile::create(rrd, &[mcap], force)?;
+    let src = RerunFile::prepare(mcap, ready)?;
+    for w in &src.warnings {
+        eprintln!("warning: {w}");
+    }
     let run = std::process::Command::new(&bin)
         .args(["mcap", "convert"])
-        .arg(mcap)
+        .arg(&src.path)
         .arg("-o")
         .arg(out.path())
         .output()

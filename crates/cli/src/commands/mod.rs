@@ -1,7 +1,9 @@
 //! One module per command; each calls a library function and prints its result.
 
+use anyhow::{Context, Result};
+use armcomfort_pipeline::rerun::{RerunInput, rerun_copy, rerun_input};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub(crate) mod convert;
 pub(crate) mod evaluate;
@@ -62,4 +64,47 @@ pub(crate) fn rerun() -> Option<PathBuf> {
     std::env::split_paths(&path)
         .map(|d| d.join(format!("rerun{}", std::env::consts::EXE_SUFFIX)))
         .find(|p| p.is_file())
+}
+
+/// What to hand to rerun for a converted MCAP: the file itself when Rerun plots it as it is
+/// (ros2 profile), else a Rerun-ready copy in a temporary directory that lives as long as this.
+pub(crate) struct RerunFile {
+    pub(crate) path: PathBuf,
+    _dir: Option<tempfile::TempDir>,
+    pub(crate) warnings: Vec<String>,
+}
+
+impl RerunFile {
+    /// `mcap` as it is when known to be `ready`; else it is checked, and copied unless it is
+    /// ready (see [`armcomfort_pipeline::rerun`]).
+    pub(crate) fn prepare(mcap: &Path, ready: bool) -> Result<RerunFile> {
+        let as_is = || RerunFile {
+            path: mcap.to_path_buf(),
+            _dir: None,
+            warnings: Vec::new(),
+        };
+        if ready {
+            return Ok(as_is());
+        }
+        let name = mcap.display().to_string();
+        let bytes = std::fs::read(mcap).with_context(|| format!("reading {name}"))?;
+        if rerun_input(&bytes, &name)? == RerunInput::Ready {
+            return Ok(as_is());
+        }
+        let dir = tempfile::Builder::new()
+            .prefix("armcomfort-rerun-")
+            .tempdir()
+            .context("creating a temporary directory for the Rerun copy")?;
+        let stem = mcap
+            .file_stem()
+            .map_or_else(|| "converted".into(), |s| s.to_string_lossy().into_owned());
+        let path = dir.path().join(format!("{stem}.rerun.mcap"));
+        let copy = rerun_copy(&bytes, &name, &path, false)
+            .with_context(|| format!("making a Rerun-ready copy of {name}"))?;
+        Ok(RerunFile {
+            path,
+            _dir: Some(dir),
+            warnings: copy.warnings,
+        })
+    }
 }

@@ -10,6 +10,16 @@ pub(crate) fn run_view(a: ViewArgs) -> Result<ExitCode> {
     if !a.input.is_file() {
         bail!("{}: no such file", a.input.display());
     }
+    // An .rrd is Rerun's own; an MCAP is checked first, and a protobuf-profile one is opened
+    // through its Rerun-ready copy, kept until rerun exits.
+    let is_rrd = a
+        .input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("rrd"));
+    let src = RerunFile::prepare(&a.input, is_rrd)?;
+    for w in &src.warnings {
+        eprintln!("warning: {w}");
+    }
     let Some(bin) = rerun() else {
         bail!(
             "`rerun` is not on the PATH; {RERUN_HINT}. Or open {} in Foxglove with foxglove/armcomfort_layout.json",
@@ -17,7 +27,7 @@ pub(crate) fn run_view(a: ViewArgs) -> Result<ExitCode> {
         );
     };
     let status = std::process::Command::new(&bin)
-        .arg(&a.input)
+        .arg(&src.path)
         .status()
         .with_context(|| format!("running {}", bin.display()))?;
     Ok(if status.success() {

@@ -1,0 +1,871 @@
+//! A Rerun-ready copy of a converted MCAP.
+//!
+//! Rerun's MCAP importer plots ROS 2 `sensor_msgs/msg/JointState` messages (one series per
+//! joint name and array) but nothing protobuf. A file written with `--profile ros2` already
+//! carries `/joint_states` and the plot channels (`/arm/plot/*`, see
+//! [`armcomfort_writer::ros2`]); a protobuf-profile file does not, and stays lean: for Rerun,
+//! [`rerun_copy`] writes a copy of it with every record kept as it is (schemas, channels with
+//! their metadata, messages with their sequences and times, metadata records, attachments)
+//! plus those channels, decoded from its `/arm/joint_angles`, `/arm/joint_torques` and
+//! `/arm/comfort`:
+//!
+//! | topic | from | JointState arrays |
+//! |---|---|---|
+//! | `/joint_states` | `/arm/joint_angles`, `/arm/joint_torques` | position = angle (rad), velocity (rad/s), effort = torque (N m) |
+//! | `/arm/plot/capacity` | `/arm/joint_torques` | effort = max_torque (N m) |
+//! | `/arm/plot/comfort` | `/arm/comfort` | position = comfort cl |
+//! | `/arm/plot/discomfort` | `/arm/comfort` | position = discomfort dcl, then `dcl_star` = arm_discomfort |
+//!
+//! Each added message has its source message's log time, as publish time and header stamp.
+//! The copy's `/joint_states` carries the model's joints only (the protobuf messages hold no
+//! thorax angles; the ros2 profile's also starts with the three `thorax_*` joints).
+
+use std::io::Cursor;
+use std::path::Path;
+
+use armcomfort_reader::{InputMessage, MessageReader};
+use armcomfort_schemas::{Comfort, JointAngles, JointTorques, names, topics};
+use armcomfort_writer::viz::topics::ROS2_JOINT_STATES;
+use armcomfort_writer::{ChannelId, OutputWriter, Profile, WriteOptions, ros2};
+
+use crate::error::PipelineError;
+
+/// The topics [`rerun_copy`] adds, in the order of its channels.
+pub const ADDED_TOPICS: [&str; 4] = [
+    ROS2_JOINT_STATES,
+    topics::PLOT_CAPACITY,
+    topics::PLOT_COMFORT,
+    topics::PLOT_DISCOMFORT,
+];
+
+/// What a converted file needs before Rerun shows its plots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RerunInput {
+    /// It has `/joint_states` and the plot channels as ROS 2 `JointState` (the ros2 profile):
+    /// open it as it is.
+    Ready,
+    /// A protobuf-profile file: view a [`rerun_copy`] of it.
+    NeedsCopy,
+}
+
+/// What [`rerun_copy`] wrote.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RerunCopy {
+    /// Messages copied from the input.
+    pub copied_messages: u64,
+    /// Messages added on [`ADDED_TOPICS`].
+    pub added_messages: u64,
+    /// Attachments and metadata records copied.
+    pub copied_side_records: u64,
+    /// Size of the copy in bytes.
+    pub bytes: u64,
+    /// Doubtful input (a topic of [`ADDED_TOPICS`] already present, a damaged record), a
+    /// sentence each.
+    pub warnings: Vec<String>,
+}
+
+const ARM_TOPICS: [(&str, &str); 3] = [
+    (topics::JOINT_ANGLES, names::JOINT_ANGLES),
+    (topics::JOINT_TORQUES, names::JOINT_TORQUES),
+    (topics::COMFORT, names::COMFORT),
+];
+
+fn is_joint_state(c: &armcomfort_reader::ChannelInfo) -> bool {
+    c.schema_name == ros2::names::JOINT_STATE
+        && c.schema_encoding == "ros2msg"
+        && c.message_encoding == "cdr"
+}
+
+/// Whether the MCAP file `bytes` (named `file` in errors) opens in Rerun with its plots as it
+/// is, or needs a [`rerun_copy`]. Fails, saying what to do, for a file that is not a whole
+/// armcomfort output.
+pub fn rerun_input(bytes: &[u8], file: &str) -> Result<RerunInput, PipelineError> {
+    let overview = armcomfort_reader::scan(&mut Cursor::new(bytes), file)?;
+    if !overview.has_footer {
+        return Err(PipelineError::file(
+            file,
+            format!(
+                "it ends at byte {} without the MCAP footer (truncated: the conversion or a \
+                 copy stopped early); convert the recording again",
+                overview.file_size
+            ),
+        ));
+    }
+    let channel = |topic: &str| {
+        overview
+            .channels
+            .iter()
+            .map(|c| &c.channel)
+            .find(|c| c.topic == topic)
+    };
+    if ADDED_TOPICS
+        .iter()
+        .all(|t| channel(t).is_some_and(|c| is_joint_state(c)))
+    {
+        return Ok(RerunInput::Ready);
+    }
+    for (topic, schema) in ARM_TOPICS {
+        match channel(topic) {
+            Some(c) if c.message_encoding == "protobuf" && c.schema_name == schema => {}
+            Some(c) if c.message_encoding == "cdr" => {
+                return Err(PipelineError::file(
+                    file,
+                    format!(
+                        "{topic} is ROS 2 (cdr) but the file has no plot channels \
+                         (/arm/plot/*): an older armcomfort wrote it with --profile ros2; \
+                         convert the recording again"
+                    ),
+                ));
+            }
+            Some(c) => {
+                return Err(PipelineError::file(
+                    file,
+                    format!(
+                        "{topic} is {} ({}), not armcomfort's {schema} (protobuf); convert \
+                         the recording again with armcomfort",
+                        c.schema_name, c.message_encoding
+                    ),
+                ));
+            }
+            None => {
+                return Err(PipelineError::file(
+                    file,
+                    format!(
+                        "not an armcomfort output: it has no {topic} channel; convert the \
+                         recording first (`armcomfort convert {file} -o OUT.mcap`) and open \
+                         OUT.mcap, or open this file as it is with `rerun {file}`"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(RerunInput::NeedsCopy)
+}
+
+/// Writes to `out` a Rerun-ready copy of the protobuf-profile armcomfort output `bytes`
+/// (named `file` in errors and warnings): see the module docs. The copy appears at `out` only
+/// when complete (through [`OutputWriter`]'s temporary file); an existing `out` is replaced
+/// only with `force`. A file that is [`RerunInput::Ready`] needs no copy and is refused.
+///
+/// ```
+/// use armcomfort_pipeline::rerun::{RerunInput, rerun_copy, rerun_input};
+/// use armcomfort_writer::{ArmFrame, OutputWriter, WriteOptions};
+///
+/// // A one-frame protobuf-profile output, as `armcomfort convert` writes it.
+/// let dir = tempfile::tempdir()?;
+/// let converted = dir.path().join("trial.mcap");
+/// let mut w = OutputWriter::create(&converted, &[], &WriteOptions::default())?;
+/// w.write_arm_frame(&ArmFrame {
+///     log_time_ns: 1_000_000_000,
+///     joint_names: &["elbow_flexion".to_string()],
+///     q: &[0.5],
+///     qd: &[0.1],
+///     qdd: &[0.0],
+///     tau: &[2.0],
+///     tau_max: &[40.0],
+///     comfort: &[0.8],
+///     arm_discomfort: 0.2,
+///     limiting_joint: 0,
+///     flags: 0,
+///     landmark_names: &[],
+///     landmarks: &[],
+///     frame_id: "lab",
+/// })?;
+/// w.finish()?;
+///
+/// let bytes = std::fs::read(&converted)?;
+/// assert_eq!(rerun_input(&bytes, "trial.mcap")?, RerunInput::NeedsCopy);
+/// let copy = dir.path().join("trial.rerun.mcap");
+/// let s = rerun_copy(&bytes, "trial.mcap", &copy, false)?;
+/// // /joint_states and the three plot channels, one message each for the one frame.
+/// assert_eq!(s.added_messages, 4);
+/// // The copy is what Rerun opens as it is.
+/// let copied = std::fs::read(&copy)?;
+/// assert_eq!(rerun_input(&copied, "trial.rerun.mcap")?, RerunInput::Ready);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn rerun_copy(
+    bytes: &[u8],
+    file: &str,
+    out: &Path,
+    force: bool,
+) -> Result<RerunCopy, PipelineError> {
+    if rerun_input(bytes, file)? == RerunInput::Ready {
+        return Err(PipelineError::file(
+            file,
+            "it already has /joint_states and the plot channels; Rerun opens it as it is",
+        ));
+    }
+    let mut w = OutputWriter::create(
+        out,
+        &[],
+        &WriteOptions {
+            compression: crate::options::DEFAULT_CONVERT_COMPRESSION,
+            chunk_size: None,
+            force,
+            profile: Profile::Protobuf,
+        },
+    )?;
+    let mut summary = RerunCopy::default();
+    let mut reader = MessageReader::new(Cursor::new(bytes), file)?;
+    let inputs = reader.channels();
+    let mut added = Added::default();
+    for (k, topic) in ADDED_TOPICS.iter().enumerate() {
+        if inputs.iter().any(|c| c.topic == *topic) {
+            summary.warnings.push(format!(
+                "{file}: it already has a {topic} channel, copied as it is; the copy adds no \
+                 {topic} of its own, so Rerun plots that one"
+            ));
+        } else {
+            added.channels[k] = Some(w.ros2_channel(topic, ros2::names::JOINT_STATE)?);
+        }
+    }
+
+    let mut copied: std::collections::HashMap<u16, ChannelId> = Default::default();
+    let mut m = InputMessage::default();
+    while reader.read_into(&mut m)? {
+        let c = &m.channel;
+        let id = match copied.get(&c.id) {
+            Some(id) => *id,
+            None => {
+                let id = w.copy_channel(
+                    &c.topic,
+                    &c.schema_name,
+                    &c.schema_encoding,
+                    &c.schema_data,
+                    &c.message_encoding,
+                    &c.metadata,
+                )?;
+                copied.insert(c.id, id);
+                id
+            }
+        };
+        w.copy_message(id, m.sequence, m.log_time, m.publish_time, &m.data)?;
+        summary.copied_messages += 1;
+        summary.added_messages += added.message(&mut w, &m, file)?;
+    }
+    summary.warnings.extend(reader.warnings().iter().cloned());
+
+    let side = armcomfort_reader::mcap_input::side_records(Cursor::new(bytes), file)?;
+    summary.warnings.extend(side.warnings);
+    for a in &side.attachments {
+        let data = usize::try_from(a.data_offset)
+            .ok()
+            .zip(usize::try_from(a.data_len).ok())
+            .and_then(|(at, len)| bytes.get(at..at.checked_add(len)?))
+            .ok_or_else(|| {
+                PipelineError::file(
+                    file,
+                    format!(
+                        "attachment {} claims bytes past the end of the file",
+                        armcomfort_reader::shown::name(&a.name)
+                    ),
+                )
+            })?;
+        w.start_attachment(
+            &a.name,
+            &a.media_type,
+            a.log_time,
+            a.create_time,
+            a.data_len,
+        )?;
+        w.attachment_bytes(data)?;
+        w.finish_attachment()?;
+        summary.copied_side_records += 1;
+    }
+    for md in side.metadata {
+        w.write_metadata(&md.name, md.metadata)?;
+        summary.copied_side_records += 1;
+    }
+    summary.bytes = w.finish()?.bytes;
+    Ok(summary)
+}
+
+/// The added channels ([`ADDED_TOPICS`] order; `None` where the input has the topic) and the
+/// angles and torques waiting for their partner of the same log time.
+#[derive(Default)]
+struct Added {
+    channels: [Option<ChannelId>; 4],
+    angles: Option<(u64, JointAngles)>,
+    torques: Option<(u64, JointTorques)>,
+    cdr: ros2::Cdr,
+    names: Vec<String>,
+    values: [Vec<f64>; 3],
+}
+
+impl Added {
+    /// Writes what `m` gives (nothing for other topics); returns the messages written.
+    fn message(
+        &mut self,
+        w: &mut OutputWriter,
+        m: &InputMessage,
+        file: &str,
+    ) -> Result<u64, PipelineError> {
+        let t = m.log_time;
+        let [joint_states, capacity, comfort, discomfort] = self.channels;
+        let mut written = 0;
+        match m.channel.topic.as_str() {
+            topics::JOINT_ANGLES => self.angles = Some((t, decode(m, file)?)),
+            topics::JOINT_TORQUES => {
+                let torques: JointTorques = decode(m, file)?;
+                if let Some(ch) = capacity {
+                    let joints = torques.joints.iter();
+                    ros2::capacity(
+                        &mut self.cdr,
+                        t,
+                        joints.map(|j| (j.name.as_str(), j.max_torque)),
+                    );
+                    w.write_raw(ch, t, self.cdr.bytes())?;
+                    written += 1;
+                }
+                self.torques = Some((t, torques));
+            }
+            topics::COMFORT => {
+                let c: Comfort = decode(m, file)?;
+                if let Some(ch) = comfort {
+                    let joints = c.joints.iter().map(|j| (j.name.as_str(), j.comfort));
+                    ros2::comfort(&mut self.cdr, t, joints);
+                    w.write_raw(ch, t, self.cdr.bytes())?;
+                    written += 1;
+                }
+                if let Some(ch) = discomfort {
+                    let joints = c.joints.iter().map(|j| (j.name.as_str(), j.discomfort));
+                    ros2::discomfort(&mut self.cdr, t, joints, c.arm_discomfort);
+                    w.write_raw(ch, t, self.cdr.bytes())?;
+                    written += 1;
+                }
+                return Ok(written);
+            }
+            _ => return Ok(0),
+        }
+        let (Some((ta, a)), Some((tt, tq)), Some(ch)) = (&self.angles, &self.torques, joint_states)
+        else {
+            return Ok(written);
+        };
+        if ta != tt {
+            return Ok(written);
+        }
+        self.names.clear();
+        self.values.iter_mut().for_each(Vec::clear);
+        for (i, j) in a.joints.iter().enumerate() {
+            // Same order as the angles in armcomfort's files; by name otherwise.
+            let torque = match tq.joints.get(i) {
+                Some(x) if x.name == j.name => Some(x.torque),
+                _ => tq
+                    .joints
+                    .iter()
+                    .find(|x| x.name == j.name)
+                    .map(|x| x.torque),
+            };
+            self.names.push(j.name.clone());
+            self.values[0].push(j.angle);
+            self.values[1].push(j.velocity);
+            self.values[2].push(torque.unwrap_or(f64::NAN));
+        }
+        let [q, qd, tau] = &self.values;
+        ros2::joint_state(&mut self.cdr, t, "", &self.names, q, qd, tau);
+        w.write_raw(ch, t, self.cdr.bytes())?;
+        self.angles = None;
+        self.torques = None;
+        Ok(written + 1)
+    }
+}
+
+fn decode<M: prost::Message + Default>(m: &InputMessage, file: &str) -> Result<M, PipelineError> {
+    M::decode(m.data.as_slice()).map_err(|e| {
+        PipelineError::file(
+            file,
+            format!(
+                "{} message at log time {} ns does not decode: {e}; convert the recording again",
+                m.channel.topic, m.log_time
+            ),
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use armcomfort_reader::ros2::{Schema, Value, cdr};
+    use armcomfort_writer::ArmFrame;
+    use prost::Message as _;
+    use std::collections::BTreeMap;
+
+    const JOINTS: [&str; 2] = ["elbow_flexion", "wrist_flexion"];
+    const T0: u64 = 1_700_000_000_123_456_789;
+
+    /// A protobuf-profile output of three frames beside an input channel (with metadata,
+    /// its own sequences and publish times), a metadata record and an attachment.
+    fn protobuf_output(dir: &Path, extra_topic: Option<&str>) -> Vec<u8> {
+        let path = dir.join("in.mcap");
+        let mut w = OutputWriter::create(&path, &[], &WriteOptions::default()).unwrap();
+        let meta: BTreeMap<String, String> = [("source".into(), "vicon".into())].into();
+        let input = w
+            .copy_channel("/markers", "", "", &[], "json", &meta)
+            .unwrap();
+        let extra = extra_topic.map(|t| w.add_channel(t, "", "", &[], "json").unwrap());
+        let names: Vec<String> = JOINTS.iter().map(|s| s.to_string()).collect();
+        for k in 0..3u64 {
+            let t = T0 + k * 10_000_000;
+            w.copy_message(input, 100 + k as u32, t, t + 1, b"{\"m\":1}")
+                .unwrap();
+            if let Some(ch) = extra {
+                w.write_raw(ch, t, b"{}").unwrap();
+            }
+            let x = k as f64;
+            w.write_arm_frame(&ArmFrame {
+                log_time_ns: t,
+                joint_names: &names,
+                q: &[0.1 + x, -0.2 - x],
+                qd: &[1.5 * x, -0.5],
+                qdd: &[0.0, 0.0],
+                tau: &[3.25 + x, -1.0 / 3.0],
+                tau_max: &[40.0 + x, 12.5],
+                comfort: &[0.75 - 0.1 * x, 0.5],
+                arm_discomfort: 0.5,
+                limiting_joint: 1,
+                flags: 0,
+                landmark_names: &[],
+                landmarks: &[],
+                frame_id: "lab",
+            })
+            .unwrap();
+        }
+        w.write_metadata(
+            "armcomfort",
+            [("objective".into(), "comfort".into())].into(),
+        )
+        .unwrap();
+        w.attach("arm.urdf", "application/xml", b"<robot name=\"arm\"/>")
+            .unwrap();
+        w.finish().unwrap();
+        std::fs::read(&path).unwrap()
+    }
+
+    type ChannelRecord = (String, String, Vec<u8>, String, BTreeMap<String, String>);
+    type MessageRecord = (u32, u64, u64, Vec<u8>);
+
+    /// Every record of a file, in a form to compare: channels by topic (schema name, schema
+    /// encoding, schema data, message encoding, metadata), messages per topic (sequence, log
+    /// and publish time, bytes), metadata records and attachments.
+    #[derive(Debug, PartialEq)]
+    struct Records {
+        channels: BTreeMap<String, ChannelRecord>,
+        messages: BTreeMap<String, Vec<MessageRecord>>,
+        metadata: Vec<(String, BTreeMap<String, String>)>,
+        attachments: Vec<(String, String, u64, u64, Vec<u8>)>,
+    }
+
+    fn records(bytes: &[u8]) -> Records {
+        let mut r = Records {
+            channels: BTreeMap::new(),
+            messages: BTreeMap::new(),
+            metadata: Vec::new(),
+            attachments: Vec::new(),
+        };
+        for m in mcap::MessageStream::new(bytes).unwrap() {
+            let m = m.unwrap();
+            let c = &m.channel;
+            let s = c.schema.as_ref();
+            r.channels.insert(
+                c.topic.clone(),
+                (
+                    s.map(|s| s.name.clone()).unwrap_or_default(),
+                    s.map(|s| s.encoding.clone()).unwrap_or_default(),
+                    s.map(|s| s.data.to_vec()).unwrap_or_default(),
+                    c.message_encoding.clone(),
+                    c.metadata.clone(),
+                ),
+            );
+            r.messages.entry(c.topic.clone()).or_default().push((
+                m.sequence,
+                m.log_time,
+                m.publish_time,
+                m.data.to_vec(),
+            ));
+        }
+        for rec in mcap::read::LinearReader::new(bytes).unwrap() {
+            match rec.unwrap() {
+                mcap::records::Record::Metadata(m) => r.metadata.push((m.name, m.metadata)),
+                mcap::records::Record::Attachment { header, data, .. } => {
+                    r.attachments.push((
+                        header.name,
+                        header.media_type,
+                        header.log_time,
+                        header.create_time,
+                        data.to_vec(),
+                    ));
+                }
+                _ => {}
+            }
+        }
+        r
+    }
+
+    /// The JointState messages on `topic` decoded by the reader's CDR decoder, from the
+    /// schema text stored in the file.
+    fn joint_states(r: &Records, topic: &str) -> Vec<(u64, Value)> {
+        let (name, enc, data, msg_enc, _) = &r.channels[topic];
+        assert_eq!(
+            (name.as_str(), enc.as_str(), msg_enc.as_str()),
+            (ros2::names::JOINT_STATE, "ros2msg", "cdr")
+        );
+        let schema = Schema::parse(name, std::str::from_utf8(data).unwrap()).unwrap();
+        r.messages[topic]
+            .iter()
+            .map(|(_, t, p, d)| {
+                assert_eq!(t, p, "{topic}: publish time = log time");
+                (*t, cdr::decode(&schema, d).unwrap())
+            })
+            .collect()
+    }
+
+    fn floats(v: &Value, field: &str) -> Vec<f64> {
+        v.get(field)
+            .and_then(Value::as_array)
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    }
+
+    fn strings(v: &Value, field: &str) -> Vec<String> {
+        v.get(field)
+            .and_then(Value::as_array)
+            .unwrap()
+            .iter()
+            .map(|x| x.as_str().unwrap().to_string())
+            .collect()
+    }
+
+    fn stamp_ns(v: &Value) -> u64 {
+        let s = v.get("header").and_then(|h| h.get("stamp")).unwrap();
+        let sec = s.get("sec").and_then(Value::as_i64).unwrap() as u64;
+        let nsec = s.get("nanosec").and_then(Value::as_i64).unwrap() as u64;
+        sec * 1_000_000_000 + nsec
+    }
+
+    #[test]
+    fn the_copy_keeps_every_record_and_adds_joint_states_and_plots_with_the_protobuf_values() {
+        let dir = tempfile::tempdir().unwrap();
+        let bytes = protobuf_output(dir.path(), None);
+        assert_eq!(
+            rerun_input(&bytes, "in.mcap").unwrap(),
+            RerunInput::NeedsCopy
+        );
+        let out = dir.path().join("out.mcap");
+        let s = rerun_copy(&bytes, "in.mcap", &out, false).unwrap();
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        let (a, b) = (records(&bytes), records(&std::fs::read(&out).unwrap()));
+        assert_eq!(
+            s.copied_messages,
+            a.messages.values().map(Vec::len).sum::<usize>() as u64
+        );
+        assert_eq!(s.added_messages, 4 * 3);
+        assert_eq!(s.copied_side_records, 2);
+
+        // Everything the input had, unchanged.
+        for (topic, c) in &a.channels {
+            assert_eq!(&b.channels[topic], c, "{topic}");
+            assert_eq!(b.messages[topic], a.messages[topic], "{topic}");
+        }
+        assert_eq!(a.channels["/markers"].4["source"], "vicon");
+        assert_eq!(b.metadata, a.metadata);
+        assert_eq!(b.attachments, a.attachments);
+        assert_eq!(a.attachments.len(), 1);
+        // And only the added channels beside it.
+        let added: Vec<&str> = b
+            .channels
+            .keys()
+            .filter(|t| !a.channels.contains_key(*t))
+            .map(String::as_str)
+            .collect();
+        let mut want = ADDED_TOPICS.to_vec();
+        want.sort_unstable();
+        assert_eq!(added, want);
+
+        // The plotted values are the protobuf messages', bit for bit.
+        let decode_all = |topic: &str| -> Vec<Vec<u8>> {
+            a.messages[topic].iter().map(|m| m.3.clone()).collect()
+        };
+        let angles: Vec<JointAngles> = decode_all(topics::JOINT_ANGLES)
+            .iter()
+            .map(|d| JointAngles::decode(d.as_slice()).unwrap())
+            .collect();
+        let torques: Vec<JointTorques> = decode_all(topics::JOINT_TORQUES)
+            .iter()
+            .map(|d| JointTorques::decode(d.as_slice()).unwrap())
+            .collect();
+        let comfort: Vec<Comfort> = decode_all(topics::COMFORT)
+            .iter()
+            .map(|d| Comfort::decode(d.as_slice()).unwrap())
+            .collect();
+        let js = joint_states(&b, ROS2_JOINT_STATES);
+        let cap = joint_states(&b, topics::PLOT_CAPACITY);
+        let cl = joint_states(&b, topics::PLOT_COMFORT);
+        let dcl = joint_states(&b, topics::PLOT_DISCOMFORT);
+        let names: Vec<String> = JOINTS.iter().map(|s| s.to_string()).collect();
+        let mut with_star = names.clone();
+        with_star.push(topics::DCL_STAR.to_string());
+        for k in 0..3 {
+            let t = a.messages[topics::JOINT_ANGLES][k].1;
+            for (topic, m) in [
+                ("js", &js[k]),
+                ("cap", &cap[k]),
+                ("cl", &cl[k]),
+                ("dcl", &dcl[k]),
+            ] {
+                assert_eq!(m.0, t, "{topic} {k}: log time");
+                assert_eq!(stamp_ns(&m.1), t, "{topic} {k}: header stamp");
+            }
+            let (a, tq, c) = (&angles[k], &torques[k], &comfort[k]);
+            assert_eq!(strings(&js[k].1, "name"), names);
+            assert_eq!(
+                floats(&js[k].1, "position"),
+                a.joints.iter().map(|j| j.angle).collect::<Vec<_>>()
+            );
+            assert_eq!(
+                floats(&js[k].1, "velocity"),
+                a.joints.iter().map(|j| j.velocity).collect::<Vec<_>>()
+            );
+            assert_eq!(
+                floats(&js[k].1, "effort"),
+                tq.joints.iter().map(|j| j.torque).collect::<Vec<_>>()
+            );
+
+            assert_eq!(strings(&cap[k].1, "name"), names);
+            assert_eq!(
+                floats(&cap[k].1, "effort"),
+                tq.joints.iter().map(|j| j.max_torque).collect::<Vec<_>>()
+            );
+            assert!(
+                floats(&cap[k].1, "position").is_empty()
+                    && floats(&cap[k].1, "velocity").is_empty()
+            );
+
+            assert_eq!(strings(&cl[k].1, "name"), names);
+            assert_eq!(
+                floats(&cl[k].1, "position"),
+                c.joints.iter().map(|j| j.comfort).collect::<Vec<_>>()
+            );
+            assert!(
+                floats(&cl[k].1, "velocity").is_empty() && floats(&cl[k].1, "effort").is_empty()
+            );
+
+            assert_eq!(strings(&dcl[k].1, "name"), with_star);
+            let mut want: Vec<f64> = c.joints.iter().map(|j| j.discomfort).collect();
+            want.push(c.arm_discomfort);
+            assert_eq!(floats(&dcl[k].1, "position"), want);
+            assert!(
+                floats(&dcl[k].1, "velocity").is_empty() && floats(&dcl[k].1, "effort").is_empty()
+            );
+        }
+        // Frame 1's values, as written (not only equal to what was read back).
+        assert_eq!(floats(&js[1].1, "position"), [1.1, -1.2]);
+        assert_eq!(floats(&cap[1].1, "effort"), [41.0, 12.5]);
+        assert_eq!(
+            floats(&dcl[1].1, "position"),
+            [1.0 - (0.75 - 0.1), 0.5, 0.5]
+        );
+
+        // Nothing is written over an existing file without force, and no partial is left.
+        let again = rerun_copy(&bytes, "in.mcap", &out, false).unwrap_err();
+        assert!(again.to_string().contains("already exists"), "{again}");
+        let left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(left.len(), 2, "{left:?}");
+    }
+
+    #[test]
+    fn an_input_channel_on_an_added_topic_is_kept_and_none_added_beside_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let bytes = protobuf_output(dir.path(), Some(ROS2_JOINT_STATES));
+        let out = dir.path().join("out.mcap");
+        let s = rerun_copy(&bytes, "in.mcap", &out, false).unwrap();
+        assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+        assert!(s.warnings[0].contains("/joint_states"), "{}", s.warnings[0]);
+        let b = records(&std::fs::read(&out).unwrap());
+        assert_eq!(b.channels[ROS2_JOINT_STATES].3, "json");
+        assert_eq!(b.messages[ROS2_JOINT_STATES].len(), 3);
+        assert_eq!(b.messages[topics::PLOT_COMFORT].len(), 3);
+        assert_eq!(s.added_messages, 3 * 3);
+    }
+
+    #[test]
+    fn a_file_that_is_not_a_whole_armcomfort_output_is_refused_saying_what_to_do() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out.mcap");
+        // Marker data only.
+        let path = dir.path().join("markers.mcap");
+        let mut w = OutputWriter::create(&path, &[], &WriteOptions::default()).unwrap();
+        let ch = w.add_channel("/markers", "", "", &[], "json").unwrap();
+        w.write_raw(ch, 1, b"{}").unwrap();
+        w.finish().unwrap();
+        let markers = std::fs::read(&path).unwrap();
+        let e = rerun_copy(&markers, "markers.mcap", &out, false)
+            .unwrap_err()
+            .to_string();
+        for word in [
+            "markers.mcap",
+            "not an armcomfort output",
+            "/arm/joint_angles",
+            "armcomfort convert",
+        ] {
+            assert!(e.contains(word), "{word}: {e}");
+        }
+        // Cut short.
+        let whole = protobuf_output(dir.path(), None);
+        let e = rerun_input(&whole[..whole.len() - 100], "cut.mcap")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cut.mcap") && e.contains("truncated"), "{e}");
+        // Not MCAP at all.
+        let e = rerun_input(b"hello", "x.txt").unwrap_err().to_string();
+        assert!(e.contains("x.txt: not an MCAP file"), "{e}");
+        // The arm channels written by an armcomfort from before the plot channels, in the
+        // ros2 profile; and an /arm/comfort of another schema.
+        for (name, encoding, words) in [
+            (
+                "old-ros2.mcap",
+                "cdr",
+                &[
+                    "no plot channels",
+                    "--profile ros2",
+                    "convert the recording again",
+                ][..],
+            ),
+            (
+                "json.mcap",
+                "json",
+                &["/arm/comfort is", "(json)", "not armcomfort's"][..],
+            ),
+        ] {
+            let path = dir.path().join(name);
+            let mut w = OutputWriter::create(&path, &[], &WriteOptions::default()).unwrap();
+            for (topic, schema) in ARM_TOPICS {
+                let ch = if encoding == "cdr" {
+                    let ros2_name = match topic {
+                        topics::JOINT_ANGLES => ros2::names::JOINT_ANGLES,
+                        topics::JOINT_TORQUES => ros2::names::JOINT_TORQUES,
+                        _ => ros2::names::COMFORT,
+                    };
+                    w.ros2_channel(topic, ros2_name).unwrap()
+                } else if topic == topics::COMFORT {
+                    w.add_channel(topic, "Comfort", "jsonschema", b"{}", "json")
+                        .unwrap()
+                } else {
+                    let data = armcomfort_schemas::schema_data(schema).unwrap();
+                    w.add_channel(topic, schema, "protobuf", &data, "protobuf")
+                        .unwrap()
+                };
+                w.write_raw(ch, T0, b"\0\x01\0\0").unwrap();
+            }
+            w.finish().unwrap();
+            let e = rerun_input(&std::fs::read(&path).unwrap(), name)
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with(name), "{e}");
+            for word in words {
+                assert!(e.contains(word), "{name}: {word}: {e}");
+            }
+        }
+        // A damaged arm message (on the same channel as the good ones).
+        let path = dir.path().join("bad.mcap");
+        let mut w = OutputWriter::create(&path, &[], &WriteOptions::default()).unwrap();
+        let names = vec!["elbow_flexion".to_string()];
+        w.write_arm_frame(&ArmFrame {
+            log_time_ns: T0,
+            joint_names: &names,
+            q: &[0.5],
+            qd: &[0.0],
+            qdd: &[0.0],
+            tau: &[1.0],
+            tau_max: &[10.0],
+            comfort: &[0.9],
+            arm_discomfort: 0.1,
+            limiting_joint: 0,
+            flags: 0,
+            landmark_names: &[],
+            landmarks: &[],
+            frame_id: "lab",
+        })
+        .unwrap();
+        let schema = armcomfort_schemas::schema_data(names::COMFORT).unwrap();
+        let ch = w
+            .add_channel(
+                topics::COMFORT,
+                names::COMFORT,
+                "protobuf",
+                &schema,
+                "protobuf",
+            )
+            .unwrap();
+        w.write_raw(ch, T0 + 1, &[0xff, 0xff]).unwrap();
+        w.finish().unwrap();
+        let bad = std::fs::read(&path).unwrap();
+        let e = rerun_copy(&bad, "bad.mcap", &out, false)
+            .unwrap_err()
+            .to_string();
+        for word in ["bad.mcap", "/arm/comfort", "does not decode"] {
+            assert!(e.contains(word), "{word}: {e}");
+        }
+        assert!(!out.exists(), "nothing is left at the output");
+    }
+
+    #[test]
+    fn a_ros2_profile_output_is_ready_as_it_is() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r2.mcap");
+        let opts = WriteOptions {
+            profile: Profile::Ros2,
+            ..WriteOptions::default()
+        };
+        let mut w = OutputWriter::create(&path, &[], &opts).unwrap();
+        let js = w
+            .ros2_channel(ROS2_JOINT_STATES, ros2::names::JOINT_STATE)
+            .unwrap();
+        let names = vec!["elbow_flexion".to_string()];
+        let mut c = ros2::Cdr::default();
+        ros2::joint_state(&mut c, T0, "", &names, &[0.5], &[0.0], &[1.0]);
+        w.write_raw(js, T0, c.bytes()).unwrap();
+        w.write_arm_frame(&ArmFrame {
+            log_time_ns: T0,
+            joint_names: &names,
+            q: &[0.5],
+            qd: &[0.0],
+            qdd: &[0.0],
+            tau: &[1.0],
+            tau_max: &[10.0],
+            comfort: &[0.9],
+            arm_discomfort: 0.1,
+            limiting_joint: 0,
+            flags: 0,
+            landmark_names: &[],
+            landmarks: &[],
+            frame_id: "lab",
+        })
+        .unwrap();
+        w.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(rerun_input(&bytes, "r2.mcap").unwrap(), RerunInput::Ready);
+        let e = rerun_copy(&bytes, "r2.mcap", &dir.path().join("o.mcap"), false).unwrap_err();
+        assert!(e.to_string().contains("as it is"), "{e}");
+        // Its plot channels, decoded independently of the writer.
+        let r = records(&bytes);
+        let dcl = joint_states(&r, topics::PLOT_DISCOMFORT);
+        assert_eq!(
+            strings(&dcl[0].1, "name"),
+            ["elbow_flexion", topics::DCL_STAR]
+        );
+        let want = [1.0 - 0.9, 0.1];
+        assert_eq!(floats(&dcl[0].1, "position"), want);
+        let cap = joint_states(&r, topics::PLOT_CAPACITY);
+        assert_eq!(floats(&cap[0].1, "effort"), [10.0]);
+        assert_eq!(
+            floats(&joint_states(&r, topics::PLOT_COMFORT)[0].1, "position"),
+            [0.9]
+        );
+    }
+}
