@@ -270,3 +270,38 @@ fn a_ros2_channel_of_another_type_or_encoding_is_not_taken_for_markers() {
     let r = convert_with(BIN, &bad, &out, &["--map", UE_ADL_MAP]);
     fails(&r, "json.mcap", &["/markers", "cdr", "ros2msg"]);
 }
+
+#[test]
+fn a_ros2_output_converted_again_has_one_joint_states_publisher() {
+    let dir = tempfile::tempdir().unwrap();
+    let (first, again) = (dir.path().join("first.mcap"), dir.path().join("again.mcap"));
+    let args = ["--map", UE_ADL_MAP, "--side", "right", "--profile", "ros2"];
+    let input = test_data("ros2/ADL001FR1_mocap4r2.mcap");
+    let r = convert_with(BIN, &input, &first, &args);
+    assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+    // The first output keeps the bag's marker channel, so it converts again.
+    let r = convert_with(BIN, &first, &again, &args);
+    assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+    assert!(
+        format!("{}{}", r.stdout, r.stderr).contains("its /joint_states was not copied"),
+        "{}{}",
+        r.stdout,
+        r.stderr
+    );
+    let count = |path: &Path| {
+        let bytes = std::fs::read(path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let ids: Vec<u16> = summary
+            .channels
+            .values()
+            .filter(|c| c.topic == "/joint_states")
+            .map(|c| c.id)
+            .collect();
+        let stats = summary.stats.unwrap();
+        let messages: u64 = ids.iter().map(|id| stats.channel_message_counts[id]).sum();
+        (ids.len(), messages)
+    };
+    let (channels, messages) = count(&again);
+    assert_eq!(channels, 1);
+    assert_eq!((channels, messages), count(&first));
+}

@@ -514,6 +514,8 @@ pub fn convert(
     let mut frame_id: Arc<str> = Arc::from("lab");
     let mut done = 0u64;
     let mut own_topics_skipped = false;
+    let mut joint_states_skipped = false;
+    let ros2_out = opts.write.profile == armcomfort_writer::Profile::Ros2;
 
     // Encoding, compression and writing run on a second thread, so they overlap with
     // reading and solving; the bounded channel keeps memory flat.
@@ -576,7 +578,11 @@ pub fn convert(
                     ]
                     .contains(&c.topic.as_str());
                     own_topics_skipped |= ours;
-                    !ours
+                    // The ros2 profile writes `/joint_states` itself: a second publisher there
+                    // (a ros2 output converted again) would drive robot_state_publisher twice.
+                    let replaced = ros2_out && c.topic == viz::ROS2_JOINT_STATES;
+                    joint_states_skipped |= replaced;
+                    !ours && !replaced
                 });
                 if copy {
                     let data = out.bytes_of(&msg.data);
@@ -645,6 +651,12 @@ pub fn convert(
     if own_topics_skipped {
         summary.warnings.push(format!(
             "{name}: already had armcomfort output channels; they were replaced, not copied"
+        ));
+    }
+    if joint_states_skipped {
+        summary.warnings.push(format!(
+            "{name}: its /joint_states was not copied: the ros2 profile writes the arm's own \
+             there (convert with --profile protobuf to keep it)"
         ));
     }
     let zeros = frames.decoder().zeros();

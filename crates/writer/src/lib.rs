@@ -83,7 +83,6 @@ pub struct WriteOptions {
 }
 
 /// The MCAP profile of an output file.
-/// The MCAP profile of an output file.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Profile {
     /// armcomfort's and Foxglove's protobuf schemas (the header's profile is empty).
