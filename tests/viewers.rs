@@ -256,12 +256,7 @@ fn rerun_reads_the_converted_file_with_transforms_points_and_the_urdf_geometry()
         stats.contains("visual_geometries/upper_arm"),
         "the URDF's geometry is in the recording"
     );
-    let print = Command::new("rerun")
-        .args(["rrd", "print", "-vvv"])
-        .arg(&rrd)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&print.stdout);
+    let text = rrd_print(&rrd);
     let f = read_mcap(&out);
     let urdf = String::from_utf8(f.attachments["arm.urdf"].clone()).unwrap();
     // The moving links have a transform row every frame; the fixed landmark links one, on
@@ -500,12 +495,7 @@ fn rerun_plots_every_joints_angle_velocity_torque_capacity_comfort_and_dcl_star_
         );
 
         // `rerun rrd print`: every entity holds Scalars.
-        let print = Command::new("rerun")
-            .args(["rrd", "print", "-vvv"])
-            .arg(&rrd)
-            .output()
-            .unwrap();
-        let text = String::from_utf8_lossy(&print.stdout);
+        let text = rrd_print(&rrd);
         for (entity, _, _) in RERUN_PLOTS {
             assert!(
                 text.split("Chunk(").any(|c| {
@@ -738,4 +728,14 @@ fn view_hands_rerun_a_temporary_copy_with_the_plot_channels_and_ros2_or_rrd_file
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
+}
+
+/// What `rerun rrd print -vvv` prints for a recording.
+fn rrd_print(rrd: &std::path::Path) -> String {
+    let print = Command::new("rerun")
+        .args(["rrd", "print", "-vvv"])
+        .arg(rrd)
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&print.stdout).into_owned()
 }

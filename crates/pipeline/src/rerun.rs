@@ -442,6 +442,27 @@ mod tests {
         std::fs::read(&path).unwrap()
     }
 
+    /// One frame of a one-joint arm at `T0`.
+    fn one_joint_frame(w: &mut OutputWriter, names: &[String]) {
+        w.write_arm_frame(&ArmFrame {
+            log_time_ns: T0,
+            joint_names: names,
+            q: &[0.5],
+            qd: &[0.0],
+            qdd: &[0.0],
+            tau: &[1.0],
+            tau_max: &[10.0],
+            comfort: &[0.9],
+            arm_discomfort: 0.1,
+            limiting_joint: 0,
+            flags: 0,
+            landmark_names: &[],
+            landmarks: &[],
+            frame_id: "lab",
+        })
+        .unwrap();
+    }
+
     type ChannelRecord = (String, String, Vec<u8>, String, BTreeMap<String, String>);
     type MessageRecord = (u32, u64, u64, Vec<u8>);
 
@@ -775,23 +796,7 @@ mod tests {
         let path = dir.path().join("bad.mcap");
         let mut w = OutputWriter::create(&path, &[], &WriteOptions::default()).unwrap();
         let names = vec!["elbow_flexion".to_string()];
-        w.write_arm_frame(&ArmFrame {
-            log_time_ns: T0,
-            joint_names: &names,
-            q: &[0.5],
-            qd: &[0.0],
-            qdd: &[0.0],
-            tau: &[1.0],
-            tau_max: &[10.0],
-            comfort: &[0.9],
-            arm_discomfort: 0.1,
-            limiting_joint: 0,
-            flags: 0,
-            landmark_names: &[],
-            landmarks: &[],
-            frame_id: "lab",
-        })
-        .unwrap();
+        one_joint_frame(&mut w, &names);
         let schema = armcomfort_schemas::schema_data(names::COMFORT).unwrap();
         let ch = w
             .add_channel(
@@ -830,23 +835,7 @@ mod tests {
         let mut c = ros2::Cdr::default();
         ros2::joint_state(&mut c, T0, "", &names, &[0.5], &[0.0], &[1.0]);
         w.write_raw(js, T0, c.bytes()).unwrap();
-        w.write_arm_frame(&ArmFrame {
-            log_time_ns: T0,
-            joint_names: &names,
-            q: &[0.5],
-            qd: &[0.0],
-            qdd: &[0.0],
-            tau: &[1.0],
-            tau_max: &[10.0],
-            comfort: &[0.9],
-            arm_discomfort: 0.1,
-            limiting_joint: 0,
-            flags: 0,
-            landmark_names: &[],
-            landmarks: &[],
-            frame_id: "lab",
-        })
-        .unwrap();
+        one_joint_frame(&mut w, &names);
         w.finish().unwrap();
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(rerun_input(&bytes, "r2.mcap").unwrap(), RerunInput::Ready);
