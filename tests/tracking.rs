@@ -138,7 +138,7 @@ fn the_learned_elbow_fills_an_occluded_elbow_of_a_subject_it_was_not_fitted_on()
         );
         fills.push(rms);
     }
-    // Today: learned 63.3 mm RMS (80.1 at worst); comfort, min-norm and manipulability
+    // Today: learned 59.4 mm RMS (73.2 at worst); comfort, min-norm and manipulability
     // 163-164 mm (278-279 at worst), the clamped wrist turning the arm to follow the hand.
     assert!(fills[0] < 0.08, "{fills:?}");
     for other in &fills[1..] {

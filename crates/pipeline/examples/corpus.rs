@@ -355,6 +355,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut opts = ConvertOptions::defaults()?;
     let mut wide = false;
     let mut per_trial = false;
+    let mut only: Option<Objective> = None;
     let mut evaluate = false;
     let mut fill = false;
     let mut limiting = false;
@@ -393,6 +394,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 json[k] = serde_json::from_str(v)?;
                 opts.setup.settings = serde_json::from_value(json)?;
             }
+            "--only" => {
+                // One objective's column (and the floor), e.g. --only learned.
+                let name = args.next().ok_or("--only needs an objective")?;
+                only = Some(Objective::parse(&name).ok_or("unknown objective")?);
+            }
             "--per-trial" => per_trial = true,
             "--evaluate" => evaluate = true,
             "--fill" => fill = true,
@@ -419,13 +425,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return frame_study(&list, &opts, work.path());
     }
     if evaluate {
-        let objectives = [
+        let all = [
             Objective::Comfort,
             Objective::MinTorque,
             Objective::MinNorm,
             Objective::Manipulability,
             Objective::Learned,
         ];
+        let objectives: Vec<Objective> = match only {
+            Some(o) => vec![o],
+            None => all.to_vec(),
+        };
         let mut evals = Vec::new();
         for t in &list {
             let mut o = opts.clone();

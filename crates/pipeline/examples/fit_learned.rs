@@ -3,7 +3,9 @@
 //! frame what the solver then knows (the hand target, its orientation target, the first
 //! frame's fit) against the measured elbow, in the chain's base frame. The features are those
 //! the solver computes, whatever the objective (the first frame's fit uses no objective).
-//! Subjects 7-8 are solved too, only to report the fit's error on people it has not seen.
+//! Subjects 7-8 are solved too, only to report the fit's error on people it has not seen, and
+//! each of subjects 1-6 is predicted once more by a fit on the other five (the ridge, 3e-4 by
+//! default, is chosen on that column).
 //!
 //! ```text
 //! cargo run --release -p armcomfort-pipeline --example fit_learned -- [corpus dir] [--ridge r] [--write]
@@ -22,16 +24,19 @@ use armcomfort_solver::{Objective, Track};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 
-/// One trial's samples: (pose features, position features, normalised elbow, arm length m).
+/// One trial's samples: (pose features, position features, the fit's target), the arm's
+/// length (m), and per frame the measured elbow's distance from the shoulder over the first
+/// frame's fitted one.
 struct TrialSamples {
     trial: Trial,
     rows: Vec<(Features, Features, Vector3<f64>)>,
     scale: f64,
+    distance: Vec<f64>,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut dir = PathBuf::from("../shared/data/ue_adl_dev");
-    let mut ridge = 1e-4;
+    let mut ridge = 3e-4;
     let mut write = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -49,15 +54,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for t in trials(&dir)? {
         let mcap = import_trial(&t, work.path())?;
         let (frames, model) = solve_file(&mcap, &trial_options(&t, &opts))?;
-        let (Some(norm), Some(shoulder), Some(elbow)) = (
+        let (Some(norm), Some(shoulder), Some(elbow), Some(wrist)) = (
             Normalisation::of(&model),
             model.landmark("shoulder"),
             model.landmark("elbow"),
+            model.landmark("wrist"),
         ) else {
             return Err(format!("{}: the model lacks the arm's segments", t.name).into());
         };
         let mut first: Option<FirstFrame> = None;
         let mut rows = Vec::new();
+        let mut distance = Vec::new();
         for f in &frames {
             let rt = f.base_rotation.transpose();
             let origin = f.state.landmarks[shoulder];
@@ -74,24 +81,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 hand,
                 rotation: Some(rot),
                 elbow: rt * (f.state.landmarks[elbow] - origin),
+                wrist: Some(rt * (f.state.landmarks[wrist] - origin)),
             });
             let pose = features(&norm, &hand, Some(&rot), &first);
             let position = features(&norm, &hand, None, &first);
-            rows.push((pose, position, target(&norm, &e)));
+            rows.push((pose, position, target(&norm, &e, &first)));
+            distance.push(e.norm() / first.elbow.norm().max(1e-9));
         }
         eprintln!("{}: {} frames", t.name, rows.len());
         all.push(TrialSamples {
             trial: t,
             rows,
             scale: norm.scale,
+            distance,
         });
     }
     let train: Vec<&TrialSamples> = all.iter().filter(|s| s.trial.subject <= 6).collect();
-    // One fit per side (left arms mirrored onto the right).
-    let side_fit = |left: bool| -> Result<SideFit, Box<dyn std::error::Error>> {
+    // One fit per side (left arms mirrored onto the right), on the training subjects but
+    // `out` (0: none left out).
+    let side_fit = |left: bool, out: u32| -> Result<SideFit, Box<dyn std::error::Error>> {
         let rows = || {
             train
                 .iter()
+                .filter(move |s| s.trial.subject != out)
                 .flat_map(|s| s.rows.iter())
                 .filter(move |r| r.0.left == left)
         };
@@ -109,7 +121,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             position: wq,
         })
     };
-    let (right, left) = (side_fit(false)?, side_fit(true)?);
+    let (right, left) = (side_fit(false, 0)?, side_fit(true, 0)?);
+    // Each training subject predicted by a fit on the other five: how the fit does on people
+    // it has not seen, with more of them than the two check subjects.
+    let mut held_out = Vec::new();
+    for s in 1..=6u32 {
+        held_out.push((s, side_fit(false, s)?, side_fit(true, s)?));
+    }
     let subjects: Vec<String> = {
         let mut v: Vec<u32> = train.iter().map(|s| s.trial.subject).collect();
         v.sort_unstable();
@@ -119,36 +137,55 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let reg = ElbowRegression {
         name: "learned_elbow".into(),
         source: format!(
-            "ridge regression of the measured lateral epicondyle (UE_ADLdatabase, MiaH-kin, commit \
-             d196e59b, MIT licence) on the hand's pose and the first frame's, chain base frame, \
-             normalised by upper arm + forearm, left arms mirrored and fitted apart; subjects {} ({} trials, \
+            "ridge regression of the measured lateral epicondyle's displacement from the first \
+             frame's fitted elbow (UE_ADLdatabase, MiaH-kin, commit d196e59b, MIT licence) on the \
+             hand's displacement from the first frame (position, orientation, the elbow at the first \
+             frame's swivel), chain base frame, normalised by upper arm + forearm, left arms \
+             mirrored and fitted apart; subjects {} ({} trials, \
              every task), the solver's inputs under `--track hand`; fitted by `cargo run --release -p \
              armcomfort-pipeline --example fit_learned -- --ridge {ridge} --write`",
             subjects.join(", "),
             train.len()
         ),
         ridge,
+        distance: {
+            let mut d: Vec<f64> = train
+                .iter()
+                .flat_map(|s| s.distance.iter().copied())
+                .collect();
+            if d.is_empty() {
+                return Err("no frames to fit".into());
+            }
+            d.sort_by(f64::total_cmp);
+            let at = |p: f64| d[((d.len() - 1) as f64 * p).round() as usize];
+            [at(0.005), at(0.995)]
+        },
         right,
         left,
     };
-    // The fit's own error on the elbow (mm, mean |error| over x, y, z as the MRE), per task
-    // for the subjects it was fitted on and for the others.
-    println!("| task | pose, subjects 1-6 | pose, 7-8 | position only, 1-6 | position only, 7-8 |");
-    println!("|---|---|---|---|---|");
+    // The fit's own error on the elbow (mm, mean |error| over x, y, z as the MRE), per task:
+    // on the subjects it was fitted on, on each of them left out of the fit, and on the others.
+    let predict =
+        |s: &TrialSamples, r: &(Features, Features, Vector3<f64>), which: usize, out: bool| {
+            let f = if which == 0 { &r.0 } else { &r.1 };
+            let mut fitted = reg.clone();
+            if out && let Some((_, rf, lf)) = held_out.iter().find(|h| h.0 == s.trial.subject) {
+                fitted.right = rf.clone();
+                fitted.left = lf.clone();
+            }
+            (fitted.predict(f) - r.2).abs().sum() / 3.0
+        };
+    println!(
+        "| task | pose, 1-6 | pose, 1-6 left out | pose, 7-8 | position, 1-6 | position, 1-6 left out | position, 7-8 |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     for (code, task) in TASKS {
-        let cell = |check: bool, which: usize| {
+        let cell = |subjects: std::ops::RangeInclusive<u32>, which: usize, out: bool| {
             let errs: Vec<f64> = all
                 .iter()
-                .filter(|s| s.trial.task == *code && (s.trial.subject > 6) == check)
+                .filter(|s| s.trial.task == *code && subjects.contains(&s.trial.subject))
                 .map(|s| {
-                    let sum: f64 = s
-                        .rows
-                        .iter()
-                        .map(|r| {
-                            let f = if which == 0 { &r.0 } else { &r.1 };
-                            (reg.predict(f) - r.2).abs().sum() / 3.0
-                        })
-                        .sum();
+                    let sum: f64 = s.rows.iter().map(|r| predict(s, r, which, out)).sum();
                     sum / s.rows.len().max(1) as f64 * s.scale * 1e3
                 })
                 .collect();
@@ -156,11 +193,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             format!("{m:.1} ± {sd:.1}")
         };
         println!(
-            "| {code} ({task}) | {} | {} | {} | {} |",
-            cell(false, 0),
-            cell(true, 0),
-            cell(false, 1),
-            cell(true, 1)
+            "| {code} ({task}) | {} | {} | {} | {} | {} | {} |",
+            cell(1..=6, 0, false),
+            cell(1..=6, 0, true),
+            cell(7..=99, 0, false),
+            cell(1..=6, 1, false),
+            cell(1..=6, 1, true),
+            cell(7..=99, 1, false)
         );
     }
     if write {

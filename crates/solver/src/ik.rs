@@ -513,6 +513,9 @@ pub struct Solver {
     /// and what the first frame's fit gave it (`learned.rs`).
     learned: Option<(ElbowRegression, Normalisation, usize)>,
     first: Option<FirstFrame>,
+    /// The first frame's base offset: with the shoulder marker, the origin of `first` and of
+    /// the fit's coordinates, which the floating base of later frames must not carry along.
+    first_offset: Vector3<f64>,
 }
 
 /// Joints stop this far (rad) inside their ranges: a straight elbow at exactly 0 is an exact
@@ -590,6 +593,7 @@ impl Solver {
                 })
                 .flatten(),
             first: None,
+            first_offset: Vector3::zeros(),
             model,
             settings,
             data,
@@ -782,11 +786,17 @@ impl Solver {
         if let Some(elbow) = self.learned.as_ref().map(|l| l.2) {
             self.ensure_fk();
             let joint = self.model.landmarks[elbow].joint;
+            let wrist = self.model.landmark("wrist").and_then(|w| {
+                let j = self.model.landmarks.get(w)?.joint;
+                Some(point_position(&self.data, j, self.points.get(w)?))
+            });
             self.first = Some(FirstFrame {
                 hand: target,
                 rotation: orient,
                 elbow: point_position(&self.data, joint, &self.points[elbow]),
+                wrist,
             });
+            self.first_offset = self.base_offset;
         }
         track
     }
@@ -820,7 +830,9 @@ impl Solver {
         } else if let Some(hand) = hand {
             let target = to_base(&hand) - self.base_offset;
             let head = input.head.map(|h| to_base(&h) - self.base_offset);
-            track = match self.learned_targets(&target, orient.as_ref()) {
+            let learned =
+                self.learned_targets(&(to_base(&hand) - self.first_offset), orient.as_ref());
+            track = match learned {
                 // The learned elbow is tracked as a marker would be: the weighted fit
                 // trades it against the hand's orientation where the wrist's ranges
                 // cannot give both, which a null-space pull under the 6-D task cannot.
@@ -983,29 +995,38 @@ impl Solver {
     }
 
     /// The learned elbow (`learned_elbow`) as the elbow target of a tracked frame that lacks
-    /// its marker; nothing without `Objective::Learned` or a hand target.
+    /// its marker; nothing without `Objective::Learned` or a hand target. The base is pinned
+    /// in such a frame, so the goal is put one upper arm from the chain's shoulder, where the
+    /// elbow can be.
     fn add_learned_elbow(&self, t: &mut Targets, orient: Option<&Matrix3<f64>>) {
-        let Some(hand) = t.hand.map(|h| h - self.base_offset) else {
+        let Some(hand) = t.hand.map(|h| h - self.first_offset) else {
             return;
         };
         if t.len >= TRACKED {
             return;
         }
-        if let Some((elbow, goal)) = self.learned_elbow(&hand, orient) {
-            let w = self.tracked[0]
-                .map(|t| t.1)
-                .filter(|w| *w > 0.0)
-                .unwrap_or(TrackWeights::default().elbow);
-            t.landmark[t.len] = elbow;
-            t.position[t.len] = goal + self.base_offset;
-            t.weight[t.len] = w;
-            t.len += 1;
-            t.others += 1;
-        }
+        let Some((elbow, goal)) = self.learned_elbow(&hand, orient) else {
+            return;
+        };
+        let (Some(first), Some(goal)) = (
+            self.first.as_ref(),
+            (goal + self.first_offset - self.base_offset).try_normalize(1e-9),
+        ) else {
+            return;
+        };
+        let w = self.tracked[0]
+            .map(|t| t.1)
+            .filter(|w| *w > 0.0)
+            .unwrap_or(TrackWeights::default().elbow);
+        t.landmark[t.len] = elbow;
+        t.position[t.len] = goal * first.elbow.norm() + self.base_offset;
+        t.weight[t.len] = w;
+        t.len += 1;
+        t.others += 1;
     }
 
     /// The elbow landmark and where `Objective::Learned`'s fit puts it for the hand target
-    /// `hand` (chain base frame), at one upper arm from the shoulder (the chain's origin).
+    /// `hand`, both about the first frame's origin (`first_offset`) in the chain's base frame.
     fn learned_elbow(
         &self,
         hand: &Vector3<f64>,
@@ -1013,20 +1034,28 @@ impl Solver {
     ) -> Option<(usize, Vector3<f64>)> {
         let (reg, norm, elbow) = self.learned.as_ref()?;
         let first = self.first.as_ref()?;
-        // The fit's point need not sit one upper arm from the shoulder, least of all outside
-        // the postures it was fitted on.
-        let goal = reg.elbow(norm, hand, orient, first).try_normalize(1e-9)?;
-        Some((*elbow, goal * first.elbow.norm()))
+        Some((*elbow, reg.elbow(norm, hand, orient, first)))
     }
 
-    /// `Objective::Learned` under the hand-only task: the hand and the elbow the regression
-    /// puts for its pose as the frame's targets (base frame), the wrist left to them.
+    /// `Objective::Learned` under the hand-only task: the hand (`hand`, about the first frame's
+    /// origin) and the elbow the regression puts for its pose as the frame's targets, the wrist
+    /// left to them. With the hand's orientation the base floats, pulled by the shoulder
+    /// marker (`TrackWeights::shoulder`) as in tracking: the measured elbow moves against the
+    /// shoulder marker by centimetres, which a base pinned to it cannot follow (UE_ADL corpus,
+    /// subjects 1-6, with the previous fit: MRE 9.8 mm pinned, 7.8 floating; README). Elbow goal,
+    /// hand position and orientation then hold the humerus as the elbow and wrist markers do;
+    /// the hand's position alone would not, so without orientation the base stays pinned.
     fn learned_targets(
         &self,
         hand: &Vector3<f64>,
         orient: Option<&Matrix3<f64>>,
     ) -> Option<Targets> {
-        let (elbow, goal) = self.learned_elbow(hand, orient)?;
+        let (elbow, mut goal) = self.learned_elbow(hand, orient)?;
+        if orient.is_none() {
+            // A pinned base: the elbow can only be one upper arm from the shoulder.
+            let first = self.first.as_ref()?;
+            goal = goal.try_normalize(1e-9)? * first.elbow.norm();
+        }
         let d = TrackWeights::default();
         let weight = |k: usize, fallback: f64| {
             self.tracked[k]
@@ -1040,14 +1069,24 @@ impl Solver {
             weight: [0.0; TRACKED],
             len: 2,
             others: 1,
-            hand: Some(hand + self.base_offset),
-            predicted: self.predicted_all & !flags::HAND_PREDICTED,
-            shoulder: 0.0,
+            hand: Some(hand + self.first_offset),
+            predicted: if orient.is_some() {
+                // `floats` reads these: the learned elbow and the hand's pose stand in for
+                // the elbow and wrist markers.
+                0
+            } else {
+                self.predicted_all & !flags::HAND_PREDICTED
+            },
+            shoulder: if orient.is_some() {
+                self.settings.weights.shoulder
+            } else {
+                0.0
+            },
             axis: [None; MAX_AXES],
             orientation: self.settings.learned_orientation,
         };
         t.landmark[..2].copy_from_slice(&[elbow, self.model.hand]);
-        t.position[..2].copy_from_slice(&[goal + self.base_offset, hand + self.base_offset]);
+        t.position[..2].copy_from_slice(&[goal + self.first_offset, hand + self.first_offset]);
         t.weight[..2].copy_from_slice(&[weight(0, d.elbow), weight(TRACKED - 1, d.hand)]);
         Some(t)
     }
@@ -1143,12 +1182,15 @@ impl Solver {
         let mut grad = [0.0; MAX_DOF];
         let q = self.q;
         if self.settings.objective == Objective::Learned {
-            let (Some((reg, norm, elbow)), Some(first), Some(hand)) =
-                (self.learned.as_ref(), self.first.as_ref(), hand)
-            else {
+            // `hand` is about this frame's base; the fit's coordinates about the first frame's.
+            let shift = self.base_offset - self.first_offset;
+            let (Some((_, norm, _)), Some((elbow, goal))) = (
+                self.learned.as_ref(),
+                hand.and_then(|h| self.learned_elbow(&(h + shift), orient)),
+            ) else {
                 return qd0;
             };
-            let (goal, norm, elbow) = (reg.elbow(norm, hand, orient, first), *norm, *elbow);
+            let (goal, norm) = (goal - shift, *norm);
             self.ensure_fk();
             crate::learned::gradient(
                 &self.model,

@@ -3,22 +3,28 @@
 //!
 //! The paper's objectives and the manipulability criterion are physical guesses at what people
 //! do with the arm's one free angle; none of them knows that lifting a cup or combing the hair
-//! raises the elbow. This one is learned from people doing it: a ridge regression from the
-//! hand's target pose (and the first frame's fitted posture, which carries the subject's own
-//! way of holding the arm) to the elbow, fitted on the UE_ADL corpus's subjects 1-6 and checked
-//! on subjects 7-8 (`crates/pipeline/examples/fit_learned.rs` writes `data/learned_elbow.toml`),
-//! on the inputs the solver has under `--track hand`.
-//! In the null space of the hand task it minimises
+//! raises the elbow. This one is learned from people doing it: a ridge regression of how far
+//! the elbow has moved since the first frame on how far the hand has (its position, its
+//! orientation, and where the arm would put the elbow if it kept the first frame's swivel),
+//! fitted on the UE_ADL corpus's subjects 1-6 and checked on subjects 7-8
+//! (`crates/pipeline/examples/fit_learned.rs` writes `data/learned_elbow.toml`), on the inputs
+//! the solver has under `--track hand`. Every feature but the intercept is zero on the first
+//! frame, so the prediction starts from the subject's own fitted elbow: a fit on the hand's
+//! absolute pose and the first frame's (34 features) matched the subjects it was fitted on
+//! but missed a subject left out of it by 20.8 mm, against this fit's 13.9 (README, "Does
+//! comfort predict the arm?").
 //!
 //! ```text
-//! H(q) = |p_elbow(q) - e^|^2 / (2 L^2),     e^ = L M W^T f(M h / L, M R M, first frame)
+//! e^ = e0 + L M W^T f(M h / L, M R M, first frame)
 //! ```
 //!
 //! with `L` the upper arm plus forearm, `M = diag(1, -1, 1)` for a left arm (the fit is in
 //! right-arm coordinates of the chain's base frame: x anterior, y left, z up, origin at the
 //! shoulder), `f` the features below and `W` the side's own fit (left arms are fitted apart,
 //! in those mirrored coordinates). Without the hand's orientation it uses a second fit on the
-//! hand's position alone.
+//! hand's position alone. The solver tracks `e^` as it would an elbow marker
+//! (`Solver`'s learned targets); as a null-space term it minimises
+//! `H(q) = |p_elbow(q) - e^|^2 / (2 L^2)`.
 
 use crate::error::ModelError;
 use crate::kinematics::{Data, point_jacobian, point_position};
@@ -26,11 +32,11 @@ use crate::model::{MAX_DOF, Model, Side};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Features with the hand's orientation: 1, h (3), R (9), h0 (3), R0 (9), e0 (3), the six
-/// products h_i h_j (i <= j).
-pub const POSE_FEATURES: usize = 34;
-/// Features from positions alone: 1, h (3), h0 (3), e0 (3), h_i h_j (6).
-pub const POSITION_FEATURES: usize = 16;
+/// Features with the hand's orientation: 1, dh = h - h0 (3), R - R0 (9), the six products
+/// dh_i dh_j (i <= j), dh_i e0_j (9), and `swivel_kept(..) - e0` (3).
+pub const POSE_FEATURES: usize = 31;
+/// Features from positions alone: 1, dh (3), dh_i dh_j (6), dh_i e0_j (9).
+pub const POSITION_FEATURES: usize = 19;
 
 /// The fitted coefficients, one set per side: people do not hold their two arms alike (on the
 /// corpus's check subjects one shared fit missed the left reaches' elbows by more).
@@ -42,6 +48,11 @@ pub struct ElbowRegression {
     pub source: String,
     /// Ridge penalty per sample on every coefficient but the intercept.
     pub ridge: f64,
+    /// The measured elbow's distance from the shoulder over the first frame's, 0.5th and
+    /// 99.5th percentiles over the fitted frames: a prediction further in or out is brought to
+    /// this range (outside the corpus's postures the regression extrapolates; on the standing
+    /// box transfer its elbow went 0.26 m RMS astray).
+    pub distance: [f64; 2],
     /// The right arms' fit.
     pub right: SideFit,
     /// The left arms' fit, in their mirrored (right-arm) coordinates.
@@ -73,6 +84,13 @@ impl ElbowRegression {
         let r: ElbowRegression =
             toml::from_str(text).map_err(|e| crate::error::toml_error(text, what, &e))?;
         let bad = |field: String, message: String| ModelError::invalid(what, &field, message);
+        let [lo, hi] = r.distance;
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+            return Err(bad(
+                "distance".into(),
+                format!("[{lo}, {hi}] is not a range of positive ratios"),
+            ));
+        }
         for (side, f) in [("right", &r.right), ("left", &r.left)] {
             if f.pose.len() != POSE_FEATURES {
                 return Err(bad(
@@ -106,7 +124,8 @@ impl ElbowRegression {
         })
     }
 
-    /// The elbow (normalised, right-arm coordinates) the fit of `f`'s side gives for `f`.
+    /// How far the fit of `f`'s side moves the elbow from the first frame's for `f`
+    /// (normalised, right-arm coordinates; compare with `target`).
     pub fn predict(&self, f: &Features) -> Vector3<f64> {
         let side = if f.left { &self.left } else { &self.right };
         let rows = if f.len == POSE_FEATURES {
@@ -130,7 +149,14 @@ impl ElbowRegression {
         first: &FirstFrame,
     ) -> Vector3<f64> {
         let f = features(frame, hand, rotation, first);
-        frame.unmap(&self.predict(&f))
+        let e = first.elbow + frame.unmap(&self.predict(&f));
+        let (d, d0) = (e.norm(), first.elbow.norm());
+        let [lo, hi] = self.distance;
+        if d > 0.0 && d0 > 0.0 {
+            e * (d.clamp(lo * d0, hi * d0) / d)
+        } else {
+            e
+        }
     }
 }
 
@@ -181,7 +207,7 @@ impl Normalisation {
 }
 
 /// What the first frame's posture fit knew: the hand target, its orientation (the model's hand
-/// frame) and the fitted elbow, chain base frame (m).
+/// frame) and the fitted elbow and wrist, chain base frame (m).
 #[derive(Clone, Copy, Debug)]
 pub struct FirstFrame {
     /// Hand target (m).
@@ -190,6 +216,8 @@ pub struct FirstFrame {
     pub rotation: Option<Matrix3<f64>>,
     /// Fitted elbow (m).
     pub elbow: Vector3<f64>,
+    /// Fitted wrist (m), when the model has the landmark.
+    pub wrist: Option<Vector3<f64>>,
 }
 
 /// One feature vector (`len` is `POSE_FEATURES` or `POSITION_FEATURES`).
@@ -204,7 +232,7 @@ pub struct Features {
 }
 
 /// The features of a hand pose (chain base frame, m): the pose set when this frame and the
-/// first both have an orientation, else the position set.
+/// first both have an orientation (and the first frame a wrist), else the position set.
 pub fn features(
     frame: &Normalisation,
     hand: &Vector3<f64>,
@@ -212,7 +240,7 @@ pub fn features(
     first: &FirstFrame,
 ) -> Features {
     let h = frame.map(hand);
-    let h0 = frame.map(&first.hand);
+    let dh = h - frame.map(&first.hand);
     let e0 = frame.map(&first.elbow);
     let mut v = [0.0; POSE_FEATURES];
     let mut k = 0;
@@ -221,30 +249,33 @@ pub fn features(
         k += 1;
     };
     put(1.0);
-    h.iter().for_each(|&x| put(x));
-    let pose = rotation.zip(first.rotation.as_ref());
-    if let Some((r, r0)) = pose {
-        let r = frame.map_rotation(r);
+    dh.iter().for_each(|&x| put(x));
+    let pose = rotation
+        .zip(first.rotation.as_ref())
+        .zip(first.wrist.as_ref())
+        .map(|((r, r0), w0)| (frame.map_rotation(r), frame.map_rotation(r0), frame.map(w0)));
+    if let Some((r, r0, _)) = &pose {
+        let d = r - r0;
         for i in 0..3 {
             for j in 0..3 {
-                put(r[(i, j)]);
+                put(d[(i, j)]);
             }
         }
-        h0.iter().for_each(|&x| put(x));
-        let r0 = frame.map_rotation(r0);
-        for i in 0..3 {
-            for j in 0..3 {
-                put(r0[(i, j)]);
-            }
-        }
-    } else {
-        h0.iter().for_each(|&x| put(x));
     }
-    e0.iter().for_each(|&x| put(x));
     for i in 0..3 {
         for j in i..3 {
-            put(h[i] * h[j]);
+            put(dh[i] * dh[j]);
         }
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            put(dh[i] * e0[j]);
+        }
+    }
+    if let Some((r, r0, w0)) = &pose {
+        let h0 = frame.map(&first.hand);
+        let kept = swivel_kept(&h, r, &h0, r0, &e0, w0).unwrap_or(e0) - e0;
+        kept.iter().for_each(|&x| put(x));
     }
     let len = if pose.is_some() {
         POSE_FEATURES
@@ -259,9 +290,44 @@ pub fn features(
     }
 }
 
-/// The normalised, right-arm elbow a measured frame gives the fit.
-pub fn target(frame: &Normalisation, elbow: &Vector3<f64>) -> Vector3<f64> {
-    frame.map(elbow)
+/// Where the elbow would be if the arm kept the first frame's swivel: the wrist carried with the
+/// hand (`w = h + R R0^T (w0 - h0)`), the elbow on the circle of points one upper arm (`|e0|`)
+/// from the shoulder and one forearm (`|e0 - w0|`) from that wrist, at the first frame's angle
+/// about the shoulder-wrist axis from the downward vertical. `None` when the wrist is at the
+/// shoulder. Any frame, any units, as long as they are the same for every argument.
+pub fn swivel_kept(
+    hand: &Vector3<f64>,
+    rotation: &Matrix3<f64>,
+    hand0: &Vector3<f64>,
+    rotation0: &Matrix3<f64>,
+    elbow0: &Vector3<f64>,
+    wrist0: &Vector3<f64>,
+) -> Option<Vector3<f64>> {
+    let (upper, fore) = (elbow0.norm(), (elbow0 - wrist0).norm());
+    // The circle's centre, radius and a basis of its plane for a wrist at `w`.
+    let circle = |w: &Vector3<f64>| {
+        let d = w.norm();
+        let u = w.try_normalize(1e-9)?;
+        let a = (upper * upper - fore * fore + d * d) / (2.0 * d);
+        let radius = (upper * upper - a * a).max(0.0).sqrt();
+        let down = Vector3::new(0.0, 0.0, -1.0);
+        // The vertical is the reference; an arm pointing straight down takes the anterior axis.
+        let x = (down - u * u.dot(&down))
+            .try_normalize(1e-6)
+            .or_else(|| (Vector3::x() - u * u.x).try_normalize(1e-6))?;
+        Some((u * a, radius, x, u.cross(&x)))
+    };
+    let (c0, _, x0, y0) = circle(wrist0)?;
+    let phi = (elbow0 - c0).dot(&y0).atan2((elbow0 - c0).dot(&x0));
+    let wrist = hand + rotation * rotation0.transpose() * (wrist0 - hand0);
+    let (c, radius, x, y) = circle(&wrist)?;
+    Some(c + radius * (phi.cos() * x + phi.sin() * y))
+}
+
+/// What the fit learns for a measured elbow: how far it is from the first frame's fitted elbow
+/// (normalised, right-arm coordinates).
+pub fn target(frame: &Normalisation, elbow: &Vector3<f64>, first: &FirstFrame) -> Vector3<f64> {
+    frame.map(elbow) - frame.map(&first.elbow)
 }
 
 /// dH/dq of `H = |p_elbow(q) - goal|^2 / (2 L^2)` at the posture `data` holds (after forward
@@ -326,6 +392,7 @@ mod tests {
             hand: Vector3::new(0.3, -0.1, -0.2),
             rotation: Some(Matrix3::identity()),
             elbow: Vector3::new(0.0, 0.0, -0.3),
+            wrist: Some(Vector3::new(0.25, -0.05, -0.25)),
         }
     }
 
@@ -348,6 +415,7 @@ mod tests {
             name: "t".into(),
             source: "test".into(),
             ridge: 0.0,
+            distance: [0.5, 2.0],
             right: SideFit {
                 samples: [0, 0],
                 pose: truth.clone(),
@@ -368,8 +436,6 @@ mod tests {
             let f = features(&frame, &hand, Some(&rot), &first());
             samples.push((f, reg.predict(&f)));
         }
-        // The first frame's features are the same in every sample: collinear with the
-        // intercept, so only the prediction (not each weight) is identified. Compare those.
         let w = fit(&samples, POSE_FEATURES, 1e-9).unwrap();
         let fitted = ElbowRegression {
             right: SideFit {
@@ -406,6 +472,7 @@ mod tests {
             hand: m * f0.hand,
             rotation: f0.rotation.map(|r| m * r * m),
             elbow: m * f0.elbow,
+            wrist: f0.wrist.map(|w| m * w),
         };
         let er = reg.elbow(&right, &hand, Some(&rot), &f0);
         let el = reg.elbow(&left, &(m * hand), Some(&(m * rot * m)), &fl);
@@ -415,6 +482,83 @@ mod tests {
         assert_eq!(embedded.elbow(&right, &hand, Some(&rot), &f0), er);
         let own = embedded.elbow(&left, &(m * hand), Some(&(m * rot * m)), &fl);
         assert!((own - el).norm() > 1e-4, "{own} vs {el}");
+    }
+
+    #[test]
+    fn keeping_the_swivel_gives_the_first_elbow_back_and_turns_with_an_arm_turned_about_the_vertical()
+     {
+        let f = first();
+        let (h0, r0, e0, w0) = (f.hand, f.rotation.unwrap(), f.elbow, f.wrist.unwrap());
+        let same = swivel_kept(&h0, &r0, &h0, &r0, &e0, &w0).unwrap();
+        assert!((same - e0).norm() < 1e-12, "{same}");
+        // The whole arm turned 40 deg about the vertical through the shoulder: same swivel.
+        let turn = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.7).into_inner();
+        let e0 = Vector3::new(0.05, -0.12, -0.25);
+        let turned = swivel_kept(&(turn * h0), &(turn * r0), &h0, &r0, &e0, &w0).unwrap();
+        assert!(
+            (turned - turn * e0).norm() < 1e-12,
+            "{turned} vs {}",
+            turn * e0
+        );
+        // The elbow stays one upper arm from the shoulder and one forearm from the wrist.
+        let tilt = nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.1).into_inner();
+        let (h, r) = (Vector3::new(0.3, 0.1, 0.0), tilt);
+        let e = swivel_kept(&h, &r, &h0, &r0, &e0, &w0).unwrap();
+        let w = h + r * r0.transpose() * (w0 - h0);
+        assert!((e.norm() - e0.norm()).abs() < 1e-12);
+        assert!(((e - w).norm() - (e0 - w0).norm()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_first_frame_predicts_the_first_elbow_up_to_the_intercept() {
+        let reg = ElbowRegression::embedded().unwrap();
+        let frame = Normalisation {
+            scale: 0.6,
+            mirror: false,
+        };
+        let f0 = first();
+        let f = features(&frame, &f0.hand, f0.rotation.as_ref(), &f0);
+        assert_eq!(f.len, POSE_FEATURES);
+        assert!(f.v[1..f.len].iter().all(|x| x.abs() < 1e-12));
+        let e = reg.elbow(&frame, &f0.hand, f0.rotation.as_ref(), &f0);
+        let intercept = Vector3::from(reg.right.pose[0]) * frame.scale;
+        assert!((e - f0.elbow - intercept).norm() < 1e-12);
+        // Without the first wrist only the position set applies.
+        let nw = FirstFrame { wrist: None, ..f0 };
+        assert_eq!(
+            features(&frame, &f0.hand, f0.rotation.as_ref(), &nw).len,
+            POSITION_FEATURES
+        );
+    }
+
+    #[test]
+    fn a_prediction_is_kept_within_the_fitted_range_of_shoulder_to_elbow_distances() {
+        let mut reg = ElbowRegression::embedded().unwrap();
+        let frame = Normalisation {
+            scale: 0.6,
+            mirror: false,
+        };
+        let f0 = first();
+        let d0 = f0.elbow.norm();
+        let [lo, hi] = reg.distance;
+        assert!(
+            (0.5..1.0).contains(&lo) && (1.0..1.2).contains(&hi),
+            "{:?}",
+            reg.distance
+        );
+        // An intercept pushing the elbow a whole arm out, then one pulling it onto the shoulder.
+        for push in [[0.0, 0.0, -1.0], [0.0, 0.0, 0.5]] {
+            reg.right.pose[0] = push;
+            let e = reg.elbow(&frame, &f0.hand, f0.rotation.as_ref(), &f0);
+            let d = e.norm() / d0;
+            assert!(d >= lo - 1e-12 && d <= hi + 1e-12, "{d}");
+        }
+        let bad = reg.to_toml().unwrap().replace(
+            &format!("distance = [{lo:?}, {hi:?}]"),
+            "distance = [1.2, 0.9]",
+        );
+        let err = ElbowRegression::from_toml(&bad, "t.toml").unwrap_err();
+        assert!(err.to_string().contains("distance"), "{err}");
     }
 
     #[test]
