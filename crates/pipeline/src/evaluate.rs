@@ -8,6 +8,7 @@ use crate::convert::{ConvertOptions, file_name, first_pass, marker_channel, mark
 use crate::error::PipelineError;
 use crate::setup::prepare;
 use armcomfort_solver::Objective;
+use armcomfort_solver::swivel::ElbowCircle;
 use nalgebra::Vector3;
 use std::path::Path;
 
@@ -144,30 +145,15 @@ pub fn floor_prediction(
     };
     let offset = w0 - h0;
     let (l1, l2) = ((e0 - s0).norm(), (w0 - e0).norm());
-    // Circle of elbow positions about the shoulder-wrist axis, with a reference direction
-    // (down, projected off the axis).
-    let circle = |s: &Vector3<f64>, w: &Vector3<f64>| {
-        let axis = w - s;
-        let d = axis.norm().max(1e-9);
-        let u = axis / d;
-        let a = ((l1 * l1 - l2 * l2 + d * d) / (2.0 * d)).clamp(-l1, l1);
-        let r = (l1 * l1 - a * a).max(0.0).sqrt();
-        let mut refd = down - u * down.dot(&u);
-        if refd.norm() < 1e-6 {
-            refd = Vector3::x() - u * u.x;
-        }
-        let refd = refd.normalize();
-        (s + u * a, r, refd, u.cross(&refd))
+    let Some(phi) = ElbowCircle::new(&(w0 - s0), l1, l2, &down).map(|c| c.angle(&(e0 - s0))) else {
+        return vec![None; frames.len()];
     };
-    let (c0, _, r0, q0) = circle(&s0, &w0);
-    let phi = (e0 - c0).dot(&q0).atan2((e0 - c0).dot(&r0));
     frames
         .iter()
         .map(|f| {
-            let (s, h) = (f[0]?, f[3]?);
-            let w = v(h) + offset;
-            let (c, r, rv, qv) = circle(&v(s), &w);
-            let e = c + (rv * phi.cos() + qv * phi.sin()) * r;
+            let (s, h) = (v(f[0]?), v(f[3]?));
+            let w = h + offset;
+            let e = s + ElbowCircle::new(&(w - s), l1, l2, &down)?.point(phi);
             Some((e.into(), w.into()))
         })
         .collect()

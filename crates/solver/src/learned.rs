@@ -29,6 +29,7 @@
 use crate::error::ModelError;
 use crate::kinematics::{Data, point_jacobian, point_position};
 use crate::model::{MAX_DOF, Model, Side};
+use crate::swivel::ElbowCircle;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -304,24 +305,10 @@ pub fn swivel_kept(
     wrist0: &Vector3<f64>,
 ) -> Option<Vector3<f64>> {
     let (upper, fore) = (elbow0.norm(), (elbow0 - wrist0).norm());
-    // The circle's centre, radius and a basis of its plane for a wrist at `w`.
-    let circle = |w: &Vector3<f64>| {
-        let d = w.norm();
-        let u = w.try_normalize(1e-9)?;
-        let a = (upper * upper - fore * fore + d * d) / (2.0 * d);
-        let radius = (upper * upper - a * a).max(0.0).sqrt();
-        let down = Vector3::new(0.0, 0.0, -1.0);
-        // The vertical is the reference; an arm pointing straight down takes the anterior axis.
-        let x = (down - u * u.dot(&down))
-            .try_normalize(1e-6)
-            .or_else(|| (Vector3::x() - u * u.x).try_normalize(1e-6))?;
-        Some((u * a, radius, x, u.cross(&x)))
-    };
-    let (c0, _, x0, y0) = circle(wrist0)?;
-    let phi = (elbow0 - c0).dot(&y0).atan2((elbow0 - c0).dot(&x0));
+    let down = Vector3::new(0.0, 0.0, -1.0);
+    let phi = ElbowCircle::new(wrist0, upper, fore, &down)?.angle(elbow0);
     let wrist = hand + rotation * rotation0.transpose() * (wrist0 - hand0);
-    let (c, radius, x, y) = circle(&wrist)?;
-    Some(c + radius * (phi.cos() * x + phi.sin() * y))
+    Some(ElbowCircle::new(&wrist, upper, fore, &down)?.point(phi))
 }
 
 /// What the fit learns for a measured elbow: how far it is from the first frame's fitted elbow

@@ -21,6 +21,54 @@ use nalgebra::{Matrix3, Vector3};
 /// Swivel samples on the circle (every 7.5 deg).
 pub const SWIVEL_SAMPLES: usize = 48;
 
+/// The circle of elbow positions for a wrist at `wrist` from the shoulder (any frame, any
+/// units): one upper arm from the shoulder, one forearm from the wrist, with the swivel angle
+/// measured from `down` projected off the shoulder-wrist axis (from the x axis where the arm
+/// points along `down`). A wrist out of reach puts the centre at the nearest reachable one.
+#[derive(Clone, Copy, Debug)]
+pub struct ElbowCircle {
+    /// Centre, from the shoulder.
+    pub centre: Vector3<f64>,
+    /// Radius.
+    pub radius: f64,
+    /// Swivel 0 and 90 deg: unit vectors in the circle's plane.
+    pub axes: [Vector3<f64>; 2],
+}
+
+impl ElbowCircle {
+    /// `None` with the wrist at the shoulder.
+    pub fn new(
+        wrist: &Vector3<f64>,
+        upper: f64,
+        fore: f64,
+        down: &Vector3<f64>,
+    ) -> Option<ElbowCircle> {
+        let d = wrist.norm();
+        let n = wrist.try_normalize(1e-9)?;
+        // Law of cosines at the shoulder.
+        let ca = ((upper * upper + d * d - fore * fore) / (2.0 * upper * d)).clamp(-1.0, 1.0);
+        let x = (down - n * n.dot(down))
+            .try_normalize(1e-6)
+            .or_else(|| (Vector3::x() - n * n.x).try_normalize(1e-6))?;
+        Some(ElbowCircle {
+            centre: n * (upper * ca),
+            radius: upper * (1.0 - ca * ca).max(0.0).sqrt(),
+            axes: [x, n.cross(&x)],
+        })
+    }
+
+    /// The elbow at swivel angle `phi` (rad), from the shoulder.
+    pub fn point(&self, phi: f64) -> Vector3<f64> {
+        self.centre + (self.axes[0] * phi.cos() + self.axes[1] * phi.sin()) * self.radius
+    }
+
+    /// The swivel angle (rad) of an elbow `elbow` (from the shoulder).
+    pub fn angle(&self, elbow: &Vector3<f64>) -> f64 {
+        let v = elbow - self.centre;
+        v.dot(&self.axes[1]).atan2(v.dot(&self.axes[0]))
+    }
+}
+
 /// The geometry the closed form needs, read from the model once.
 #[derive(Clone, Copy, Debug)]
 pub struct SwivelIk {
@@ -204,18 +252,11 @@ impl SwivelIk {
         // The elbow: |W|^2 = l1^2 + l2^2 + 2 l1 l2 cos(q3).
         let c3 = ((d * d - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)).clamp(-1.0, 1.0);
         let bend = c3.acos();
-        // The swivel circle.
-        let ca = ((l1 * l1 + d * d - l2 * l2) / (2.0 * l1 * d)).clamp(-1.0, 1.0);
-        let (centre, radius) = (n * (l1 * ca), l1 * (1.0 - ca * ca).max(0.0).sqrt());
-        let down = -Vector3::z();
-        let e0 = (down - n * n.dot(&down))
-            .try_normalize(1e-6)
-            .or_else(|| (Vector3::x() - n * n.x).try_normalize(1e-6))?;
-        let e1 = n.cross(&e0);
+        let circle = ElbowCircle::new(&w, l1, l2, &-Vector3::z())?;
         let mut best: Option<(f64, f64, [f64; MAX_DOF])> = None;
         for k in 0..SWIVEL_SAMPLES {
             let phi = k as f64 * std::f64::consts::TAU / SWIVEL_SAMPLES as f64;
-            let elbow = centre + (e0 * phi.cos() + e1 * phi.sin()) * radius;
+            let elbow = circle.point(phi);
             // Metres against radians: the elbow's distance over the upper arm's length.
             let elbow_cost = elbow_near.map(|e| ((elbow - e).norm() / l1).powi(2));
             let upper_dir = elbow / l1;
@@ -423,6 +464,26 @@ mod tests {
             }
             assert_eq!(found, tries, "{} of {tries} reachable points found", found);
         }
+    }
+
+    #[test]
+    fn the_elbow_circle_keeps_both_segment_lengths_and_collapses_for_a_wrist_out_of_reach() {
+        let down = -Vector3::z();
+        let w = Vector3::new(0.3, -0.1, -0.35);
+        let c = ElbowCircle::new(&w, 0.3, 0.25, &down).unwrap();
+        for phi in [0.0, 1.0, -2.5] {
+            let e = c.point(phi);
+            assert!((e.norm() - 0.3).abs() < 1e-12);
+            assert!(((w - e).norm() - 0.25).abs() < 1e-12);
+            assert!((c.angle(&e) - phi).abs() < 1e-12);
+        }
+        // Swivel 0 is the lowest elbow on the circle.
+        assert!(c.point(0.0).z < c.point(0.5).z && c.point(0.0).z < c.point(-0.5).z);
+        // Beyond reach: the elbow on the straight arm's line, one upper arm out.
+        let far = ElbowCircle::new(&(w * 3.0), 0.3, 0.25, &down).unwrap();
+        assert!(far.radius < 1e-12);
+        assert!((far.point(0.7) - w.normalize() * 0.3).norm() < 1e-12);
+        assert!(ElbowCircle::new(&Vector3::zeros(), 0.3, 0.25, &down).is_none());
     }
 
     #[test]
