@@ -12,13 +12,18 @@
 //! ```
 //!
 //! `--write` replaces `crates/solver/data/learned_elbow.toml`.
+//!
+//! `--study` also prints where the fit's error on people it has not seen comes from (README,
+//! "Why the reaches' elbows stop at 10-12 mm"): the pose fit on each subject alone, each
+//! subject's mean signed residual on the reaches when left out, and the error on a subject
+//! left out against how many of the others the fit saw.
 
 use armcomfort_pipeline::convert::ConvertOptions;
 use armcomfort_pipeline::corpus::{TASKS, Trial, import_trial, mean_sd, trial_options, trials};
 use armcomfort_pipeline::evaluate::solve_file;
 use armcomfort_solver::learned::{
-    ElbowRegression, Features, FirstFrame, Normalisation, POSE_FEATURES, POSITION_FEATURES,
-    SideFit, features, fit, target,
+    ElbowRegression, Features, FirstFrame, NormalEquations, Normalisation, POSE_FEATURES,
+    POSITION_FEATURES, SideFit, features, fit, target,
 };
 use armcomfort_solver::{Objective, Track};
 use nalgebra::Vector3;
@@ -38,11 +43,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut dir = PathBuf::from("../shared/data/ue_adl_dev");
     let mut ridge = 3e-4;
     let mut write = false;
+    let mut study = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--ridge" => ridge = args.next().ok_or("--ridge needs a value")?.parse()?,
             "--write" => write = true,
+            "--study" => study = true,
             _ => dir = PathBuf::from(a),
         }
     }
@@ -202,6 +209,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             cell(7..=99, 1, false)
         );
     }
+    if study {
+        print_study(&all, ridge, &held_out)?;
+    }
     if write {
         let path =
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../solver/data/learned_elbow.toml");
@@ -213,4 +223,152 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         eprintln!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// The pose fit's elbow error (mm, mean |error| over x, y, z) on one trial with `weights`
+/// (right, left), and its mean signed error per axis.
+fn trial_error(s: &TrialSamples, right: &SideFit, left: &SideFit) -> (f64, Vector3<f64>) {
+    let reg = ElbowRegression {
+        name: String::new(),
+        source: String::new(),
+        ridge: 0.0,
+        distance: [0.0, f64::INFINITY],
+        right: right.clone(),
+        left: left.clone(),
+    };
+    let (mut abs, mut signed) = (0.0, Vector3::zeros());
+    for r in &s.rows {
+        let d = (reg.predict(&r.0) - r.2) * s.scale * 1e3;
+        abs += d.abs().sum() / 3.0;
+        signed += d;
+    }
+    let n = s.rows.len().max(1) as f64;
+    (abs / n, signed / n)
+}
+
+/// `--study`: the fit on each subject alone, the left-out residual's constant share on the
+/// reaches, and the learning curve over subjects 1-8.
+fn print_study(
+    all: &[TrialSamples],
+    ridge: f64,
+    held_out: &[(u32, SideFit, SideFit)],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let subjects: Vec<u32> = {
+        let mut v: Vec<u32> = all.iter().map(|s| s.trial.subject).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    // Normal equations per subject and side: any union of subjects is a sum of these.
+    let mut parts = std::collections::BTreeMap::new();
+    for s in all {
+        for r in &s.rows {
+            parts
+                .entry((s.trial.subject, r.0.left))
+                .or_insert_with(|| NormalEquations::new(POSE_FEATURES))
+                .add(&r.0, &r.2);
+        }
+    }
+    let fit_on = |with: &[u32]| -> Result<(SideFit, SideFit), Box<dyn std::error::Error>> {
+        let side = |left: bool| -> Result<SideFit, Box<dyn std::error::Error>> {
+            let mut n = NormalEquations::new(POSE_FEATURES);
+            for s in with {
+                if let Some(p) = parts.get(&(*s, left)) {
+                    n.merge(p);
+                }
+            }
+            let pose = n.solve(ridge).ok_or("the normal equations are singular")?;
+            Ok(SideFit {
+                samples: [n.samples(), 0],
+                pose,
+                position: Vec::new(),
+            })
+        };
+        Ok((side(false)?, side(true)?))
+    };
+    let mean_over = |errs: &[f64]| errs.iter().sum::<f64>() / errs.len().max(1) as f64;
+    let mut alone = Vec::new();
+    for s in subjects.iter().filter(|s| **s <= 6) {
+        let (r, l) = fit_on(&[*s])?;
+        for t in all.iter().filter(|t| t.trial.subject == *s) {
+            alone.push(trial_error(t, &r, &l).0);
+        }
+    }
+    println!(
+        "\npose fit on each of subjects 1-6 alone, on its own trials: {:.1} mm (mean over trials)",
+        mean_over(&alone)
+    );
+    println!(
+        "\n| reach | subject | left out: mean error x, y, z (mm) | mean |error| x, y, z (mm) |"
+    );
+    println!("|---|---|---|---|");
+    for (code, _) in TASKS
+        .iter()
+        .filter(|(c, _)| ["FR", "FL", "AR", "AL"].contains(c))
+    {
+        for (s, r, l) in held_out {
+            let (mut signed, mut abs, mut n) = (Vector3::zeros(), Vector3::zeros(), 0usize);
+            for t in all
+                .iter()
+                .filter(|t| t.trial.subject == *s && t.trial.task == *code)
+            {
+                let reg = ElbowRegression {
+                    name: String::new(),
+                    source: String::new(),
+                    ridge: 0.0,
+                    distance: [0.0, f64::INFINITY],
+                    right: r.clone(),
+                    left: l.clone(),
+                };
+                for row in &t.rows {
+                    let d = (reg.predict(&row.0) - row.2) * t.scale * 1e3;
+                    signed += d;
+                    abs += d.abs();
+                    n += 1;
+                }
+            }
+            let (m, a) = (signed / n.max(1) as f64, abs / n.max(1) as f64);
+            println!(
+                "| {code} | {s} | {:.1}, {:.1}, {:.1} | {:.1}, {:.1}, {:.1} |",
+                m.x, m.y, m.z, a.x, a.y, a.z
+            );
+        }
+    }
+    // Each subject predicted by fits on every k of the other seven.
+    println!("\n| subjects in the fit | a subject left out (mm) |");
+    println!("|---|---|");
+    for k in 3..subjects.len() {
+        let mut per_subject = Vec::new();
+        for s in &subjects {
+            let others: Vec<u32> = subjects.iter().copied().filter(|o| o != s).collect();
+            let mut errs = Vec::new();
+            for c in combinations(&others, k) {
+                let (r, l) = fit_on(&c)?;
+                let e: Vec<f64> = all
+                    .iter()
+                    .filter(|t| t.trial.subject == *s)
+                    .map(|t| trial_error(t, &r, &l).0)
+                    .collect();
+                errs.push(mean_over(&e));
+            }
+            per_subject.push(mean_over(&errs));
+        }
+        println!("| {k} | {:.1} |", mean_over(&per_subject));
+    }
+    Ok(())
+}
+
+/// Every `k`-subset of `items`, in lexicographic order.
+fn combinations(items: &[u32], k: usize) -> Vec<Vec<u32>> {
+    if k == 0 {
+        return vec![Vec::new()];
+    }
+    let mut out = Vec::new();
+    for (i, first) in items.iter().enumerate() {
+        for mut rest in combinations(&items[i + 1..], k - 1) {
+            rest.insert(0, *first);
+            out.push(rest);
+        }
+    }
+    out
 }

@@ -7,6 +7,7 @@ use armcomfort_pipeline::corpus::{
     TrackingResult, convert_trial, evaluate_trial, prediction_table, tracking_table, trials,
 };
 use armcomfort_solver::Objective;
+use armcomfort_solver::learned::LearnedGoal;
 use std::path::Path;
 
 fn readme_block(name: &str) -> String {
@@ -104,5 +105,31 @@ fn the_readme_prediction_table_is_what_the_corpus_runner_prints() {
         readme_block("prediction-sample"),
         "README.md's prediction table is stale: paste the output of `cargo run --release -p \
          armcomfort-pipeline --example corpus -- tests/data/ue_adl --evaluate`"
+    );
+}
+
+#[test]
+fn a_perfect_elbow_goal_still_leaves_the_reach_across_millimetres_off() {
+    // The diagnostic behind README's "Why the reaches' elbows stop at 10-12 mm": with the
+    // measured epicondyle as the learned goal the solver follows it far closer than the
+    // regression's goal, but not onto it (the markers are not one rigid arm).
+    let work = tempfile::tempdir().unwrap();
+    let mut opts = ConvertOptions::defaults().unwrap();
+    let trial = trials(&shipped())
+        .unwrap()
+        .into_iter()
+        .find(|t| t.name == "ADL004AL1")
+        .unwrap();
+    let elbow_mre = |opts: &ConvertOptions| {
+        let e = evaluate_trial(&trial, opts, &[Objective::Learned], None, work.path()).unwrap();
+        let m = e.methods.iter().find(|m| m.method == "learned").unwrap();
+        m.elbow.mre_m.iter().sum::<f64>() / 3.0
+    };
+    let predicted = elbow_mre(&opts);
+    opts.setup.settings.learned_goal = LearnedGoal::Marker;
+    let perfect = elbow_mre(&opts);
+    assert!(
+        perfect < 0.6 * predicted && perfect > 0.002,
+        "elbow MRE with the marker as goal {perfect} m, with the regression {predicted} m"
     );
 }

@@ -22,7 +22,7 @@ use crate::fit::{FitDirection, FitOptions, FitTarget, fit_posture};
 use crate::kinematics::{
     Data, angular_jacobian, forward_kinematics, hand_rotation, point_jacobian, point_position,
 };
-use crate::learned::{ElbowRegression, FirstFrame, Normalisation};
+use crate::learned::{ElbowRegression, FirstFrame, LearnedGoal, Normalisation};
 use crate::manipulability;
 use crate::model::{MAX_AXES, MAX_DOF, Model};
 use crate::objective::{Aggregate, Objective, gradient_at};
@@ -183,6 +183,9 @@ pub struct Settings {
     /// the learned elbow (which has the tracking elbow's weight). Chosen on the UE_ADL corpus,
     /// subjects 1-6 (README, "Does comfort predict the arm?").
     pub learned_orientation: f64,
+    /// `Objective::Learned` under `Track::Hand`: the regression's elbow as the goal (the
+    /// prediction), or the frame's elbow marker (a diagnostic, `LearnedGoal::Marker`).
+    pub learned_goal: LearnedGoal,
 }
 
 impl Default for Settings {
@@ -217,6 +220,7 @@ impl Default for Settings {
             neutral_wrist_start: false,
             hand_tolerance: 0.001,
             learned_orientation: 0.3,
+            learned_goal: LearnedGoal::Regression,
         }
     }
 }
@@ -830,8 +834,14 @@ impl Solver {
         } else if let Some(hand) = hand {
             let target = to_base(&hand) - self.base_offset;
             let head = input.head.map(|h| to_base(&h) - self.base_offset);
-            let learned =
+            let mut learned =
                 self.learned_targets(&(to_base(&hand) - self.first_offset), orient.as_ref());
+            if self.settings.learned_goal == LearnedGoal::Marker
+                && let Some(t) = learned.as_mut()
+                && let Some(i) = (0..targets.len).find(|&i| targets.landmark[i] == t.landmark[0])
+            {
+                t.position[0] = targets.position[i];
+            }
             track = match learned {
                 // The learned elbow is tracked as a marker would be: the weighted fit
                 // trades it against the hand's orientation where the wrist's ranges

@@ -39,6 +39,19 @@ pub const POSE_FEATURES: usize = 31;
 /// Features from positions alone: 1, dh (3), dh_i dh_j (6), dh_i e0_j (9).
 pub const POSITION_FEATURES: usize = 19;
 
+/// Where `Objective::Learned` puts the elbow's goal (`Settings::learned_goal`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LearnedGoal {
+    /// The regression's elbow: the prediction.
+    #[default]
+    Regression,
+    /// The measured elbow marker of the frame (the regression where it is missing): no
+    /// prediction, a diagnostic of what the solver loses with a perfect goal (on the UE_ADL
+    /// corpus's reaches across, 6.6 / 8.0 mm, README "Why the reaches' elbows stop at 10-12 mm").
+    Marker,
+}
+
 /// The fitted coefficients, one set per side: people do not hold their two arms alike (on the
 /// corpus's check subjects one shared fit missed the left reaches' elbows by more).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -342,32 +355,112 @@ pub fn gradient(
 /// (the intercept): one row of weights per feature. `None` without samples of the one length
 /// or when the normal equations are singular.
 pub fn fit(samples: &[(Features, Vector3<f64>)], len: usize, ridge: f64) -> Option<Vec<[f64; 3]>> {
-    let rows: Vec<&(Features, Vector3<f64>)> = samples.iter().filter(|s| s.0.len == len).collect();
-    if rows.is_empty() {
-        return None;
+    let mut n = NormalEquations::new(len);
+    for (f, y) in samples {
+        n.add(f, y);
     }
-    let mut ata = DMatrix::<f64>::zeros(len, len);
-    let mut atb = DMatrix::<f64>::zeros(len, 3);
-    for (f, y) in &rows {
+    n.solve(ridge)
+}
+
+/// The normal equations `A^T A`, `A^T b` of [`fit`], summed sample by sample, so that fits on
+/// unions of sample sets (a subject left out, a subset of subjects) add their parts instead of
+/// revisiting every frame.
+///
+/// ```
+/// use armcomfort_solver::learned::{Features, NormalEquations, POSE_FEATURES, POSITION_FEATURES};
+/// use nalgebra::Vector3;
+///
+/// let row = |x: f64| {
+///     let mut v = [0.0; POSE_FEATURES];
+///     v[0] = 1.0;
+///     v[1] = x;
+///     Features { v, len: POSITION_FEATURES, left: false }
+/// };
+/// // The samples of y = 0.5 + 2 x in two halves, summed: the fit of all of them.
+/// let (mut a, mut b) = (NormalEquations::new(POSITION_FEATURES), NormalEquations::new(POSITION_FEATURES));
+/// let mut all = Vec::new();
+/// for i in 0..40 {
+///     let x = i as f64 / 10.0;
+///     let y = Vector3::repeat(0.5 + 2.0 * x);
+///     if i % 2 == 0 { a.add(&row(x), &y) } else { b.add(&row(x), &y) }
+///     all.push((row(x), y));
+/// }
+/// a.merge(&b);
+/// assert_eq!(a.samples(), 40);
+/// let w = a.solve(1e-9).ok_or("singular")?;
+/// assert!((w[0][0] - 0.5).abs() < 1e-6 && (w[1][2] - 2.0).abs() < 1e-6);
+/// let whole = armcomfort_solver::learned::fit(&all, POSITION_FEATURES, 1e-9).ok_or("singular")?;
+/// // Equal but for the order of the sums.
+/// assert!(w.iter().zip(&whole).all(|(p, q)| (0..3).all(|c| (p[c] - q[c]).abs() < 1e-12)));
+/// # Ok::<(), &str>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct NormalEquations {
+    ata: DMatrix<f64>,
+    atb: DMatrix<f64>,
+    samples: usize,
+}
+
+impl NormalEquations {
+    /// Empty equations for features of length `len`.
+    pub fn new(len: usize) -> NormalEquations {
+        NormalEquations {
+            ata: DMatrix::zeros(len, len),
+            atb: DMatrix::zeros(len, 3),
+            samples: 0,
+        }
+    }
+
+    /// Samples added so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Adds one sample; features of another length are skipped.
+    pub fn add(&mut self, f: &Features, y: &Vector3<f64>) {
+        let len = self.ata.nrows();
+        if f.len != len {
+            return;
+        }
         let x = &f.v[..len];
         for i in 0..len {
             for j in 0..len {
-                ata[(i, j)] += x[i] * x[j];
+                self.ata[(i, j)] += x[i] * x[j];
             }
             for c in 0..3 {
-                atb[(i, c)] += x[i] * y[c];
+                self.atb[(i, c)] += x[i] * y[c];
             }
         }
+        self.samples += 1;
     }
-    for i in 1..len {
-        ata[(i, i)] += ridge * rows.len() as f64;
+
+    /// Adds another set's equations (of the same length; others are skipped).
+    pub fn merge(&mut self, other: &NormalEquations) {
+        if other.ata.nrows() != self.ata.nrows() {
+            return;
+        }
+        self.ata += &other.ata;
+        self.atb += &other.atb;
+        self.samples += other.samples;
     }
-    let w = ata.cholesky()?.solve(&atb);
-    Some(
-        (0..len)
-            .map(|i| [w[(i, 0)], w[(i, 1)], w[(i, 2)]])
-            .collect(),
-    )
+
+    /// The weights with the ridge penalty of [`fit`]; `None` without samples or when singular.
+    pub fn solve(&self, ridge: f64) -> Option<Vec<[f64; 3]>> {
+        if self.samples == 0 {
+            return None;
+        }
+        let len = self.ata.nrows();
+        let mut ata = self.ata.clone();
+        for i in 1..len {
+            ata[(i, i)] += ridge * self.samples as f64;
+        }
+        let w = ata.cholesky()?.solve(&self.atb);
+        Some(
+            (0..len)
+                .map(|i| [w[(i, 0)], w[(i, 1)], w[(i, 2)]])
+                .collect(),
+        )
+    }
 }
 
 #[cfg(test)]
