@@ -1,7 +1,8 @@
 //! `armcomfort convert`: marker channels of an MCAP in, joint angles, torques and comfort out,
 //! every input message copied unchanged. Two streaming passes over the input: the first
 //! measures segment lengths, the rate and the heading; the second solves and writes. Memory
-//! is bounded by the stages' delays, not by the input's length.
+//! is bounded by the stages' delays, not by the input's length, and copied messages beyond a
+//! few MiB wait for their solved frames in a temporary file (`CopyQueue`).
 
 use crate::arm::{ArmOutput, ArmPipeline};
 use crate::error::PipelineError;
@@ -525,6 +526,7 @@ pub fn convert(
         tx,
         back,
         batch: Batch::default(),
+        batch_bytes: 0,
         bytes: Vec::new(),
         points: Vec::new(),
     };
@@ -733,6 +735,13 @@ fn marker_error_summary(names: &[String], t: &crate::arm::ArmTotals) -> Vec<Mark
 
 /// Commands handed to the writer thread per batch, and the spare buffers coming back.
 const BATCH: usize = 64;
+/// A batch is handed over early once the input messages it copies hold this many bytes, so
+/// the queue (`2048 / BATCH` batches) stays near 32 MiB whatever the input's messages weigh
+/// (a camera channel beside the markers would otherwise put 64 images in every batch).
+const BATCH_BYTES: usize = 1 << 20;
+/// Copy buffers larger than this are freed when the writer hands them back, not kept for
+/// reuse: one large message would otherwise leave its capacity circulating.
+const SPARE_MAX: usize = 64 << 10;
 
 /// Commands in order, and buffers the writer has finished with (for the reader to refill).
 #[derive(Default)]
@@ -748,6 +757,8 @@ struct ToWriter {
     tx: std::sync::mpsc::SyncSender<Batch>,
     back: std::sync::mpsc::Receiver<Batch>,
     batch: Batch,
+    /// Bytes of input messages copied into `batch`.
+    batch_bytes: usize,
     bytes: Vec<Vec<u8>>,
     points: Vec<Vec<Option<[f64; 3]>>>,
 }
@@ -755,7 +766,7 @@ struct ToWriter {
 impl ToWriter {
     fn push(&mut self, cmd: Cmd) -> Result<(), String> {
         self.batch.cmds.push(cmd);
-        if self.batch.cmds.len() >= BATCH {
+        if self.batch.cmds.len() >= BATCH || self.batch_bytes >= BATCH_BYTES {
             self.flush()?;
         }
         Ok(())
@@ -766,7 +777,9 @@ impl ToWriter {
             return Ok(());
         }
         let mut next = self.back.try_recv().unwrap_or_default();
+        next.spare_bytes.retain(|b| b.capacity() <= SPARE_MAX);
         self.bytes.append(&mut next.spare_bytes);
+        self.batch_bytes = 0;
         self.points.append(&mut next.spare_points);
         let full = std::mem::replace(&mut self.batch, next);
         self.tx
@@ -775,6 +788,7 @@ impl ToWriter {
     }
 
     fn bytes_of(&mut self, data: &[u8]) -> Vec<u8> {
+        self.batch_bytes += data.len();
         let mut v = self.bytes.pop().unwrap_or_default();
         v.clear();
         v.extend_from_slice(data);
@@ -860,8 +874,8 @@ fn write_output(
     let mut encoded = Vec::with_capacity(256);
     let mut channels: HashMap<u16, ChannelId> = HashMap::new();
     // Copied messages wait until the solved frames catch up, so the output stays in log-time
-    // order; bounded by the pipeline's delay.
-    let mut queue: VecDeque<(ChannelId, u32, u64, u64, Vec<u8>)> = VecDeque::new();
+    // order; their number is bounded by the pipeline's delay, their bytes by `CopyQueue`.
+    let mut queue: CopyQueue<ChannelId> = CopyQueue::default();
     let mut landmarks = vec![[0.0; 3]; landmark_names.len()];
     let mut meta = None;
     let mut schema_warnings: Vec<String> = Vec::new();
@@ -898,15 +912,22 @@ fn write_output(
                             id
                         }
                     };
-                    queue.push_back((id, sequence, log_time, publish_time, data));
+                    if let Some(data) = queue
+                        .push(id, sequence, log_time, publish_time, data)
+                        .map_err(|e| spill_error(input, &e))?
+                        && free_bytes.len() < 4096
+                    {
+                        free_bytes.push(data);
+                    }
                 }
                 Cmd::Frame(o, frame_id) => {
-                    while queue.front().is_some_and(|m| m.2 <= o.log_time_ns) {
-                        if let Some((ch, seq, lt, pt, data)) = queue.pop_front() {
-                            w.copy_message(ch, seq, lt, pt, &data)?;
-                            if free_bytes.len() < 4096 {
-                                free_bytes.push(data);
-                            }
+                    while queue.front_time().is_some_and(|t| t <= o.log_time_ns) {
+                        let Some(m) = queue.pop().map_err(|e| spill_error(input, &e))? else {
+                            break;
+                        };
+                        w.copy_message(m.channel, m.sequence, m.log_time, m.publish_time, &m.data)?;
+                        if free_bytes.len() < 4096 && m.data.capacity() <= SPARE_MAX {
+                            free_bytes.push(m.data);
                         }
                     }
                     if ros2 {
@@ -1040,14 +1061,137 @@ fn write_output(
         // The conversion failed; dropping `w` removes the temporary file.
         return Ok(Carried::default());
     };
-    while let Some((ch, seq, lt, pt, data)) = queue.pop_front() {
-        w.copy_message(ch, seq, lt, pt, &data)?;
+    while let Some(m) = queue.pop().map_err(|e| spill_error(input, &e))? {
+        w.copy_message(m.channel, m.sequence, m.log_time, m.publish_time, &m.data)?;
     }
     let mut carried = carry_side_records(&mut w, input)?;
     carried.warnings.splice(0..0, schema_warnings);
     w.write_metadata("armcomfort", meta)?;
     w.finish()?;
     Ok(carried)
+}
+
+/// Copied input messages held in memory before the rest of the queue's payloads go to a
+/// temporary file.
+const QUEUE_BYTES: usize = 16 << 20;
+
+/// A copied message waiting in [`CopyQueue`], on the output's channel `C`.
+struct Queued<C> {
+    channel: C,
+    sequence: u32,
+    log_time: u64,
+    publish_time: u64,
+    data: Vec<u8>,
+}
+
+/// Copied messages waiting for the solved frames to catch up (first in, first out). The wait
+/// is the pipeline's delay, a few hundred frames: beside the markers a camera channel would
+/// keep hundreds of MiB waiting, so past `QUEUE_BYTES` in memory the payloads are appended to
+/// an unnamed temporary file (removed by the system when closed) and read back in order.
+struct CopyQueue<C> {
+    /// Messages in order, with a spilled one's length (its `data` is then empty).
+    items: VecDeque<(Queued<C>, Option<usize>)>,
+    in_memory: usize,
+    file: Option<std::fs::File>,
+    /// Where the next spilled payload is written, and where the oldest one is read.
+    write_at: u64,
+    read_at: u64,
+    spilled: usize,
+}
+
+impl<C> Default for CopyQueue<C> {
+    fn default() -> Self {
+        CopyQueue {
+            items: VecDeque::new(),
+            in_memory: 0,
+            file: None,
+            write_at: 0,
+            read_at: 0,
+            spilled: 0,
+        }
+    }
+}
+
+impl<C> CopyQueue<C> {
+    /// Queues a message; its buffer comes back when the payload went to the file.
+    fn push(
+        &mut self,
+        channel: C,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        data: Vec<u8>,
+    ) -> std::io::Result<Option<Vec<u8>>> {
+        let mut q = Queued {
+            channel,
+            sequence,
+            log_time,
+            publish_time,
+            data,
+        };
+        // Order is kept by spilling every later payload once one has gone to the file.
+        if self.spilled == 0 && self.in_memory + q.data.len() <= QUEUE_BYTES {
+            self.in_memory += q.data.len();
+            self.items.push_back((q, None));
+            return Ok(None);
+        }
+        use std::io::{Seek, SeekFrom, Write};
+        let file = match &mut self.file {
+            Some(f) => f,
+            None => self.file.insert(tempfile::tempfile()?),
+        };
+        file.seek(SeekFrom::Start(self.write_at))?;
+        file.write_all(&q.data)?;
+        let len = q.data.len();
+        self.write_at += len as u64;
+        self.spilled += 1;
+        let data = std::mem::take(&mut q.data);
+        self.items.push_back((q, Some(len)));
+        Ok(Some(data))
+    }
+
+    /// The oldest message's log time.
+    fn front_time(&self) -> Option<u64> {
+        self.items.front().map(|(q, _)| q.log_time)
+    }
+
+    /// The oldest message, its payload read back if it was spilled.
+    fn pop(&mut self) -> std::io::Result<Option<Queued<C>>> {
+        let Some((mut q, spilled)) = self.items.pop_front() else {
+            return Ok(None);
+        };
+        match (spilled, &mut self.file) {
+            (Some(len), Some(file)) => {
+                use std::io::{Read, Seek, SeekFrom};
+                file.seek(SeekFrom::Start(self.read_at))?;
+                q.data.resize(len, 0);
+                file.read_exact(&mut q.data)?;
+                self.read_at += len as u64;
+                self.spilled -= 1;
+                if self.spilled == 0 {
+                    // Nothing left in the file: the next spill starts over at its beginning.
+                    self.write_at = 0;
+                    self.read_at = 0;
+                }
+            }
+            (Some(_), None) => {
+                return Err(std::io::Error::other("a spilled message without its file"));
+            }
+            (None, _) => self.in_memory -= q.data.len(),
+        }
+        Ok(Some(q))
+    }
+}
+
+/// A failure of the copy queue's temporary file, for the user.
+fn spill_error(input: &Path, e: &std::io::Error) -> PipelineError {
+    PipelineError::file(
+        input.display().to_string(),
+        format!(
+            "cannot hold the copied channels' messages in a temporary file ({e}); free space \
+             in the temporary directory (TMPDIR) or leave the heavy channels out of the input"
+        ),
+    )
 }
 
 /// The schema data to copy a channel with, and a warning when the input's cannot decode its
@@ -1285,6 +1429,39 @@ fn metadata(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_copy_queue_spills_past_its_budget_and_gives_everything_back_in_order() {
+        let mut q: CopyQueue<u16> = CopyQueue::default();
+        let payload = |k: usize, len: usize| -> Vec<u8> {
+            (0..len).map(|i| (i * 31 + k * 7) as u8).collect()
+        };
+        let big = QUEUE_BYTES / 3 + 1;
+        // Two rounds: the second reuses the file from its start once the first has drained.
+        for round in 0..2 {
+            let sizes = [10, big, big, big, 5, big, 0, 3];
+            let mut returned = 0;
+            for (k, len) in sizes.iter().enumerate() {
+                let t = (round * 100 + k) as u64;
+                let back = q.push(k as u16, k as u32, t, t, payload(k, *len)).unwrap();
+                returned += usize::from(back.is_some());
+            }
+            // The first three fit; the fourth crosses the budget and all after it follow.
+            assert_eq!(returned, sizes.len() - 3, "round {round}");
+            assert!(q.in_memory <= QUEUE_BYTES);
+            for (k, len) in sizes.iter().enumerate() {
+                assert_eq!(q.front_time(), Some((round * 100 + k) as u64));
+                let m = q.pop().unwrap().unwrap();
+                assert_eq!((m.channel, m.sequence), (k as u16, k as u32));
+                assert_eq!(m.data, payload(k, *len), "round {round}, message {k}");
+            }
+            assert!(q.pop().unwrap().is_none());
+            assert_eq!(
+                (q.in_memory, q.spilled, q.write_at, q.read_at),
+                (0, 0, 0, 0)
+            );
+        }
+    }
 
     #[test]
     fn the_range_end_line_lists_the_joints_at_an_end_longest_first_in_seconds() {
