@@ -303,15 +303,18 @@ impl ArmPipeline {
             .collect()
     }
 
-    /// Feeds one marker frame (positions by marker index, metres). Times must increase.
+    /// Feeds one marker frame (positions by marker index, metres) logged at `log_time_ns`
+    /// (where its results go) and captured at `time_ns` (what derivatives are taken over; the
+    /// log time itself where the stream has no stamps). Times must increase.
     pub fn push(
         &mut self,
         log_time_ns: u64,
+        time_ns: u64,
         points: &[Option<[f64; 3]>],
         emit: &mut dyn FnMut(&ArmOutput) -> Result<(), String>,
     ) -> Result<(), String> {
-        let t0 = *self.t0.get_or_insert(log_time_ns);
-        let time_s = log_time_ns.saturating_sub(t0) as f64 * 1e-9;
+        let t0 = *self.t0.get_or_insert(time_ns);
+        let time_s = time_ns.saturating_sub(t0) as f64 * 1e-9;
         for (k, &i) in self.used.iter().enumerate() {
             self.sub[k] = points.get(i).copied().flatten();
         }

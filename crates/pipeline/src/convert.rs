@@ -7,7 +7,7 @@
 use crate::arm::{ArmOutput, ArmPipeline};
 use crate::error::PipelineError;
 use crate::landmarks::{LandmarkMap, Preset, ResolvedMap, resolve};
-use crate::marker_frames::{FrameDecoder, MarkerFrames};
+use crate::marker_frames::{Clock, FrameDecoder, MarkerFrames};
 use crate::setup::{Prepared, SetupOptions, prepare};
 use crate::stats::RecordingStats;
 use armcomfort_reader::mcap_input::{ChannelInfo, MarkerSupport, ReadOptions};
@@ -92,8 +92,11 @@ pub struct ConvertSummary {
     pub copied_attachments: u64,
     /// The input's metadata records carried into the output.
     pub copied_metadata: u64,
-    /// Marker frames skipped for repeating an earlier log time.
+    /// Marker frames skipped for repeating an earlier time.
     pub skipped_duplicates: u64,
+    /// What the frames were timed by (`Clock::describe`): velocities, accelerations and
+    /// torques are taken over it; the results are logged at the input frames' log times.
+    pub clock: String,
     /// Wall-clock time of the conversion (s).
     pub elapsed_s: f64,
     /// Data skipped or lost and doubtful input, a sentence each.
@@ -406,7 +409,7 @@ fn first_pass_in(
         };
         let lf = frame.get_or_insert_with(|| r.new_frame());
         r.compute(f.points, lf);
-        stats.add(f.log_time as f64 * 1e-9, lf);
+        stats.add(f.time as f64 * 1e-9, lf);
     }
     let Some((r, label)) = resolved else {
         return Err(PipelineError::file(
@@ -612,7 +615,7 @@ pub fn convert(
                 let fid = Arc::clone(&frame_id);
                 let mut emit = |o: &ArmOutput| out.push(Cmd::Frame(o.clone(), Arc::clone(&fid)));
                 pipeline
-                    .push(f.log_time, f.points, &mut emit)
+                    .push(f.log_time, f.time, f.points, &mut emit)
                     .map_err(|e| PipelineError::file(&name, e))?;
             }
             let fid = Arc::clone(&frame_id);
@@ -623,9 +626,16 @@ pub fn convert(
             Ok(())
         };
         let r = run();
-        let meta = r
-            .is_ok()
-            .then(|| metadata(&name, &prepared, opts, &pipeline, &summary));
+        let meta = r.is_ok().then(|| {
+            metadata(
+                &name,
+                &prepared,
+                opts,
+                &pipeline,
+                &summary,
+                frames.decoder(),
+            )
+        });
         if let Some(m) = meta {
             let _ = out.push(Cmd::Metadata(m));
         }
@@ -650,6 +660,16 @@ pub fn convert(
         .warnings
         .extend(frames.reader().warnings().iter().cloned());
     summary.skipped_duplicates = frames.decoder().skipped_duplicates();
+    let clock = frames.decoder().clock().unwrap_or(Clock::LogTime);
+    summary.clock = clock.describe().to_string();
+    let unstamped = frames.decoder().unstamped();
+    if unstamped > 0 {
+        summary.warnings.push(format!(
+            "{name}: {unstamped} marker frames had no time stamp where the others had one \
+             (timed by {}); they were skipped and filled as gaps",
+            clock.describe()
+        ));
+    }
     if own_topics_skipped {
         summary.warnings.push(format!(
             "{name}: already had armcomfort output channels; they were replaced, not copied"
@@ -1298,6 +1318,7 @@ fn metadata(
     opts: &ConvertOptions,
     pipeline: &ArmPipeline,
     s: &ConvertSummary,
+    frames: &FrameDecoder,
 ) -> BTreeMap<String, String> {
     let m = &p.setup.model;
     let json = |v: serde_json::Value| v.to_string();
@@ -1345,6 +1366,8 @@ fn metadata(
     meta.insert("hand_load_kg".into(), format!("{}", m.hand_load_kg));
     meta.insert("landmark_map".into(), s.map.clone());
     meta.insert("rate_hz".into(), format!("{:.6}", p.setup.rate_hz));
+    let clock = frames.clock().unwrap_or(Clock::LogTime);
+    meta.insert("frame_clock".into(), clock.describe().to_string());
     meta.insert(
         "filter".into(),
         match p.setup.cutoff_hz {

@@ -299,7 +299,7 @@ fn solve(input: &Path, opts: &ConvertOptions, first: &FirstPass) -> Result<Solve
     let mut out = Vec::new();
     while let Some(f) = frames.next_frame()? {
         pipeline
-            .push(f.log_time, f.points, &mut |o| {
+            .push(f.log_time, f.time, f.points, &mut |o| {
                 out.push(o.clone());
                 Ok(())
             })

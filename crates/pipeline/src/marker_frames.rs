@@ -95,8 +95,11 @@ pub(crate) fn frame_error(
 /// One decoded marker frame.
 #[derive(Debug)]
 pub struct Frame<'a> {
-    /// The message's log time (ns).
+    /// The message's log time (ns): where the frame's results go in the output.
     pub log_time: u64,
+    /// The frame's time (ns) on the stream's [`Clock`]: what velocities and accelerations are
+    /// taken over.
+    pub time: u64,
     /// Positions (m) in the first frame's marker order ([`FrameDecoder::names`]); `None` where
     /// occluded, missing from this frame, or exactly at the origin.
     pub points: &'a [Option<[f64; 3]>],
@@ -106,8 +109,29 @@ pub struct Frame<'a> {
     pub frame_id: &'a str,
 }
 
+/// Which time a marker stream's frames are solved on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Clock {
+    /// The messages' own time stamps (a ROS 2 `header.stamp`, a `MarkerFrame` timestamp): the
+    /// capture's clock. Chosen when the first frame carries one.
+    Stamp,
+    /// The MCAP log times: when the recorder received each message (for rosbag2, with the
+    /// transport's jitter, which finite differences turn into acceleration and torque noise).
+    LogTime,
+}
+
+impl Clock {
+    /// How summaries name it.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Clock::Stamp => "the messages' time stamps",
+            Clock::LogTime => "the MCAP log times",
+        }
+    }
+}
+
 /// Marker messages to frames, without I/O: the channel's messages decoded and remapped,
-/// other channels' messages and non-increasing log times skipped.
+/// other channels' messages and non-increasing times skipped.
 pub struct FrameDecoder {
     name: String,
     channel: Arc<ChannelInfo>,
@@ -116,7 +140,12 @@ pub struct FrameDecoder {
     remap: Option<Remap>,
     units_m: f64,
     last: Option<u64>,
+    /// Decided by the first frame.
+    clock: Option<Clock>,
+    /// The last accepted frame's time on `clock`.
+    last_time: Option<u64>,
     skipped_duplicates: u64,
+    unstamped: u64,
 }
 
 impl FrameDecoder {
@@ -135,7 +164,10 @@ impl FrameDecoder {
             remap: names.map(|n| Remap::new(n, units_m)),
             units_m,
             last: None,
+            clock: None,
+            last_time: None,
             skipped_duplicates: 0,
+            unstamped: 0,
         })
     }
 
@@ -163,6 +195,7 @@ impl FrameDecoder {
             .decoder
             .decode(&msg.data)
             .map_err(|e| PipelineError::file(&self.name, e.to_string()))?;
+        let stamp = d.timestamp_ns;
         let remap = match &mut self.remap {
             Some(r) => {
                 if d.names_changed {
@@ -175,15 +208,34 @@ impl FrameDecoder {
         remap
             .apply(&d.positions)
             .map_err(|e| frame_error(&self.name, &self.channel, msg.log_time, &e))?;
+        let clock = *self.clock.get_or_insert(match stamp {
+            Some(_) => Clock::Stamp,
+            None => Clock::LogTime,
+        });
+        let time = match (clock, stamp) {
+            (Clock::Stamp, Some(t)) => t,
+            (Clock::Stamp, None) => {
+                // One clock for the whole stream: a frame without a stamp has no time on it.
+                self.unstamped += 1;
+                return Ok(false);
+            }
+            (Clock::LogTime, _) => msg.log_time,
+        };
+        if self.last_time.is_some_and(|l| time <= l) {
+            self.skipped_duplicates += 1;
+            return Ok(false);
+        }
+        self.last_time = Some(time);
         Ok(true)
     }
 
     /// The frame last accepted.
     fn current(&self) -> Option<Frame<'_>> {
-        let (log_time, remap) = (self.last?, self.remap.as_ref()?);
+        let (log_time, time, remap) = (self.last?, self.last_time?, self.remap.as_ref()?);
         let d = self.decoder.last();
         Some(Frame {
             log_time,
+            time,
             points: &remap.points,
             names: &d.names,
             frame_id: &d.frame_id,
@@ -195,9 +247,19 @@ impl FrameDecoder {
         self.remap.as_ref().map_or(&[], |r| &r.names)
     }
 
-    /// Frames skipped for a log time not after the previous frame's.
+    /// Frames skipped for a time not after the previous frame's.
     pub fn skipped_duplicates(&self) -> u64 {
         self.skipped_duplicates
+    }
+
+    /// The clock the frames are timed on (`None` before the first frame).
+    pub fn clock(&self) -> Option<Clock> {
+        self.clock
+    }
+
+    /// Frames skipped for lacking the time stamp the stream's earlier frames had.
+    pub fn unstamped(&self) -> u64 {
+        self.unstamped
     }
 
     /// Samples exactly at the origin, taken as occluded.
@@ -284,5 +346,83 @@ impl<R: Read + Seek> MarkerFrames<R> {
     /// The reader (its warnings, the file's message count).
     pub fn reader(&self) -> &MessageReader<R> {
         &self.reader
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use armcomfort_schemas::{MarkerFrame, names, schema_data, timestamp_from_nanos};
+    use prost::Message as _;
+
+    fn channel() -> Arc<ChannelInfo> {
+        Arc::new(ChannelInfo {
+            id: 1,
+            topic: "/markers".into(),
+            schema_id: 1,
+            schema_name: names::MARKER_FRAME.into(),
+            schema_encoding: "protobuf".into(),
+            schema_data: schema_data(names::MARKER_FRAME).unwrap_or_default().into(),
+            message_encoding: "protobuf".into(),
+            metadata: Default::default(),
+        })
+    }
+
+    fn message(c: &Arc<ChannelInfo>, log_time: u64, stamp: Option<u64>) -> InputMessage {
+        let f = MarkerFrame {
+            timestamp: stamp.map(timestamp_from_nanos),
+            names: vec!["A".into()],
+            positions: vec![0.1, 0.2, 0.3],
+            occluded: vec![false],
+            ..Default::default()
+        };
+        InputMessage {
+            channel: Arc::clone(c),
+            sequence: 0,
+            log_time,
+            publish_time: log_time,
+            data: f.encode_to_vec(),
+        }
+    }
+
+    /// The (log time, time) of each frame the decoder accepts from `msgs`.
+    fn accepted(d: &mut FrameDecoder, msgs: &[InputMessage]) -> Vec<(u64, u64)> {
+        msgs.iter()
+            .filter_map(|m| d.frame(m).unwrap().map(|f| (f.log_time, f.time)))
+            .collect()
+    }
+
+    #[test]
+    fn a_stamped_stream_is_timed_by_its_stamps_and_skips_frames_without_one_or_repeating_one() {
+        let c = channel();
+        let mut d = FrameDecoder::new("in.mcap", &c, None, 1.0).unwrap();
+        let msgs = [
+            message(&c, 1_000, Some(50)),
+            message(&c, 2_500, Some(60)),
+            message(&c, 3_000, None),
+            message(&c, 4_000, Some(60)),
+            message(&c, 4_100, Some(80)),
+        ];
+        assert_eq!(
+            accepted(&mut d, &msgs),
+            [(1_000, 50), (2_500, 60), (4_100, 80)]
+        );
+        assert_eq!(d.clock(), Some(Clock::Stamp));
+        assert_eq!((d.unstamped(), d.skipped_duplicates()), (1, 1));
+    }
+
+    #[test]
+    fn an_unstamped_stream_is_timed_by_its_log_times() {
+        let c = channel();
+        let mut d = FrameDecoder::new("in.mcap", &c, None, 1.0).unwrap();
+        let msgs = [
+            message(&c, 1_000, None),
+            message(&c, 1_000, None),
+            message(&c, 2_000, Some(7)),
+        ];
+        // A stamp appearing later does not switch the clock.
+        assert_eq!(accepted(&mut d, &msgs), [(1_000, 1_000), (2_000, 2_000)]);
+        assert_eq!(d.clock(), Some(Clock::LogTime));
+        assert_eq!((d.unstamped(), d.skipped_duplicates()), (0, 1));
     }
 }

@@ -49,7 +49,8 @@ fn run(
     let mut p = ArmPipeline::new(resolved, rec.labels.len(), prepared.setup.clone()).unwrap();
     let mut out = Vec::new();
     for f in &rec.frames {
-        p.push((f.time_s * 1e9).round() as u64, &f.points, &mut |o| {
+        let t = (f.time_s * 1e9).round() as u64;
+        p.push(t, t, &f.points, &mut |o| {
             out.push(o.clone());
             Ok(())
         })

@@ -40,9 +40,10 @@ pub(crate) fn print_warnings(s: &ConvertSummary) {
 pub(crate) fn print_summary(s: &ConvertSummary) {
     say!("{} -> {}", s.input, s.output);
     say!(
-        "  {} frames, {:.2} s; hand tracking error mean {:.3} mm, max {:.3} mm",
+        "  {} frames, {:.2} s (timed by {}); hand tracking error mean {:.3} mm, max {:.3} mm",
         s.frames,
         s.duration_s,
+        s.clock,
         s.hand_error_mean * 1e3,
         s.hand_error_max * 1e3
     );
