@@ -19,8 +19,13 @@
 //! Each added message has its source message's log time, as publish time and header stamp.
 //! The copy's `/joint_states` carries the model's joints only (the protobuf messages hold no
 //! thorax angles; the ros2 profile's also starts with the three `thorax_*` joints).
+//!
+//! Both functions read from any `Read + Seek` source (a [`File`](std::fs::File), or a
+//! [`Cursor`](std::io::Cursor) over bytes in memory) through [`armcomfort_reader`]'s streaming
+//! reader: memory stays bounded whatever the file's size (the messages' chunks one at a time,
+//! attachments in [`ATTACHMENT_PIECE`]-byte pieces).
 
-use std::io::Cursor;
+use std::io::{Read, Seek};
 use std::path::Path;
 
 use armcomfort_reader::{InputMessage, MessageReader};
@@ -37,6 +42,10 @@ pub const ADDED_TOPICS: [&str; 4] = [
     topics::PLOT_COMFORT,
     topics::PLOT_DISCOMFORT,
 ];
+
+/// Largest piece of an attachment held at once while [`rerun_copy`] copies it: about the
+/// writer's batch, since a larger piece grows every batch queued to its record thread.
+pub const ATTACHMENT_PIECE: usize = 256 << 10;
 
 /// What a converted file needs before Rerun shows its plots.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,11 +85,11 @@ fn is_joint_state(c: &armcomfort_reader::ChannelInfo) -> bool {
         && c.message_encoding == "cdr"
 }
 
-/// Whether the MCAP file `bytes` (named `file` in errors) opens in Rerun with its plots as it
-/// is, or needs a [`rerun_copy`]. Fails, saying what to do, for a file that is not a whole
-/// armcomfort output.
-pub fn rerun_input(bytes: &[u8], file: &str) -> Result<RerunInput, PipelineError> {
-    let overview = armcomfort_reader::scan(&mut Cursor::new(bytes), file)?;
+/// Whether the MCAP file read from `source` (named `file` in errors) opens in Rerun with its
+/// plots as it is, or needs a [`rerun_copy`]. Fails, saying what to do, for a file that is not
+/// a whole armcomfort output. Reads the records' headers and the summary, not the messages.
+pub fn rerun_input(mut source: impl Read + Seek, file: &str) -> Result<RerunInput, PipelineError> {
+    let overview = armcomfort_reader::scan(&mut source, file)?;
     if !overview.has_footer {
         return Err(PipelineError::file(
             file,
@@ -142,12 +151,15 @@ pub fn rerun_input(bytes: &[u8], file: &str) -> Result<RerunInput, PipelineError
     Ok(RerunInput::NeedsCopy)
 }
 
-/// Writes to `out` a Rerun-ready copy of the protobuf-profile armcomfort output `bytes`
-/// (named `file` in errors and warnings): see the module docs. The copy appears at `out` only
-/// when complete (through [`OutputWriter`]'s temporary file); an existing `out` is replaced
-/// only with `force`. A file that is [`RerunInput::Ready`] needs no copy and is refused.
+/// Writes to `out` a Rerun-ready copy of the protobuf-profile armcomfort output read from
+/// `source` (named `file` in errors and warnings): see the module docs. The source is read in
+/// passes (check, messages, attachments and metadata), never whole. The copy appears at `out`
+/// only when complete (through [`OutputWriter`]'s temporary file); an existing `out` is
+/// replaced only with `force`. A file that is [`RerunInput::Ready`] needs no copy and is
+/// refused.
 ///
 /// ```
+/// use std::fs::File;
 /// use armcomfort_pipeline::rerun::{RerunInput, rerun_copy, rerun_input};
 /// use armcomfort_writer::{ArmFrame, OutputWriter, WriteOptions};
 ///
@@ -173,24 +185,25 @@ pub fn rerun_input(bytes: &[u8], file: &str) -> Result<RerunInput, PipelineError
 /// })?;
 /// w.finish()?;
 ///
-/// let bytes = std::fs::read(&converted)?;
-/// assert_eq!(rerun_input(&bytes, "trial.mcap")?, RerunInput::NeedsCopy);
+/// // Streamed from the file, which is never loaded whole.
+/// let mut input = File::open(&converted)?;
+/// assert_eq!(rerun_input(&mut input, "trial.mcap")?, RerunInput::NeedsCopy);
 /// let copy = dir.path().join("trial.rerun.mcap");
-/// let s = rerun_copy(&bytes, "trial.mcap", &copy, false)?;
+/// let s = rerun_copy(&mut input, "trial.mcap", &copy, false)?;
 /// // /joint_states and the three plot channels, one message each for the one frame.
 /// assert_eq!(s.added_messages, 4);
-/// // The copy is what Rerun opens as it is.
-/// let copied = std::fs::read(&copy)?;
-/// assert_eq!(rerun_input(&copied, "trial.rerun.mcap")?, RerunInput::Ready);
+/// // The copy is what Rerun opens as it is; bytes in memory read the same way.
+/// let copied = std::io::Cursor::new(std::fs::read(&copy)?);
+/// assert_eq!(rerun_input(copied, "trial.rerun.mcap")?, RerunInput::Ready);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn rerun_copy(
-    bytes: &[u8],
+    mut source: impl Read + Seek,
     file: &str,
     out: &Path,
     force: bool,
 ) -> Result<RerunCopy, PipelineError> {
-    if rerun_input(bytes, file)? == RerunInput::Ready {
+    if rerun_input(&mut source, file)? == RerunInput::Ready {
         return Err(PipelineError::file(
             file,
             "it already has /joint_states and the plot channels; Rerun opens it as it is",
@@ -207,7 +220,7 @@ pub fn rerun_copy(
         },
     )?;
     let mut summary = RerunCopy::default();
-    let mut reader = MessageReader::new(Cursor::new(bytes), file)?;
+    let mut reader = MessageReader::new(&mut source, file)?;
     let inputs = reader.channels();
     let mut added = Added::default();
     for (k, topic) in ADDED_TOPICS.iter().enumerate() {
@@ -245,23 +258,11 @@ pub fn rerun_copy(
         summary.added_messages += added.message(&mut w, &m, file)?;
     }
     summary.warnings.extend(reader.warnings().iter().cloned());
+    drop(reader);
 
-    let side = armcomfort_reader::mcap_input::side_records(Cursor::new(bytes), file)?;
+    let side = armcomfort_reader::mcap_input::side_records(&mut source, file)?;
     summary.warnings.extend(side.warnings);
     for a in &side.attachments {
-        let data = usize::try_from(a.data_offset)
-            .ok()
-            .zip(usize::try_from(a.data_len).ok())
-            .and_then(|(at, len)| bytes.get(at..at.checked_add(len)?))
-            .ok_or_else(|| {
-                PipelineError::file(
-                    file,
-                    format!(
-                        "attachment {} claims bytes past the end of the file",
-                        armcomfort_reader::shown::name(&a.name)
-                    ),
-                )
-            })?;
         w.start_attachment(
             &a.name,
             &a.media_type,
@@ -269,7 +270,34 @@ pub fn rerun_copy(
             a.create_time,
             a.data_len,
         )?;
-        w.attachment_bytes(data)?;
+        // The writer's error is kept whole (copy_range's callback returns only a sentence).
+        let mut write_error = None;
+        let copied = armcomfort_reader::mcap_input::copy_range(
+            &mut source,
+            file,
+            a.data_offset,
+            a.data_len,
+            ATTACHMENT_PIECE,
+            |piece| {
+                w.attachment_bytes(piece).map_err(|e| {
+                    let why = e.to_string();
+                    write_error = Some(e);
+                    why
+                })
+            },
+        )?;
+        if let Some(e) = write_error {
+            return Err(e.into());
+        }
+        copied.map_err(|why| {
+            PipelineError::file(
+                file,
+                format!(
+                    "attachment {}: {why}; convert the recording again",
+                    armcomfort_reader::shown::name(&a.name)
+                ),
+            )
+        })?;
         w.finish_attachment()?;
         summary.copied_side_records += 1;
     }
@@ -390,6 +418,12 @@ mod tests {
     use armcomfort_writer::ArmFrame;
     use prost::Message as _;
     use std::collections::BTreeMap;
+    use std::io::Cursor;
+
+    /// Bytes in memory as a source: the decoding is the same as from a file.
+    fn mem(bytes: &[u8]) -> Cursor<&[u8]> {
+        Cursor::new(bytes)
+    }
 
     const JOINTS: [&str; 2] = ["elbow_flexion", "wrist_flexion"];
     const T0: u64 = 1_700_000_000_123_456_789;
@@ -571,11 +605,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let bytes = protobuf_output(dir.path(), None);
         assert_eq!(
-            rerun_input(&bytes, "in.mcap").unwrap(),
+            rerun_input(mem(&bytes), "in.mcap").unwrap(),
             RerunInput::NeedsCopy
         );
         let out = dir.path().join("out.mcap");
-        let s = rerun_copy(&bytes, "in.mcap", &out, false).unwrap();
+        let s = rerun_copy(mem(&bytes), "in.mcap", &out, false).unwrap();
         assert!(s.warnings.is_empty(), "{:?}", s.warnings);
         let (a, b) = (records(&bytes), records(&std::fs::read(&out).unwrap()));
         assert_eq!(
@@ -690,7 +724,7 @@ mod tests {
         );
 
         // Nothing is written over an existing file without force, and no partial is left.
-        let again = rerun_copy(&bytes, "in.mcap", &out, false).unwrap_err();
+        let again = rerun_copy(mem(&bytes), "in.mcap", &out, false).unwrap_err();
         assert!(again.to_string().contains("already exists"), "{again}");
         let left: Vec<_> = std::fs::read_dir(dir.path())
             .unwrap()
@@ -700,11 +734,41 @@ mod tests {
     }
 
     #[test]
+    fn the_copy_streamed_from_the_file_is_byte_for_byte_the_copy_from_its_bytes_in_memory() {
+        let dir = tempfile::tempdir().unwrap();
+        // The three-frame fixture, and a file whose attachment takes three pieces.
+        let small = dir.path().join("in.mcap");
+        protobuf_output(dir.path(), None);
+        let big = dir.path().join("big.mcap");
+        let mut w = OutputWriter::create(&big, &[], &WriteOptions::default()).unwrap();
+        one_joint_frame(&mut w, &["elbow_flexion".to_string()]);
+        let video: Vec<u8> = (0..2 * ATTACHMENT_PIECE + 12_345)
+            .map(|i| (i * 7 % 251) as u8)
+            .collect();
+        w.attach("video.bin", "application/octet-stream", &video)
+            .unwrap();
+        w.finish().unwrap();
+        for input in [small, big] {
+            let bytes = std::fs::read(&input).unwrap();
+            let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+            let file = std::fs::File::open(&input).unwrap();
+            let streamed = rerun_copy(file, "x.mcap", &a, true).unwrap();
+            let in_memory = rerun_copy(mem(&bytes), "x.mcap", &b, true).unwrap();
+            assert_eq!(streamed, in_memory);
+            let copy = std::fs::read(&a).unwrap();
+            assert!(copy == std::fs::read(&b).unwrap(), "{}", input.display());
+            assert_eq!(records(&copy).attachments, records(&bytes).attachments);
+        }
+        let copy = records(&std::fs::read(dir.path().join("a.mcap")).unwrap());
+        assert_eq!(copy.attachments[0].4, video);
+    }
+
+    #[test]
     fn an_input_channel_on_an_added_topic_is_kept_and_none_added_beside_it() {
         let dir = tempfile::tempdir().unwrap();
         let bytes = protobuf_output(dir.path(), Some(ROS2_JOINT_STATES));
         let out = dir.path().join("out.mcap");
-        let s = rerun_copy(&bytes, "in.mcap", &out, false).unwrap();
+        let s = rerun_copy(mem(&bytes), "in.mcap", &out, false).unwrap();
         assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
         assert!(s.warnings[0].contains("/joint_states"), "{}", s.warnings[0]);
         let b = records(&std::fs::read(&out).unwrap());
@@ -725,7 +789,7 @@ mod tests {
         w.write_raw(ch, 1, b"{}").unwrap();
         w.finish().unwrap();
         let markers = std::fs::read(&path).unwrap();
-        let e = rerun_copy(&markers, "markers.mcap", &out, false)
+        let e = rerun_copy(mem(&markers), "markers.mcap", &out, false)
             .unwrap_err()
             .to_string();
         for word in [
@@ -738,12 +802,12 @@ mod tests {
         }
         // Cut short.
         let whole = protobuf_output(dir.path(), None);
-        let e = rerun_input(&whole[..whole.len() - 100], "cut.mcap")
+        let e = rerun_input(mem(&whole[..whole.len() - 100]), "cut.mcap")
             .unwrap_err()
             .to_string();
         assert!(e.contains("cut.mcap") && e.contains("truncated"), "{e}");
         // Not MCAP at all.
-        let e = rerun_input(b"hello", "x.txt").unwrap_err().to_string();
+        let e = rerun_input(mem(b"hello"), "x.txt").unwrap_err().to_string();
         assert!(e.contains("x.txt: not an MCAP file"), "{e}");
         // The arm channels written by an armcomfort from before the plot channels, in the
         // ros2 profile; and an /arm/comfort of another schema.
@@ -784,7 +848,7 @@ mod tests {
                 w.write_raw(ch, T0, b"\0\x01\0\0").unwrap();
             }
             w.finish().unwrap();
-            let e = rerun_input(&std::fs::read(&path).unwrap(), name)
+            let e = rerun_input(mem(&std::fs::read(&path).unwrap()), name)
                 .unwrap_err()
                 .to_string();
             assert!(e.starts_with(name), "{e}");
@@ -810,7 +874,7 @@ mod tests {
         w.write_raw(ch, T0 + 1, &[0xff, 0xff]).unwrap();
         w.finish().unwrap();
         let bad = std::fs::read(&path).unwrap();
-        let e = rerun_copy(&bad, "bad.mcap", &out, false)
+        let e = rerun_copy(mem(&bad), "bad.mcap", &out, false)
             .unwrap_err()
             .to_string();
         for word in ["bad.mcap", "/arm/comfort", "does not decode"] {
@@ -838,8 +902,11 @@ mod tests {
         one_joint_frame(&mut w, &names);
         w.finish().unwrap();
         let bytes = std::fs::read(&path).unwrap();
-        assert_eq!(rerun_input(&bytes, "r2.mcap").unwrap(), RerunInput::Ready);
-        let e = rerun_copy(&bytes, "r2.mcap", &dir.path().join("o.mcap"), false).unwrap_err();
+        assert_eq!(
+            rerun_input(mem(&bytes), "r2.mcap").unwrap(),
+            RerunInput::Ready
+        );
+        let e = rerun_copy(mem(&bytes), "r2.mcap", &dir.path().join("o.mcap"), false).unwrap_err();
         assert!(e.to_string().contains("as it is"), "{e}");
         // Its plot channels, decoded independently of the writer.
         let r = records(&bytes);

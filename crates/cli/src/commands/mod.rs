@@ -87,8 +87,9 @@ impl RerunFile {
             return Ok(as_is());
         }
         let name = mcap.display().to_string();
-        let bytes = std::fs::read(mcap).with_context(|| format!("reading {name}"))?;
-        if rerun_input(&bytes, &name)? == RerunInput::Ready {
+        // Streamed: a converted session can be larger than memory.
+        let mut file = std::fs::File::open(mcap).with_context(|| format!("reading {name}"))?;
+        if rerun_input(&mut file, &name)? == RerunInput::Ready {
             return Ok(as_is());
         }
         let dir = tempfile::Builder::new()
@@ -99,7 +100,7 @@ impl RerunFile {
             .file_stem()
             .map_or_else(|| "converted".into(), |s| s.to_string_lossy().into_owned());
         let path = dir.path().join(format!("{stem}.rerun.mcap"));
-        let copy = rerun_copy(&bytes, &name, &path, false)
+        let copy = rerun_copy(&mut file, &name, &path, false)
             .with_context(|| format!("making a Rerun-ready copy of {name}"))?;
         Ok(RerunFile {
             path,
