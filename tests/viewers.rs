@@ -560,13 +560,32 @@ fn rerun_plots_every_joints_angle_velocity_torque_capacity_comfort_and_dcl_star_
     }
 }
 
+/// `armcomfort view FILE` with `PATH` (and `TMPDIR` when given).
+fn view_with(file: &Path, path: &std::ffi::OsStr, tmpdir: Option<&Path>) -> Run {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_armcomfort"));
+    c.arg("view").arg(file).env("PATH", path);
+    if let Some(t) = tmpdir {
+        c.env("TMPDIR", t);
+    }
+    let o = c.output().unwrap();
+    Run {
+        status: o.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
+    }
+}
+
+#[cfg(unix)]
 #[test]
 fn view_refuses_an_mcap_that_is_not_an_armcomfort_output_and_says_what_to_do() {
-    // A marker recording, not converted: checked before rerun is looked for.
+    // With a rerun on the PATH, the file is checked before rerun is started.
+    let dir = tempfile::tempdir().unwrap();
+    let saved = dir.path().join("given.mcap");
+    let path = stub_rerun(dir.path(), &saved, 0).into_os_string();
+    // A marker recording, not converted.
     let input = sample("box_transfer.mcap");
-    let r = run(&["view", input.to_str().unwrap()]);
     fails(
-        &r,
+        &view_with(&input, &path, None),
         "box_transfer.mcap",
         &[
             "not an armcomfort output",
@@ -575,40 +594,52 @@ fn view_refuses_an_mcap_that_is_not_an_armcomfort_output_and_says_what_to_do() {
         ],
     );
     // A converted file cut short.
-    let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("box.mcap");
     convert("box_transfer.mcap", &out, &["--no-viz"]);
     let bytes = std::fs::read(&out).unwrap();
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    let r = run(&["view", cut.to_str().unwrap()]);
     fails(
-        &r,
+        &view_with(&cut, &path, None),
         "cut.mcap",
         &["truncated", "convert the recording again"],
+    );
+    assert!(
+        !saved.with_extension("mcap.args").exists(),
+        "rerun was not started"
     );
 }
 
 #[test]
-fn view_checks_a_protobuf_output_before_looking_for_rerun_and_leaves_no_temporary_file() {
-    // No rerun on the PATH: the copy is made (and checked) first, then the command says how
-    // to get rerun, and the temporary copy is gone.
+fn view_without_rerun_on_the_path_fails_before_reading_the_file_and_leaves_no_temporary_copy() {
+    // An empty PATH directory: the command says how to get rerun (or to use Foxglove) before
+    // the file is copied, or read at all. So nothing appears in TMPDIR, an unusable TMPDIR
+    // does not matter, and a file that is no armcomfort output is not looked into.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("box.mcap");
     convert("box_transfer.mcap", &out, &[]);
-    let tmp = dir.path().join("tmp");
+    let (bin, tmp) = (dir.path().join("bin"), dir.path().join("tmp"));
+    std::fs::create_dir(&bin).unwrap();
     std::fs::create_dir(&tmp).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_armcomfort"))
-        .arg("view")
-        .arg(&out)
-        .env("PATH", "")
-        .env("TMPDIR", &tmp)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert!(err.contains("`rerun` is not on the PATH"), "{err}");
-    assert!(err.contains("pip install rerun-sdk"), "{err}");
+    let no_tmp = dir.path().join("no-such-dir");
+    let markers = sample("box_transfer.mcap");
+    for (file, tmpdir) in [(&out, &tmp), (&out, &no_tmp), (&markers, &tmp)] {
+        let r = view_with(file, bin.as_os_str(), Some(tmpdir));
+        fails(
+            &r,
+            &file.display().to_string(),
+            &[
+                "`rerun` is not on the PATH",
+                "pip install rerun-sdk",
+                "Foxglove",
+            ],
+        );
+        assert!(
+            !r.stderr.contains("armcomfort output") && !r.stderr.contains("temporary"),
+            "{}",
+            r.stderr
+        );
+    }
     assert_eq!(
         std::fs::read_dir(&tmp).unwrap().count(),
         0,

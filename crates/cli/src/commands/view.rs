@@ -10,7 +10,14 @@ pub(crate) fn run_view(a: ViewArgs) -> Result<ExitCode> {
     if !a.input.is_file() {
         bail!("{}: no such file", a.input.display());
     }
-    // An .rrd is Rerun's own; an MCAP is checked first, and a protobuf-profile one is opened
+    // Before anything is read or copied: without rerun, a large file's copy would be wasted.
+    let Some(bin) = rerun() else {
+        bail!(
+            "`rerun` is not on the PATH; {RERUN_HINT}. Or open {} in Foxglove with foxglove/armcomfort_layout.json",
+            a.input.display()
+        );
+    };
+    // An .rrd is Rerun's own; an MCAP is checked, and a protobuf-profile one is opened
     // through its Rerun-ready copy, kept until rerun exits.
     let is_rrd = a
         .input
@@ -20,12 +27,6 @@ pub(crate) fn run_view(a: ViewArgs) -> Result<ExitCode> {
     for w in &src.warnings {
         eprintln!("warning: {w}");
     }
-    let Some(bin) = rerun() else {
-        bail!(
-            "`rerun` is not on the PATH; {RERUN_HINT}. Or open {} in Foxglove with foxglove/armcomfort_layout.json",
-            a.input.display()
-        );
-    };
     let status = std::process::Command::new(&bin)
         .arg(&src.path)
         .status()
