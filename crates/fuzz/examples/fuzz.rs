@@ -1,10 +1,10 @@
 //! The long fuzz run:
 //!
 //! ```text
-//! cargo run --release -p armcomfort-fuzz --example fuzz -- --execs 1000000 --seed 1 [--target mcap|c3d|trc|first-pass|all]
+//! cargo run --release -p armcomfort-fuzz --example fuzz -- --execs 1000000 --seed 1 [--target mcap|c3d|trc|first-pass|ros2|all]
 //! ```
 //!
-//! `--target all` (the default) splits the executions evenly over the four targets. Failing
+//! `--target all` (the default) splits the executions evenly over the five targets. Failing
 //! inputs are saved in `crates/fuzz/regressions/` (or `--crash-dir DIR`); the process exits 1
 //! if any execution failed, aborts past the memory cap (`--cap-mib`, 256) and exits 3 on an
 //! execution longer than `--timeout-ms` (2000).
@@ -53,7 +53,7 @@ fn parse() -> Result<Args, String> {
                     Target::ALL.to_vec()
                 } else {
                     vec![Target::parse(&v).ok_or_else(|| {
-                        format!("unknown target {v:?}: mcap, c3d, trc, first-pass or all")
+                        format!("unknown target {v:?}: mcap, c3d, trc, first-pass, ros2 or all")
                     })?]
                 };
             }
@@ -64,7 +64,7 @@ fn parse() -> Result<Args, String> {
             }
             "-h" | "--help" => {
                 return Err(
-                    "usage: fuzz [--execs N] [--seed N] [--target mcap|c3d|trc|first-pass|all] \
+                    "usage: fuzz [--execs N] [--seed N] [--target mcap|c3d|trc|first-pass|ros2|all] \
                             [--crash-dir DIR] [--timeout-ms MS] [--cap-mib MIB]"
                         .into(),
                 );

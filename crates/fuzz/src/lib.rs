@@ -3,8 +3,9 @@
 //!
 //! Each execution takes one seed (the sample recordings and small files derived from them, see
 //! [`seeds`]), applies a few mutations that know the format (MCAP records, chunks and marker
-//! payloads in [`mcap_mut`], C3D header and parameters in [`c3d_mut`], TRC lines and cells in
-//! [`trc_mut`], plus byte-level ones in [`bytes`]) and runs one [`Target`] on the result, in
+//! payloads in [`mcap_mut`], ROS 2 CDR payloads and ros2msg schema text in [`ros2_mut`], C3D
+//! header and parameters in [`c3d_mut`], TRC lines and cells in [`trc_mut`], plus byte-level
+//! ones in [`bytes`]) and runs one [`Target`] on the result, in
 //! memory. [`run`] reports executions, time and failures: a panic (caught per execution), an
 //! insane result (an oracle in [`targets`]), or, in a binary that installs [`CappedAlloc`]
 //! and a watchdog, an allocation past the memory cap or an execution past the time limit
@@ -19,6 +20,7 @@ pub mod bytes;
 pub mod c3d_mut;
 pub mod mcap_mut;
 pub mod payload;
+pub mod ros2_mut;
 pub mod runner;
 pub mod seeds;
 pub mod targets;

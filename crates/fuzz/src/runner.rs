@@ -15,7 +15,7 @@ use rand::{Rng, SeedableRng};
 
 use crate::seeds::Seeds;
 use crate::targets::{Outcome, Target};
-use crate::{alloc, c3d_mut, hash, mcap_mut, trc_mut};
+use crate::{alloc, c3d_mut, hash, mcap_mut, ros2_mut, trc_mut};
 
 /// How a run goes.
 #[derive(Debug, Clone)]
@@ -237,6 +237,14 @@ pub fn generate(target: Target, seeds: &Seeds, rng: &mut StdRng) -> Vec<u8> {
                 s.bytes.clone()
             } else {
                 mcap_mut::mutate(rng, f, &seeds.donors)
+            }
+        }
+        Target::Ros2 => {
+            let (s, f) = &seeds.ros2[rng.random_range(0..seeds.ros2.len())];
+            if plain {
+                s.bytes.clone()
+            } else {
+                ros2_mut::mutate(rng, f, &seeds.donors)
             }
         }
         Target::C3d => {

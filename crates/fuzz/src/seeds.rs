@@ -1,6 +1,7 @@
 //! The seed corpus: the repository's sample recordings, cut short for speed, and MCAP files
 //! rewritten from them in the layouts a reader must handle (chunked zstd with a summary, lz4,
-//! uncompressed chunks, no chunks, no summary, no chunk CRCs, JSON marker messages).
+//! uncompressed chunks, no chunks, no summary, no chunk CRCs, JSON marker messages), and the
+//! ROS 2 test bags (`tests/data/ros2`) rewritten the same ways but JSON.
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -11,6 +12,7 @@ use armcomfort_schemas::{MarkerFrame, marker_frame_json_schema, marker_frame_to_
 use prost::Message as _;
 use thiserror::Error;
 
+use crate::ros2_mut::Ros2File;
 use crate::{c3d_mut, mcap_mut, trc_mut};
 
 /// Why the seed corpus could not be built.
@@ -49,11 +51,13 @@ pub struct Seed {
 pub struct Seeds {
     /// MCAP seeds, each with its parsed records.
     pub mcap: Vec<(Seed, mcap_mut::McapFile)>,
+    /// ROS 2 MCAP seeds (CDR `Markers`), each with its parsed records and marker schema.
+    pub ros2: Vec<(Seed, Ros2File)>,
     /// C3D seeds, each with its layout.
     pub c3d: Vec<(Seed, c3d_mut::Layout)>,
     /// TRC seeds.
     pub trc: Vec<Seed>,
-    /// Records of every MCAP seed, for splicing into others.
+    /// Records of every MCAP seed (ROS 2 ones included), for splicing into others.
     pub donors: Vec<mcap_mut::Rec>,
 }
 
@@ -61,6 +65,14 @@ pub struct Seeds {
 const MCAP_MESSAGES: usize = 60;
 const C3D_FRAMES: usize = 12;
 const TRC_ROWS: usize = 24;
+
+/// The rosbags-written bags of `tests/data/ros2` (little endian, old name and big endian,
+/// by index).
+pub const ROS2_BAGS: [&str; 3] = [
+    "ADL001FR1_mocap4r2.mcap",
+    "ADL004AL1_mocap_msgs_be.mcap",
+    "ADL001FR1_nan_by_index.mcap",
+];
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -146,6 +158,54 @@ fn rewrite(
     Ok(w.into_inner().into_inner())
 }
 
+/// The layouts each sample MCAP is written in: (name, options, marker messages as JSON).
+fn layouts() -> [(&'static str, mcap::WriteOptions, bool); 7] {
+    let zstd = Some(mcap::Compression::Zstd);
+    let base = mcap::WriteOptions::new;
+    [
+        (
+            "zstd",
+            base().compression(zstd).chunk_size(Some(16 << 10)),
+            false,
+        ),
+        (
+            "lz4",
+            base()
+                .compression(Some(mcap::Compression::Lz4))
+                .chunk_size(Some(16 << 10)),
+            false,
+        ),
+        (
+            "plain",
+            base().compression(None).chunk_size(Some(16 << 10)),
+            false,
+        ),
+        ("unchunked", base().use_chunks(false), false),
+        (
+            "no-summary",
+            base()
+                .compression(zstd)
+                .chunk_size(Some(16 << 10))
+                .emit_summary_records(false)
+                .emit_summary_offsets(false),
+            false,
+        ),
+        (
+            "no-crc",
+            base()
+                .compression(zstd)
+                .chunk_size(Some(16 << 10))
+                .calculate_chunk_crcs(false),
+            false,
+        ),
+        (
+            "json",
+            base().compression(zstd).chunk_size(Some(32 << 10)),
+            true,
+        ),
+    ]
+}
+
 impl Seeds {
     /// Loads and derives every seed from the repository (`sample_logs`, `tests/data`).
     pub fn load() -> Result<Seeds, SeedError> {
@@ -155,56 +215,41 @@ impl Seeds {
             let bytes = read(&root.join("sample_logs").join(file))?;
             let msgs = first_messages(&bytes, file, MCAP_MESSAGES)?;
             let stem = file.trim_end_matches(".mcap");
-            let zstd = Some(mcap::Compression::Zstd);
-            let base = mcap::WriteOptions::new;
-            let variants: [(&str, mcap::WriteOptions, bool); 7] = [
-                (
-                    "zstd",
-                    base().compression(zstd).chunk_size(Some(16 << 10)),
-                    false,
-                ),
-                (
-                    "lz4",
-                    base()
-                        .compression(Some(mcap::Compression::Lz4))
-                        .chunk_size(Some(16 << 10)),
-                    false,
-                ),
-                (
-                    "plain",
-                    base().compression(None).chunk_size(Some(16 << 10)),
-                    false,
-                ),
-                ("unchunked", base().use_chunks(false), false),
-                (
-                    "no-summary",
-                    base()
-                        .compression(zstd)
-                        .chunk_size(Some(16 << 10))
-                        .emit_summary_records(false)
-                        .emit_summary_offsets(false),
-                    false,
-                ),
-                (
-                    "no-crc",
-                    base()
-                        .compression(zstd)
-                        .chunk_size(Some(16 << 10))
-                        .calculate_chunk_crcs(false),
-                    false,
-                ),
-                (
-                    "json",
-                    base().compression(zstd).chunk_size(Some(32 << 10)),
-                    true,
-                ),
-            ];
+            let variants = layouts();
             for (v, o, json) in variants {
                 let name = format!("{stem}-{v}.mcap");
                 let bytes = rewrite(&msgs, o, json, &name)?;
                 let parsed =
                     mcap_mut::parse(&bytes).ok_or_else(|| bad(&name, "does not parse back"))?;
                 mcap.push((Seed { name, bytes }, parsed));
+            }
+        }
+        let mut ros2 = Vec::new();
+        for file in ROS2_BAGS {
+            let bytes = read(&root.join("tests/data/ros2").join(file))?;
+            let msgs = first_messages(&bytes, file, MCAP_MESSAGES)?;
+            let stem = file.trim_end_matches(".mcap");
+            // Kept: the reader's ROS 2 paths look at the header's profile.
+            let profile = mcap_mut::parse(&bytes)
+                .and_then(|f| f.records.first().cloned())
+                .filter(|r| r.op == mcap_mut::op::HEADER)
+                .and_then(|r| {
+                    let n = u32::from_le_bytes(r.body.get(..4)?.try_into().ok()?) as usize;
+                    String::from_utf8(r.body.get(4..4 + n)?.to_vec()).ok()
+                })
+                .unwrap_or_default();
+            for (v, o, json) in layouts() {
+                if json {
+                    continue;
+                }
+                let o = o.profile(profile.clone());
+                let name = format!("{stem}-{v}.mcap");
+                let bytes = rewrite(&msgs, o, false, &name)?;
+                let parsed =
+                    mcap_mut::parse(&bytes).ok_or_else(|| bad(&name, "does not parse back"))?;
+                let f = Ros2File::new(parsed)
+                    .ok_or_else(|| bad(&name, "no Markers schema and channel found"))?;
+                ros2.push((Seed { name, bytes }, f));
             }
         }
         let mut c3d = Vec::new();
@@ -247,9 +292,15 @@ impl Seeds {
         if trc.is_empty() {
             return Err(bad("tests/data/ue_adl", "no .trc files"));
         }
-        let donors = mcap.iter().flat_map(|(_, f)| mcap_mut::donors(f)).collect();
+        let donors = mcap
+            .iter()
+            .map(|(_, f)| f)
+            .chain(ros2.iter().map(|(_, r)| &r.file))
+            .flat_map(mcap_mut::donors)
+            .collect();
         Ok(Seeds {
             mcap,
+            ros2,
             c3d,
             trc,
             donors,

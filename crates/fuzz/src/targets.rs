@@ -35,11 +35,19 @@ pub enum Target {
     Mcap,
     /// Convert's first pass: marker channel, landmark map, recording statistics and set-up.
     FirstPass,
+    /// The ROS 2 seeds (CDR `Markers`, ros2msg schemas) through both `mcap` and `first-pass`.
+    Ros2,
 }
 
 impl Target {
     /// Every target.
-    pub const ALL: [Target; 4] = [Target::Mcap, Target::C3d, Target::Trc, Target::FirstPass];
+    pub const ALL: [Target; 5] = [
+        Target::Mcap,
+        Target::C3d,
+        Target::Trc,
+        Target::FirstPass,
+        Target::Ros2,
+    ];
 
     /// The target's name, as on the command line and in saved file names.
     pub fn name(self) -> &'static str {
@@ -48,6 +56,7 @@ impl Target {
             Target::Trc => "trc",
             Target::Mcap => "mcap",
             Target::FirstPass => "first-pass",
+            Target::Ros2 => "ros2",
         }
     }
 
@@ -61,7 +70,7 @@ impl Target {
         match self {
             Target::C3d => "fuzz.c3d",
             Target::Trc => "fuzz.trc",
-            Target::Mcap | Target::FirstPass => "fuzz.mcap",
+            Target::Mcap | Target::FirstPass | Target::Ros2 => "fuzz.mcap",
         }
     }
 
@@ -72,6 +81,15 @@ impl Target {
             Target::Trc => check_import(read_trc(data, self.file_name()), self.file_name()),
             Target::Mcap => mcap(data, self.file_name()),
             Target::FirstPass => first_pass(data, self.file_name()),
+            Target::Ros2 => {
+                let a = mcap(data, self.file_name())?;
+                let b = first_pass(data, self.file_name())?;
+                Ok(if a == Outcome::Accepted || b == Outcome::Accepted {
+                    Outcome::Accepted
+                } else {
+                    Outcome::Refused
+                })
+            }
         }
     }
 }

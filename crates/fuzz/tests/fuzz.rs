@@ -16,10 +16,10 @@ use armcomfort_fuzz::{
 #[global_allocator]
 static A: CappedAlloc = CappedAlloc;
 
-/// Executions per target in the suite (about 15 s in all on the project's 2-core machine).
+/// Executions per target in the suite (about 30 s in all on the project's 2-core machine).
 fn short_run(t: Target) -> u64 {
     match t {
-        Target::Mcap => 5_000,
+        Target::Mcap | Target::Ros2 => 5_000,
         Target::FirstPass => 8_000,
         Target::C3d | Target::Trc => 40_000,
     }
@@ -87,7 +87,26 @@ fn every_seed_is_read_by_its_target() {
             seed.name
         );
     }
+    for (seed, _) in &s.ros2 {
+        // First pass refuses them sanely: UE_ADL names match no built-in marker set.
+        assert_eq!(
+            Target::FirstPass.execute(&seed.bytes),
+            Ok(Outcome::Refused),
+            "{}",
+            seed.name
+        );
+        for t in [Target::Mcap, Target::Ros2] {
+            assert_eq!(
+                t.execute(&seed.bytes),
+                Ok(Outcome::Accepted),
+                "{} {}",
+                t.name(),
+                seed.name
+            );
+        }
+    }
     assert_eq!(s.mcap.len(), 14);
+    assert_eq!(s.ros2.len(), 18);
     assert_eq!(s.c3d.len(), 2);
     assert_eq!(s.trc.len(), 8);
 }
@@ -287,4 +306,110 @@ fn the_memory_cap_aborts_and_saves_the_input() {
     let files = saved(&dir);
     assert_eq!(files.len(), 1, "{files:?}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn ros2_seeds_are_the_three_bags_in_six_layouts_and_decode_every_marker_message_cleanly() {
+    use armcomfort_reader::mcap_input::MarkerSupport;
+    let s = seeds();
+    for bag in armcomfort_fuzz::seeds::ROS2_BAGS {
+        let stem = bag.trim_end_matches(".mcap");
+        let n = s
+            .ros2
+            .iter()
+            .filter(|(seed, _)| seed.name.starts_with(&format!("{stem}-")))
+            .count();
+        assert_eq!(n, 6, "{bag}");
+    }
+    for (seed, f) in &s.ros2 {
+        let r = armcomfort_reader::MessageReader::new(std::io::Cursor::new(&seed.bytes), "s.mcap")
+            .unwrap();
+        let mut decoded = 0;
+        let mut decoder = None;
+        for m in r {
+            let m = m.unwrap();
+            assert_eq!(m.channel.message_encoding, "cdr", "{}", seed.name);
+            assert!(
+                matches!(m.channel.marker_support(), MarkerSupport::Supported(_)),
+                "{}",
+                seed.name
+            );
+            assert_eq!(m.channel.id, f.channel_id);
+            let d = decoder.get_or_insert_with(|| {
+                armcomfort_reader::MarkerDecoder::new("s.mcap", &m.channel).unwrap()
+            });
+            let frame = d.decode(&m.data).unwrap();
+            assert!(frame.names.len() > 10, "{}", seed.name);
+            decoded += 1;
+        }
+        // Cut short like the other MCAP seeds.
+        assert_eq!(decoded, 60, "{}", seed.name);
+    }
+    // Both byte orders are among them.
+    let big_endian = s.ros2.iter().filter(|(_, f)| {
+        let m = armcomfort_fuzz::ros2_mut::first_message(f).unwrap();
+        m[..2] == [0, 0]
+    });
+    assert_eq!(big_endian.count(), 6);
+}
+
+/// A `Markers` schema whose markers take no bytes on the wire (`float64[0] x`), so the count
+/// is bounded only by the message's length.
+fn zero_byte_markers_file(count: u32) -> Vec<u8> {
+    let text = "std_msgs/Header header\nmocap4r2_msgs/Marker[] markers\n\
+        ===\nMSG: mocap4r2_msgs/Marker\nint8[0] marker_index\ngeometry_msgs/Point translation\n\
+        ===\nMSG: std_msgs/Header\nint32 sec\n\
+        ===\nMSG: geometry_msgs/Point\nfloat64[0] x\nfloat64[0] y\nfloat64[0] z\n";
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_threads(0)
+        .create(std::io::Cursor::new(Vec::new()))
+        .unwrap();
+    let schema = w
+        .add_schema("mocap4r2_msgs/msg/Markers", "ros2msg", text.as_bytes())
+        .unwrap();
+    let ch = w
+        .add_channel(schema, "/markers", "cdr", &Default::default())
+        .unwrap();
+    let mut msg = vec![0, 1, 0, 0, 0, 0, 0, 0];
+    msg.extend_from_slice(&count.to_le_bytes());
+    msg.resize(msg.len() + count as usize, 0);
+    w.write_to_known_channel(
+        &mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: 0,
+            log_time: 1,
+            publish_time: 1,
+        },
+        &msg,
+    )
+    .unwrap();
+    w.finish().unwrap();
+    w.into_inner().into_inner()
+}
+
+#[test]
+fn a_million_markers_of_zero_bytes_are_refused_without_building_their_values() {
+    let data = zero_byte_markers_file(1_000_000);
+    // A zstd chunk: the file is small, the message 1 MB.
+    assert!(data.len() < 10_000, "{}", data.len());
+    let base = alloc::live();
+    alloc::reset_peak();
+    let r = Target::Ros2.execute(&data);
+    let peak = alloc::peak().saturating_sub(base);
+    assert!(r.is_ok(), "{r:?}");
+    // Before: about 270 bytes of values per marker, 270 MB, past the harness's 256 MiB cap.
+    assert!(peak < 32 << 20, "{peak} bytes at once");
+    let ch = armcomfort_reader::MessageReader::new(std::io::Cursor::new(&data), "z.mcap")
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    let mut d = armcomfort_reader::MarkerDecoder::new("z.mcap", &ch.channel).unwrap();
+    let e = d.decode(&ch.data).unwrap_err().to_string();
+    assert!(
+        e.contains("field markers: the message holds more than"),
+        "{e}"
+    );
 }

@@ -149,6 +149,16 @@ pub enum CdrError {
         /// Dotted path of the field.
         field: String,
     },
+    /// The message holds more values than [`MAX_VALUES`] (tiny elements, or fields that take
+    /// no bytes, each becoming a [`Value`] of tens of bytes).
+    #[error(
+        "field {field}: the message holds more than {MAX_VALUES} values, far more than a marker \
+         message has; the message is damaged or does not match its schema"
+    )]
+    TooManyValues {
+        /// Dotted path of the field where the limit was passed.
+        field: String,
+    },
     /// A field's type is not defined in the schema.
     #[error("field {field}: type {ty} is not in the schema")]
     Undefined {
@@ -159,16 +169,34 @@ pub enum CdrError {
     },
 }
 
+/// Most values one message may decode to. Counts are checked against the bytes left, but a
+/// `bool[]` element is 1 byte and a [`Value`] 32, and elements of fields that take no bytes
+/// (`float64[0]`) cost nothing on the wire: without this a 32 MiB message (which a tiny zstd
+/// chunk can hold) became gigabytes of values. A message of 1,000 markers has about 8,000.
+pub const MAX_VALUES: usize = 1 << 18;
+
 struct Reader<'a> {
     /// After the encapsulation header; alignment is relative to its start.
     data: &'a [u8],
     pos: usize,
     little: bool,
+    /// Values decoded so far.
+    values: usize,
 }
 
 impl<'a> Reader<'a> {
     fn left(&self) -> usize {
         self.data.len().saturating_sub(self.pos)
+    }
+
+    fn count_value(&mut self, field: &Path) -> Result<(), CdrError> {
+        self.values += 1;
+        if self.values > MAX_VALUES {
+            return Err(CdrError::TooManyValues {
+                field: field.to_string(),
+            });
+        }
+        Ok(())
     }
 
     fn take(&mut self, n: usize, align: usize, field: &Path) -> Result<&'a [u8], CdrError> {
@@ -265,6 +293,7 @@ pub fn decode(schema: &Schema, msg: &[u8]) -> Result<Value, CdrError> {
         data,
         pos: 0,
         little,
+        values: 0,
     };
     message(schema, &schema.root, &mut r, &Path::Root)
 }
@@ -314,6 +343,12 @@ fn field(schema: &Schema, f: &Field, r: &mut Reader, path: &Path) -> Result<Valu
     if let BaseType::Primitive(Primitive::U8) = f.ty {
         return Ok(Value::Bytes(r.take(n, 1, path)?.to_vec()));
     }
+    // Before the allocation: each element is at least one value.
+    if n > MAX_VALUES.saturating_sub(r.values) {
+        return Err(CdrError::TooManyValues {
+            field: path.to_string(),
+        });
+    }
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
         out.push(element(schema, &f.ty, r, &Path::Index(path, i))?);
@@ -322,6 +357,7 @@ fn field(schema: &Schema, f: &Field, r: &mut Reader, path: &Path) -> Result<Valu
 }
 
 fn element(schema: &Schema, ty: &BaseType, r: &mut Reader, path: &Path) -> Result<Value, CdrError> {
+    r.count_value(path)?;
     match ty {
         BaseType::Primitive(p) => r.primitive(*p, path),
         BaseType::String { bound } => {
@@ -461,6 +497,33 @@ mod tests {
             decode(&s, &m),
             Err(CdrError::Bound { count: 3, .. })
         ));
+
+        // Elements that take no bytes: the Value tree grew with the count, not the bytes.
+        let s = schema("q/P[] ps\n===\nMSG: q/P\nfloat64[0] x\nint8[0] y\n");
+        let mut m = vec![0, 1, 0, 0];
+        m.extend_from_slice(&2_000_000u32.to_le_bytes());
+        m.resize(4 + 4 + 2_000_000, 0);
+        let e = decode(&s, &m).unwrap_err();
+        assert!(matches!(e, CdrError::TooManyValues { .. }), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("field ps: the message holds more than"),
+            "{e}"
+        );
+        let s = schema("bool[] b\n");
+        let e = decode(&s, &m).unwrap_err();
+        assert!(matches!(e, CdrError::TooManyValues { .. }), "{e}");
+        // Below the limit the same shapes decode.
+        m[4..8].copy_from_slice(&1000u32.to_le_bytes());
+        m.truncate(4 + 4 + 1000);
+        assert_eq!(
+            decode(&s, &m)
+                .unwrap()
+                .get("b")
+                .and_then(Value::as_array)
+                .map(<[_]>::len),
+            Some(1000)
+        );
 
         // A huge fixed array of empty messages: each is at least one byte, so it is refused.
         let s = schema("q/E[4000000000] e\n===\nMSG: q/E\n");

@@ -254,7 +254,7 @@ impl Schema {
             min_size: HashMap::new(),
         };
         let mut min_size = HashMap::new();
-        schema.check(&schema.root, 0, &mut min_size)?;
+        schema.check(&schema.root, 0, &mut min_size, &mut HashMap::new())?;
         schema.min_size = min_size;
         Ok(schema)
     }
@@ -270,14 +270,20 @@ impl Schema {
     }
 
     /// Every message type reachable from `name` is defined and nesting is bounded; fills
-    /// `min_size`. Memoised, so a schema that reuses a type many times stays linear.
+    /// `min_size` (and `height`, the levels below each type). Memoised, so a schema that
+    /// reuses a type many times stays linear; the height makes a checked type reached again
+    /// deeper still count its whole nesting.
     fn check(
         &self,
         name: &str,
         depth: usize,
         min_size: &mut HashMap<String, usize>,
+        height: &mut HashMap<String, usize>,
     ) -> Result<usize, SchemaError> {
-        if let Some(&m) = min_size.get(name) {
+        if let (Some(&m), Some(&h)) = (min_size.get(name), height.get(name)) {
+            if depth.saturating_add(h) > MAX_DEPTH {
+                return Err(SchemaError::TooDeep(self.root.clone()));
+            }
             return Ok(m);
         }
         if depth > MAX_DEPTH {
@@ -291,6 +297,7 @@ impl Schema {
             });
         };
         let mut total = 0usize;
+        let mut below = 0usize;
         for f in &def.fields {
             let elem = match &f.ty {
                 BaseType::Primitive(p) => p.size(),
@@ -303,7 +310,9 @@ impl Schema {
                             parent: def.name.clone(),
                         });
                     }
-                    self.check(ty, depth + 1, min_size)?
+                    let m = self.check(ty, depth + 1, min_size, height)?;
+                    below = below.max(height.get(ty.as_str()).map_or(0, |h| h + 1));
+                    m
                 }
             };
             total = total.saturating_add(match f.array {
@@ -315,6 +324,7 @@ impl Schema {
         // rosidl gives a message without fields one uint8 member, so nothing is 0 bytes.
         let total = total.max(1);
         min_size.insert(name.to_string(), total);
+        height.insert(name.to_string(), below);
         Ok(total)
     }
 
@@ -511,5 +521,33 @@ MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
         assert!(Schema::parse("p/T", "int32\n").is_err());
         assert!(Schema::parse("p/T", "int32 a\n===\nnot a header\n").is_err());
         assert!(Schema::parse("p/T", "int32 a\n===\nMSG: p/T\nint8 b\n").is_err());
+    }
+
+    /// `k` chains of 30 nested types, each ending in the head of the one before, the heads
+    /// all fields of the root: every chain alone is within [`MAX_DEPTH`], together `30 * k`.
+    fn chained(k: usize) -> String {
+        let mut text: String = (0..k).map(|j| format!("p/C{j}_0 f{j}\n")).collect();
+        for j in 0..k {
+            for i in 0..30 {
+                let body = match (i, j) {
+                    (29, 0) => "uint8 x".to_string(),
+                    (29, _) => format!("p/C{}_0 n", j - 1),
+                    _ => format!("p/C{j}_{} n", i + 1),
+                };
+                text.push_str(&format!("===\nMSG: p/C{j}_{i}\n{body}\n"));
+            }
+        }
+        text
+    }
+
+    #[test]
+    fn nesting_through_already_checked_types_counts_towards_the_depth_limit() {
+        assert!(Schema::parse("p/T", &chained(1)).is_ok());
+        // Before: each type was checked once, at the depth it was first reached, so chains
+        // through checked types nested without limit and decoding overflowed the stack.
+        for k in [2, 200] {
+            let e = Schema::parse("p/T", &chained(k)).unwrap_err();
+            assert!(matches!(e, SchemaError::TooDeep(_)), "{k}: {e}");
+        }
     }
 }
