@@ -936,6 +936,7 @@ fn write_output(
                         .push(id, sequence, log_time, publish_time, data)
                         .map_err(|e| spill_error(input, &e))?
                         && free_bytes.len() < 4096
+                        && data.capacity() <= SPARE_MAX
                     {
                         free_bytes.push(data);
                     }
