@@ -143,17 +143,7 @@ pub fn spans(schema: &Schema, msg: &[u8]) -> Vec<Span> {
 }
 
 /// The `mocap4r2_msgs/msg/Markers` definition as rosbag2 stores it.
-pub const MARKERS_SCHEMA: &str = "std_msgs/Header header\nuint32 frame_number\n\
-mocap4r2_msgs/Marker[] markers\n\
-================================================================================\n\
-MSG: mocap4r2_msgs/Marker\nint8 USE_NAME=0\nint8 USE_INDEX=1\nint8 USE_BOTH=2\n\n\
-int8 id_type\nint32 marker_index\nstring marker_name\ngeometry_msgs/Point translation\n\
-================================================================================\n\
-MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n\
-================================================================================\n\
-MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n\
-================================================================================\n\
-MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
+pub const MARKERS_SCHEMA: &str = armcomfort_reader::ros2::MOCAP4R2_MARKERS_DEFINITION;
 
 fn markers_schema<'a>() -> Option<&'a Schema> {
     static S: OnceLock<Option<Schema>> = OnceLock::new();

@@ -6,50 +6,37 @@
 use armcomfort_pipeline::convert::{ConvertOptions, convert};
 use armcomfort_schemas::{JointTorques, MarkerFrame, topics};
 use prost::Message;
-use std::collections::BTreeMap;
 use std::path::Path;
+
+mod rewrite;
+use rewrite::{rewrite, same};
 
 /// The box sample with the marker messages' log times delayed by up to 3 ms (a fixed
 /// pseudo-random jitter, order kept); `stamps` false also clears their own time stamps.
 fn jittered(sample: &Path, out: &Path, stamps: bool) {
-    let bytes = std::fs::read(sample).unwrap();
-    let file = std::io::BufWriter::new(std::fs::File::create(out).unwrap());
-    let mut w = mcap::WriteOptions::new().create(file).unwrap();
-    let mut channels = BTreeMap::new();
     let mut last = 0;
-    for (k, m) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
-        let m = m.unwrap();
-        let c = &m.channel;
-        let id = *channels.entry(c.id).or_insert_with(|| {
-            let schema = c
-                .schema
-                .as_ref()
-                .map_or(0, |s| w.add_schema(&s.name, &s.encoding, &s.data).unwrap());
-            w.add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
-                .unwrap()
-        });
-        let mut data = m.data.to_vec();
-        let mut log_time = m.log_time;
-        if c.topic == topics::MARKERS {
-            let jitter = (k as u64).wrapping_mul(2_654_435_761) % 3_000_000;
-            log_time = (m.log_time + jitter).max(last + 1);
-            last = log_time;
-            if !stamps {
-                let mut f = MarkerFrame::decode(&data[..]).unwrap();
-                assert!(f.timestamp.is_some(), "the sample's frames are stamped");
-                f.timestamp = None;
-                data = f.encode_to_vec();
+    rewrite(
+        sample,
+        out,
+        mcap::WriteOptions::new(),
+        &[],
+        |k, m, id, _| {
+            let mut o = same(m, id);
+            if m.channel.topic == topics::MARKERS {
+                let jitter = (k as u64).wrapping_mul(2_654_435_761) % 3_000_000;
+                o.log_time = (m.log_time + jitter).max(last + 1);
+                o.publish_time = o.log_time;
+                last = o.log_time;
+                if !stamps {
+                    let mut f = MarkerFrame::decode(&o.data[..]).unwrap();
+                    assert!(f.timestamp.is_some(), "the sample's frames are stamped");
+                    f.timestamp = None;
+                    o.data = f.encode_to_vec();
+                }
             }
-        }
-        let header = mcap::records::MessageHeader {
-            channel_id: id,
-            sequence: m.sequence,
-            log_time,
-            publish_time: log_time,
-        };
-        w.write_to_known_channel(&header, &data).unwrap();
-    }
-    w.finish().unwrap();
+            vec![o]
+        },
+    );
 }
 
 /// Every frame's joint torques (N m), in order.

@@ -2,54 +2,11 @@
 //! `rerun_copy` streams an ~80 MB file stays a small fraction of the file, counted with a
 //! global allocator. One test in this binary, so no other test allocates while measuring.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
-
 use armcomfort_pipeline::rerun::{RerunInput, rerun_copy, rerun_input};
 use armcomfort_writer::{ArmFrame, OutputWriter, WriteOptions};
 
-struct Peak;
-
-static LIVE: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-fn grow(n: usize) {
-    let live = LIVE.fetch_add(n, Relaxed) + n;
-    PEAK.fetch_max(live, Relaxed);
-}
-
-unsafe impl GlobalAlloc for Peak {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        grow(l.size());
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(l) }
-    }
-
-    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        grow(l.size());
-        // SAFETY: as above.
-        unsafe { System.alloc_zeroed(l) }
-    }
-
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: as above.
-        unsafe { System.dealloc(p, l) };
-        LIVE.fetch_sub(l.size(), Relaxed);
-    }
-
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
-        if new > l.size() {
-            grow(new - l.size());
-        } else {
-            LIVE.fetch_sub(l.size() - new, Relaxed);
-        }
-        // SAFETY: as above.
-        unsafe { System.realloc(p, l, new) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Peak = Peak;
+mod peak;
+use peak::peak_growth;
 
 /// Incompressible bytes (xorshift), so the file is as large on disk as in memory.
 fn noise(state: &mut u64, out: &mut [u8]) {
@@ -103,11 +60,8 @@ fn a_large_converted_file_is_copied_for_rerun_in_a_small_fraction_of_its_size() 
     assert!(size > 75 << 20, "{size} bytes");
 
     let out = dir.path().join("session.rerun.mcap");
-    let before = LIVE.load(Relaxed);
-    PEAK.store(before, Relaxed);
     let file = std::fs::File::open(&input).unwrap();
-    let s = rerun_copy(file, "session.mcap", &out, false).unwrap();
-    let peak = PEAK.load(Relaxed) - before;
+    let (s, peak) = peak_growth(|| rerun_copy(file, "session.mcap", &out, false).unwrap());
 
     // Per frame, the marker message and the writer's four.
     assert_eq!(s.copied_messages, 4_000 * 5);

@@ -176,12 +176,10 @@ impl MarkersSchema {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::mcap_input::{ChannelInfo, MarkerDecoder, MarkerEncoding, MarkerSupport};
-
-    const MARKERS: &str = "std_msgs/Header header\nuint32 frame_number\n\
+/// The `mocap4r2_msgs/msg/Markers` definition as rosbag2 stores it in a bag's schema record
+/// (the message, then each type it uses after a `MSG:` line): what the decoder is tested and
+/// fuzzed against.
+pub const MOCAP4R2_MARKERS_DEFINITION: &str = "std_msgs/Header header\nuint32 frame_number\n\
 mocap4r2_msgs/Marker[] markers\n\
 ================================================================================\n\
 MSG: mocap4r2_msgs/Marker\nint8 USE_NAME=0\nint8 USE_INDEX=1\nint8 USE_BOTH=2\n\n\
@@ -192,6 +190,13 @@ MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n\
 MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n\
 ================================================================================\n\
 MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mcap_input::{ChannelInfo, MarkerDecoder, MarkerEncoding, MarkerSupport};
+
+    const MARKERS: &str = super::MOCAP4R2_MARKERS_DEFINITION;
 
     struct W(Vec<u8>, bool);
     impl W {
