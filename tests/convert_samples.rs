@@ -71,6 +71,47 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
     let input = read_mcap(&sample(sample_name));
     let f = read_mcap(&out);
 
+    // The summary's steps past 5 deg are the written angles' own: each joint's largest change
+    // between consecutive frames, from /arm/joint_angles.
+    let angles: Vec<_> = f.channels["/arm/joint_angles"]
+        .decoded()
+        .iter()
+        .map(|m| joints(m, "angle"))
+        .collect();
+    let mut stepped = Vec::new();
+    for name in JOINTS {
+        let step = angles
+            .windows(2)
+            .map(|w| (w[1][name] - w[0][name]).abs().to_degrees())
+            .fold(0.0, f64::max);
+        if step > 5.0 {
+            stepped.push((step, name));
+        }
+    }
+    stepped.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let line = r
+        .stdout
+        .lines()
+        .find_map(|l| l.split_once("between two frames: ").map(|(_, v)| v))
+        .unwrap_or("");
+    let said: Vec<(f64, &str)> = line
+        .split(", ")
+        .filter(|p| !p.is_empty())
+        .filter_map(|p| {
+            let mut w = p.split(' ');
+            let name = w.next()?;
+            let deg: f64 = w.next()?.parse().ok()?;
+            Some((deg, name))
+        })
+        .collect();
+    assert_eq!(said.len(), stepped.len(), "{line} against {stepped:?}");
+    for ((d, n), (e, m)) in said.iter().zip(&stepped) {
+        assert!(
+            n == m && (d - e).abs() < 0.051,
+            "{line} against {stepped:?}"
+        );
+    }
+
     // Every input channel copied unchanged.
     for (topic, c) in &input.channels {
         let o = &f.channels[topic];

@@ -32,7 +32,7 @@ pub(crate) enum Command {
     /// Open a converted file in the Rerun viewer (needs `rerun` on the PATH).
     View(ViewArgs),
     /// Predicted elbow and wrist against the measured ones (the paper's Table 1), per objective.
-    Evaluate(EvaluateArgs),
+    Evaluate(Box<EvaluateArgs>),
     /// Plot a converted file's joint angles, torques, comfort, dcl* and landmarks (HTML or SVG).
     Report(ReportArgs),
 }
@@ -289,6 +289,11 @@ pub(crate) struct SetupArgs {
     /// Newton refinements per frame.
     #[arg(long)]
     pub(crate) iterations: Option<usize>,
+    /// The subject's static calibration trial (C3D, TRC or MCAP, the same marker names): the
+    /// segment lengths and the markers' offsets on the arm are taken from it, with the wrist
+    /// neutral in that pose, instead of from the recording's first frame.
+    #[arg(long = "static", value_name = "FILE")]
+    pub(crate) static_trial: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]

@@ -31,6 +31,7 @@ fn setup_request(a: &SetupArgs) -> SetupRequest {
         alpha: a.alpha,
         damping: a.damping,
         iterations: a.iterations,
+        static_trial: a.static_trial.clone(),
         ..SetupRequest::default()
     }
 }

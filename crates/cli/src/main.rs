@@ -37,7 +37,7 @@ fn main() -> ExitCode {
         Command::Inspect(a) => commands::inspect::run_inspect(a),
         Command::Model(a) => commands::model::run_model(a),
         Command::View(a) => commands::view::run_view(a),
-        Command::Evaluate(a) => commands::evaluate::run_evaluate(a),
+        Command::Evaluate(a) => commands::evaluate::run_evaluate(*a),
         Command::Report(a) => commands::report::run_report(a),
     };
     match result {

@@ -95,6 +95,7 @@ fn fill_study(
         let task = TASKS.iter().position(|(c, _)| *c == t.task).unwrap_or(0);
         for (k, &objective) in objectives.iter().enumerate() {
             let mut o = trial_options(t, opts);
+            with_static(&mut o, t)?;
             if wide {
                 o.setup.spec = Some(wide_spec(t.side)?);
             }
@@ -324,6 +325,7 @@ fn frame_study(
         let mut off = Vec::new();
         for t in list.iter().filter(|t| t.task == code) {
             let mut o = trial_options(t, opts);
+            with_static(&mut o, t)?;
             o.setup.up = None;
             o.setup.forward = None;
             let mcap = armcomfort_pipeline::corpus::import_trial(t, work)?;
@@ -344,6 +346,16 @@ fn frame_study(
     let (m, _) = mean_sd(&all.2);
     let max = all.2.iter().copied().fold(0.0, f64::max);
     println!("| **all** | {} | {} | {m:.1} | {max:.1} |", all.0, all.1);
+    Ok(())
+}
+
+/// `--static`: each trial calibrated on its subject's static trial of that side.
+static STATIC: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+
+fn with_static(o: &mut ConvertOptions, t: &Trial) -> Result<(), Box<dyn std::error::Error>> {
+    if STATIC.get().copied().unwrap_or(false) {
+        o.setup.static_pose = Some(armcomfort_pipeline::corpus::static_pose(t)?);
+    }
     Ok(())
 }
 
@@ -407,6 +419,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--frame" => frame = true,
             "--alpha" => alpha = Some(args.next().ok_or("--alpha needs a value")?.parse()?),
             "--no-calibration" => opts.setup.settings.calibrate_offsets = false,
+            "--static" => STATIC.set(true).map_err(|_| "--static given twice")?,
             _ => dir = PathBuf::from(a),
         }
     }
@@ -439,6 +452,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut evals = Vec::new();
         for t in &list {
             let mut o = opts.clone();
+            with_static(&mut o, t)?;
             if wide {
                 o.setup.spec = Some(wide_spec(t.side)?);
             }
@@ -464,6 +478,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut results = Vec::new();
     let mut solver_hand: Vec<(f64, String)> = Vec::new();
     let mut limits: Vec<(String, u64, u64)> = Vec::new();
+    // Per joint: the largest step between two frames (rad) and where.
+    let mut steps: Vec<(String, f64, String)> = Vec::new();
+    let mut trials_stepping = 0usize;
     let mut frames = 0u64;
     let mut peaks = Vec::new();
     let mut beyond = 0u64;
@@ -472,6 +489,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut outside: Vec<Outside> = Vec::new();
     for t in &list {
         let mut o = opts.clone();
+        with_static(&mut o, t)?;
         let spec = match t.side {
             Side::Right => ModelSpec::right_arm()?,
             Side::Left => ModelSpec::left_arm()?,
@@ -534,6 +552,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if s.hand_off_frames > 0 {
             lost.push(format!("{} ({})", t.name, s.hand_off_frames));
         }
+        let mut stepped = false;
+        for (k, (n, d, at)) in s.largest_steps.iter().enumerate() {
+            if steps.len() <= k {
+                steps.push((n.clone(), 0.0, String::new()));
+            }
+            if *d > steps[k].1 {
+                steps[k] = (n.clone(), *d, format!("{} at {at:.2} s", t.name));
+            }
+            stepped |= d.to_degrees() > 5.0;
+        }
+        trials_stepping += usize::from(stepped);
         for (k, (n, lo, hi)) in s.joint_limits.iter().enumerate() {
             if limits.len() <= k {
                 limits.push((n.clone(), 0, 0));
@@ -610,6 +639,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 q(1.0)
             );
         }
+    }
+    println!(
+        "\nlargest step of each joint between two frames ({trials_stepping} of {} trials with a step over 5 deg):",
+        list.len()
+    );
+    for (n, d, at) in &steps {
+        println!("  {n}: {:.1} deg ({at})", d.to_degrees());
     }
     println!("\nframes at a joint range's end (of {frames}):");
     for (n, lo, hi) in limits {

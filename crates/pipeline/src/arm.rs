@@ -12,7 +12,7 @@ use armcomfort_solver::kinematics::{Data, forward_kinematics};
 use armcomfort_solver::rnea::gravity_torques;
 use armcomfort_solver::{
     FrameInput, FrameState, MAX_AXES, MAX_DOF, MAX_LANDMARKS, Model, Settings, SolveError, Solver,
-    Track, flags,
+    StaticFit, Track, flags,
 };
 use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
@@ -55,6 +55,8 @@ pub struct ArmSetup {
     pub thorax: bool,
     /// Track the hand's orientation (the 6-D task) from the hand-frame markers (any 3+ present).
     pub hand_orientation: bool,
+    /// The static calibration trial's pose, calibrated before the first frame.
+    pub static_pose: Option<std::sync::Arc<crate::static_pose::StaticPose>>,
 }
 
 /// One finished frame.
@@ -118,6 +120,13 @@ pub struct ArmTotals {
     pub at_upper: [u64; MAX_DOF],
     /// Per joint: frames where it attains dcl* (the limiting joint).
     pub limiting: [u64; MAX_DOF],
+    /// Per joint: the largest change of its angle between two consecutive solved frames (rad),
+    /// and the log time (ns) of the later one: a posture that flips shows here.
+    pub largest_step: [(f64, u64); MAX_DOF],
+    /// The last solved frame's angles, for `largest_step` (`None` after a held frame).
+    pub last_q: Option<[f64; MAX_DOF]>,
+    /// The first frame's log time (ns).
+    pub first_log_time_ns: u64,
 }
 
 /// Running RMS and maximum of one landmark's error.
@@ -224,7 +233,8 @@ impl ArmPipeline {
         let axis_index = AXES.map(|n| model.axis(n));
         let frame = resolved.new_frame();
         let held_data = Data::new(&model);
-        Ok(ArmPipeline {
+        let static_pose = setup.static_pose.clone();
+        let mut arm = ArmPipeline {
             resolved,
             gap,
             full: vec![None; n_markers],
@@ -248,7 +258,12 @@ impl ArmPipeline {
             leading: 0,
             held_data,
             totals: ArmTotals::default(),
-        })
+        };
+        if let Some(pose) = static_pose {
+            arm.calibrate_static(&pose.landmarks)
+                .map_err(|e| format!("static trial {}: {e}", pose.source))?;
+        }
+        Ok(arm)
     }
 
     /// The solver (its tolerance and first fit, for the summary).
@@ -426,45 +441,14 @@ impl ArmPipeline {
     ) -> Result<(), String> {
         let off = self.pending_offset(index);
         let measured = [self.filt[0], self.filt[1], self.filt[2], self.filt[3]];
-        let v = |p: Option<[f64; 3]>| p.map(Vector3::from);
-        let (shoulder, hand) = (v(self.filt[SHOULDER]), v(self.filt[HAND]));
-        if self.thorax
-            && let [Some(c7), Some(t8), Some(ij), Some(px)] = [4, 5, 6, 7].map(|k| v(self.filt[k]))
-            && let Some(r) = thorax_axes(&c7, &t8, &ij, &px)
-        {
+        if let Some(r) = self.thorax_rotation() {
             // A frame without all four trunk markers keeps the last thorax orientation.
             self.base_rotation = r;
         }
-        let mut input = FrameInput {
-            time: time_s,
-            base_position: shoulder.unwrap_or_else(Vector3::zeros),
-            base_rotation: self.base_rotation,
-            hand: if shoulder.is_some() { hand } else { None },
-            hand_orientation: None,
-            landmarks: [None; MAX_LANDMARKS],
-            axes: [None; MAX_AXES],
-            // The sternal notch (ij) stands in for the head, which the marker sets lack
-            // (`manipulability.rs`).
-            head: v(self.filt[6]).filter(|_| shoulder.is_some()),
-        };
-        for (k, ai) in self.axis_index.iter().enumerate() {
-            if let Some(ai) = *ai
-                && ai < MAX_AXES
-            {
-                input.axes[ai] = v(self.filt[POINT_LANDMARKS + k]);
-            }
-        }
+        let mut input = self.filtered_input(time_s, self.base_rotation);
         if let Some(p) = self.pending.get_mut(off) {
             p.measured = measured;
             p.base_rotation = self.base_rotation;
-        }
-        for (k, li) in self.landmark_index.iter().enumerate() {
-            if let Some(li) = *li
-                && li < MAX_LANDMARKS
-                && shoulder.is_some()
-            {
-                input.landmarks[li] = v(self.filt[k]);
-            }
         }
         if self.hand_orientation && input.hand.is_some() && self.orientation_started != Some(false)
         {
@@ -487,6 +471,87 @@ impl ArmPipeline {
             )),
             Err(e) => Err(e.to_string()),
         }
+    }
+
+    /// The thorax frame of the filtered trunk landmarks, when followed and all four are there.
+    fn thorax_rotation(&self) -> Option<Matrix3<f64>> {
+        let v = |p: Option<[f64; 3]>| p.map(Vector3::from);
+        let [Some(c7), Some(t8), Some(ij), Some(px)] = [4, 5, 6, 7].map(|k| v(self.filt[k])) else {
+            return None;
+        };
+        self.thorax
+            .then(|| thorax_axes(&c7, &t8, &ij, &px))
+            .flatten()
+    }
+
+    /// The solver's input from the filtered landmarks (`filt`), without the hand's orientation.
+    fn filtered_input(&self, time_s: f64, base_rotation: Matrix3<f64>) -> FrameInput {
+        let v = |p: Option<[f64; 3]>| p.map(Vector3::from);
+        let (shoulder, hand) = (v(self.filt[SHOULDER]), v(self.filt[HAND]));
+        let mut input = FrameInput {
+            time: time_s,
+            base_position: shoulder.unwrap_or_else(Vector3::zeros),
+            base_rotation,
+            hand: if shoulder.is_some() { hand } else { None },
+            hand_orientation: None,
+            landmarks: [None; MAX_LANDMARKS],
+            axes: [None; MAX_AXES],
+            // The sternal notch (ij) stands in for the head, which the marker sets lack
+            // (`manipulability.rs`).
+            head: v(self.filt[6]).filter(|_| shoulder.is_some()),
+        };
+        for (k, ai) in self.axis_index.iter().enumerate() {
+            if let Some(ai) = *ai
+                && ai < MAX_AXES
+            {
+                input.axes[ai] = v(self.filt[POINT_LANDMARKS + k]);
+            }
+        }
+        for (k, li) in self.landmark_index.iter().enumerate() {
+            if let Some(li) = *li
+                && li < MAX_LANDMARKS
+                && shoulder.is_some()
+            {
+                input.landmarks[li] = v(self.filt[k]);
+            }
+        }
+        input
+    }
+
+    /// Calibrates the solver on the static trial's pose (`static_pose.rs`) before any frame:
+    /// its hand-frame markers become the reference the recording's hand orientation is taken
+    /// from, so the offset found in the static pose holds for every frame.
+    fn calibrate_static(&mut self, pose: &LandmarkFrame) -> Result<StaticFit, String> {
+        let lm = [
+            pose.shoulder,
+            pose.elbow,
+            pose.wrist,
+            pose.hand,
+            pose.c7,
+            pose.t8,
+            pose.ij,
+            pose.px,
+        ];
+        self.filt[..POINT_LANDMARKS].copy_from_slice(&lm);
+        self.filt[POINT_LANDMARKS..HAND_FRAME].copy_from_slice(&[pose.elbow_axis, pose.wrist_axis]);
+        let n_hand = self.filt.len() - HAND_FRAME;
+        if pose.hand_frame.len() != n_hand {
+            return Err(format!(
+                "it has {} hand-frame markers where the recording has {n_hand}; \
+                 give both the same --map",
+                pose.hand_frame.len()
+            ));
+        }
+        self.filt[HAND_FRAME..].copy_from_slice(&pose.hand_frame);
+        let rotation = self.thorax_rotation().unwrap_or(self.base_rotation);
+        let mut input = self.filtered_input(0.0, rotation);
+        if self.hand_orientation && self.hand_frame.set_reference(&pose.hand_frame) {
+            input.hand_orientation = Some(Matrix3::identity());
+        }
+        self.filt.iter_mut().for_each(|p| *p = None);
+        self.solver
+            .calibrate_static(&input)
+            .map_err(|e| e.to_string())
     }
 
     fn emit_state(
@@ -544,6 +609,9 @@ impl ArmPipeline {
         }
         let t = &mut self.totals;
         t.frames += 1;
+        if t.frames == 1 {
+            t.first_log_time_ns = p.log_time_ns;
+        }
         if state.flags & flags::HELD != 0 {
             t.held += 1;
         } else if state.flags & flags::HAND_PREDICTED == 0 {
@@ -589,6 +657,19 @@ impl ArmPipeline {
             && state.hand_error > self.solver.hand_tolerance()
         {
             t.hand_off += 1;
+        }
+        if state.flags & flags::HELD == 0 {
+            if let Some(prev) = t.last_q {
+                for (j, s) in t.largest_step.iter_mut().enumerate().take(state.n) {
+                    let d = (state.q[j] - prev[j]).abs();
+                    if d > s.0 {
+                        *s = (d, p.log_time_ns);
+                    }
+                }
+            }
+            t.last_q = Some(state.q);
+        } else {
+            t.last_q = None;
         }
         if state.flags & flags::HELD == 0 {
             if let Some(l) = t.limiting.get_mut(state.comfort.limiting) {

@@ -115,6 +115,11 @@ pub struct ConvertSummary {
     pub joint_limits: Vec<(String, u64, u64)>,
     /// Per joint: (name, frames where it attains dcl*).
     pub limiting_frames: Vec<(String, u64)>,
+    /// Per joint: (name, the largest change of its angle between consecutive frames in rad,
+    /// and when, s from the first frame).
+    pub largest_steps: Vec<(String, f64, f64)>,
+    /// The static calibration trial, when one was given: its file, frames and fit residual.
+    pub static_trial: Option<String>,
     /// The recording's frame: up axis and heading, and what each came from.
     pub frame: String,
     /// The up axis and the forward direction used (unit, recording frame).
@@ -138,7 +143,42 @@ pub struct MarkerErrorSummary {
     pub predicted_frames: u64,
 }
 
+/// "FILE (N frames; wrist held neutral; fit 3.1 mm RMS)", when a static trial calibrated the arm.
+pub(crate) fn static_line(
+    prepared: &crate::setup::Prepared,
+    solver: &armcomfort_solver::Solver,
+) -> Option<String> {
+    let pose = prepared.setup.static_pose.as_deref()?;
+    let fit = solver.static_fit()?;
+    Some(format!(
+        "{} ({} frames; wrist held neutral; fit {:.1} mm RMS{})",
+        pose.source,
+        pose.frames,
+        fit.rms * 1e3,
+        if fit.hand_frame {
+            "; hand frame calibrated"
+        } else {
+            ""
+        }
+    ))
+}
+
 impl ConvertSummary {
+    /// The joints whose angle stepped by more than `deg` between consecutive frames, largest
+    /// first, e.g. "wrist_flexion 40.3 deg at 1.51 s"; empty when none did.
+    pub fn step_line(&self, deg: f64) -> String {
+        let mut v: Vec<&(String, f64, f64)> = self
+            .largest_steps
+            .iter()
+            .filter(|s| s.1.to_degrees() > deg)
+            .collect();
+        v.sort_by(|a, b| b.1.total_cmp(&a.1));
+        v.iter()
+            .map(|(n, d, t)| format!("{n} {:.1} deg at {t:.2} s", d.to_degrees()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// The joints that sat at an end of their range, most frames first, e.g. "wrist_deviation
     /// 412 frames (4.12 s) at its upper end"; empty when none did.
     pub fn range_end_line(&self) -> String {
@@ -734,6 +774,16 @@ pub fn convert(
         .enumerate()
         .map(|(j, n)| (n.clone(), t.limiting[j]))
         .collect();
+    let t0 = t.first_log_time_ns;
+    summary.largest_steps = joint_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| {
+            let (d, at) = t.largest_step[j];
+            (n.clone(), d, at.saturating_sub(t0) as f64 * 1e-9)
+        })
+        .collect();
+    summary.static_trial = static_line(&prepared, pipeline.solver());
     summary.elapsed_s = started.elapsed().as_secs_f64();
     progress(done, done);
     Ok(summary)
@@ -1345,6 +1395,9 @@ fn metadata(
         serde_json::to_string(&p.subject).unwrap_or_default(),
     );
     meta.insert("subject_source".into(), opts.subject_source.clone());
+    if let Some(line) = static_line(p, pipeline.solver()) {
+        meta.insert("static_trial".into(), line);
+    }
     meta.insert(
         "segment_lengths".into(),
         json(serde_json::Value::Array(

@@ -116,6 +116,22 @@ pub fn trial_options(trial: &Trial, base: &ConvertOptions) -> ConvertOptions {
     o
 }
 
+/// The trial's subject's static trial of that side (`static/ADL00<s>_static_<R|L>.trc` beside
+/// the trials), read under the corpus map.
+pub fn static_pose(
+    trial: &Trial,
+) -> Result<std::sync::Arc<crate::static_pose::StaticPose>, PipelineError> {
+    let side = match trial.side {
+        Side::Right => "R",
+        Side::Left => "L",
+    };
+    let dir = trial.path.parent().unwrap_or_else(|| Path::new("."));
+    let path = dir
+        .join("static")
+        .join(format!("ADL{:03}_static_{side}.trc", trial.subject));
+    crate::static_pose::read_static(&path, Some(&ue_adl_map()), 1.0).map(std::sync::Arc::new)
+}
+
 /// Imports a trial into `work` (once) and returns the MCAP's path.
 pub fn import_trial(trial: &Trial, work: &Path) -> Result<PathBuf, PipelineError> {
     let mcap = work.join(format!("{}.mcap", trial.name));

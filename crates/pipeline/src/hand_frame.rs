@@ -28,6 +28,21 @@ impl HandFrameTracker {
         }
     }
 
+    /// Makes `markers` the reference configuration (a static calibration pose), so that every
+    /// rotation is taken from it; false (and no reference set) with fewer than three usable
+    /// markers or collinear ones.
+    pub fn set_reference(&mut self, markers: &[Option<[f64; 3]>]) -> bool {
+        let cur = |k: usize| markers.get(k).copied().flatten().map(Vector3::from);
+        for (k, r) in self.reference.iter_mut().enumerate() {
+            *r = cur(k);
+        }
+        self.set = kabsch(&self.reference, &cur).is_some();
+        if !self.set {
+            self.reference.iter_mut().for_each(|r| *r = None);
+        }
+        self.set
+    }
+
     /// World rotation from the reference configuration (the first frame with three usable
     /// markers) to this frame's; `None` with fewer than three usable shared markers.
     pub fn rotation(&mut self, markers: &[Option<[f64; 3]>]) -> Option<Matrix3<f64>> {

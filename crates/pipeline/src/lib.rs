@@ -35,4 +35,5 @@ pub mod marker_frames;
 pub mod options;
 pub mod rerun;
 pub mod setup;
+pub mod static_pose;
 pub mod stats;

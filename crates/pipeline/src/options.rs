@@ -109,6 +109,7 @@ impl ConvertOptions {
             thorax: true,
             hand_orientation: true,
             units_m: DEFAULT_UNITS.metres(),
+            static_pose: None,
         }))
     }
 }
@@ -185,6 +186,8 @@ pub struct SetupRequest {
     pub damping: Option<f64>,
     /// Newton refinements per frame.
     pub iterations: Option<usize>,
+    /// The subject's static calibration trial (C3D, TRC or MCAP), under the same map.
+    pub static_trial: Option<PathBuf>,
 }
 
 impl Default for SetupRequest {
@@ -211,6 +214,7 @@ impl Default for SetupRequest {
             alpha: None,
             damping: None,
             iterations: None,
+            static_trial: None,
         }
     }
 }
@@ -410,6 +414,15 @@ impl SetupRequest {
             .as_deref()
             .map(|f| axis(f, "--forward"))
             .transpose()?;
+        let static_pose = self
+            .static_trial
+            .as_deref()
+            .map(|p| {
+                crate::static_pose::read_static(p, map.as_ref(), self.units.metres())
+                    .map(std::sync::Arc::new)
+                    .map_err(|e| invalid(format!("--static: {e}")))
+            })
+            .transpose()?;
         let mut opts = ConvertOptions::with_setup(SetupOptions {
             side: self.side,
             subject: loaded.subject,
@@ -423,6 +436,7 @@ impl SetupRequest {
             thorax: self.thorax,
             hand_orientation: self.hand_orientation,
             units_m: self.units.metres(),
+            static_pose,
         });
         opts.map = map;
         opts.channel = self.channel.clone();

@@ -34,6 +34,9 @@ pub struct SetupOptions {
     /// Metres per unit of the input's positions: 1 for metres (what MarkerFrame holds), 0.001
     /// for a recorder that wrote millimetres (`--units mm`).
     pub units_m: f64,
+    /// The subject's static calibration trial (`--static`): segment lengths and the markers'
+    /// offsets are taken from it instead of from the recording (`static_pose.rs`).
+    pub static_pose: Option<std::sync::Arc<crate::static_pose::StaticPose>>,
 }
 
 /// Where a segment length came from.
@@ -214,9 +217,19 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
     };
     let mut subject = opts.subject.clone();
     check_lengths(stats, &spec, &subject, &opts.profile)?;
+    // A static trial's lengths, where it has them, stand for the recording's (OpenSim's Scale
+    // tool measures them in the static pose, where no segment is foreshortened by skin motion).
+    let from_static = opts.static_pose.as_deref();
+    if let Some(p) = from_static {
+        check_lengths(&p.stats, &spec, &subject, &opts.profile)
+            .map_err(|e| format!("static trial {}: {e}", p.source))?;
+    }
     let mut lengths = Vec::new();
     for seg in &spec.segments {
-        let measured = stats.length(&seg.name);
+        let in_static = from_static
+            .and_then(|p| p.stats.length(&seg.name))
+            .filter(|m| m.frames >= 3 && m.median > 0.02);
+        let measured = in_static.or_else(|| stats.length(&seg.name));
         if let Some(&given) = subject.segment_lengths.get(&seg.name) {
             lengths.push(SegmentLength {
                 segment: seg.name.clone(),
@@ -230,7 +243,11 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
                 segment: seg.name.clone(),
                 length: m.median,
                 measured,
-                source: "measured (median landmark distance)",
+                source: if in_static.is_some() {
+                    "measured in the static trial (median landmark distance)"
+                } else {
+                    "measured (median landmark distance)"
+                },
             });
         } else {
             warnings.push(format!(
@@ -267,6 +284,7 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
             base_rotation,
             thorax: opts.thorax && stats.cues.has_trunk_heading() && opts.forward.is_none(),
             hand_orientation: opts.hand_orientation,
+            static_pose: opts.static_pose.clone(),
         },
         subject,
         lengths,

@@ -44,6 +44,7 @@ fn run(
         thorax: true,
         hand_orientation: false,
         units_m: 1.0,
+        static_pose: None,
     };
     let prepared = prepare(&stats, &opts).unwrap();
     let mut p = ArmPipeline::new(resolved, rec.labels.len(), prepared.setup.clone()).unwrap();

@@ -74,6 +74,20 @@ pub enum SolveError {
         /// The frame's time stamp (s).
         time: f64,
     },
+    /// A static calibration given after the recording's first frame was solved.
+    #[error(
+        "the static calibration must come before the first frame; the frame at t = {time} s was already solved"
+    )]
+    CalibrationAfterStart {
+        /// The last solved frame's time stamp (s).
+        time: f64,
+    },
+    /// A static pose without the landmarks its calibration needs.
+    #[error("the static pose has no {what}; the calibration needs it")]
+    StaticPoseIncomplete {
+        /// What is missing.
+        what: &'static str,
+    },
     /// The joint-angle filter rejected its settings or input.
     #[error("joint-angle filter: {0}")]
     AngleFilter(#[from] armcomfort_filter::FilterError),

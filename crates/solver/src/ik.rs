@@ -34,6 +34,9 @@ use nalgebra::{Matrix3, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+mod calibration;
+pub use calibration::StaticFit;
+
 pub use crate::model::MAX_LANDMARKS;
 
 /// Bits of `FrameState::flags`, and of the `flags` field of the written messages: their one
@@ -517,6 +520,10 @@ pub struct Solver {
     /// and what the first frame's fit gave it (`learned.rs`).
     learned: Option<(ElbowRegression, Normalisation, usize)>,
     first: Option<FirstFrame>,
+    /// The static trial's calibration, when the offsets came from one (`calibration.rs`).
+    static_fit: Option<StaticFit>,
+    /// The hand's axial rotation at the wrist (`TrackWeights::wrist_twist`), by joint index.
+    wrist_twist: Option<usize>,
     /// The first frame's base offset: with the shoulder marker, the origin of `first` and of
     /// the fit's coordinates, which the floating base of later frames must not carry along.
     first_offset: Vector3<f64>,
@@ -597,6 +604,12 @@ impl Solver {
                 })
                 .flatten(),
             first: None,
+            static_fit: None,
+            wrist_twist: model
+                .joints
+                .iter()
+                .position(|j| j.name == "wrist_rotation")
+                .filter(|j| *j < MAX_DOF),
             first_offset: Vector3::zeros(),
             model,
             settings,
@@ -1682,6 +1695,19 @@ impl Solver {
             }
             ne.add(Some(&cols), false, &(a * twist), self.axis_weights[k]);
         }
+        if let Some(j) = self.wrist_twist
+            && s.weights.wrist_twist > 0.0
+        {
+            // A coordinate task: one row, q_j + dq_j toward 0, written as a 3-row block.
+            let mut c = [Vector3::zeros(); MAX_DOF];
+            c[j] = Vector3::x();
+            ne.add(
+                Some(&c),
+                false,
+                &Vector3::new(-self.q[j], 0.0, 0.0),
+                s.weights.wrist_twist,
+            );
+        }
         if sigma < s.singular_threshold {
             flags |= flags::NEAR_SINGULAR;
         }
@@ -1816,105 +1842,6 @@ impl Solver {
         match (input.hand_orientation, self.orientation_offset) {
             (Some(r), Some(off)) => Some(rot_t * r * off.transpose()),
             _ => None,
-        }
-    }
-
-    fn initialise(&mut self, input: &FrameInput, hand_base: &Vector3<f64>, rot_t: &Matrix3<f64>) {
-        let model = &self.model;
-        let mut targets = Vec::with_capacity(MAX_LANDMARKS);
-        for (l, x) in input
-            .landmarks
-            .iter()
-            .enumerate()
-            .take(model.landmarks.len())
-        {
-            if l == model.hand {
-                continue;
-            }
-            if let Some(x) = x {
-                targets.push(FitTarget {
-                    landmark: l,
-                    position: rot_t * (x - input.base_position),
-                    weight: 1.0,
-                    local: None,
-                });
-            }
-        }
-        targets.push(FitTarget {
-            landmark: model.hand,
-            position: *hand_base,
-            weight: 3.0,
-            local: None,
-        });
-        let mut directions = Vec::with_capacity(MAX_AXES);
-        for (axis, d) in model.axes.iter().zip(&input.axes) {
-            if let Some(d) = d.map(|d| rot_t * d)
-                && d.norm() > 0.0
-                && d.iter().all(|c| c.is_finite())
-            {
-                directions.push(FitDirection {
-                    joint: axis.joint,
-                    vector: axis.vector,
-                    direction: d.normalize(),
-                    weight: self.settings.axis_weight,
-                });
-            }
-        }
-        // The tracked hand frame is the markers' own, not the model's: it only calibrates the
-        // offset below and must not pull the first posture toward it.
-        let orientation = input.hand_orientation.map(|r| rot_t * r);
-        let mut opts = FitOptions::default();
-        if self.settings.neutral_wrist_start && self.settings.calibrate_offsets {
-            for (h, j) in opts.hold.iter_mut().zip(&model.joints) {
-                *h = matches!(j.name.as_str(), "wrist_deviation" | "wrist_rotation");
-            }
-        }
-        let fit = fit_posture(model, &targets, &directions, None, &opts);
-        self.initial_fit_rms = fit.rms;
-        let mut q0 = fit.q;
-        for (q, (lo, hi)) in q0.iter_mut().zip(self.limits.iter()).take(model.dof()) {
-            *q = q.clamp(*lo, *hi);
-        }
-        self.q = q0;
-        let n = model.dof();
-        forward_kinematics(model, &mut self.data, &self.q[..n]);
-        self.fk_q = Some(self.q);
-        if self.settings.calibrate_offsets {
-            for t in &targets {
-                let lm = &model.landmarks[t.landmark];
-                if t.landmark >= MAX_LANDMARKS {
-                    continue;
-                }
-                // Tracking keeps the elbow and wrist markers as the joint centres' proxies (the
-                // segment lengths are their median distances): an offset fixed at one frame
-                // carries that frame's skin-marker error into every other (UE_ADL corpus,
-                // subjects 1-6: elbow RMS 6.9 mm calibrated against 5.2 mm).
-                if self.settings.track == Track::All && t.landmark != model.hand {
-                    continue;
-                }
-                let local = match lm.joint {
-                    Some(j) => self.data.rot[j].transpose() * (t.position - self.data.origin[j]),
-                    None => t.position,
-                };
-                self.points[t.landmark] = local;
-            }
-        }
-        if self.settings.calibrate_offsets {
-            for d in &directions {
-                if let Some(k) = model
-                    .axes
-                    .iter()
-                    .position(|a| a.joint == d.joint && a.vector == d.vector)
-                    && k < MAX_AXES
-                {
-                    let rot = d.joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]);
-                    self.axis_vectors[k] = rot.transpose() * d.direction;
-                }
-            }
-        }
-        if let Some(r) = orientation {
-            // The fixed rotation between the model's hand frame and the tracked one.
-            self.orientation_offset = Some(hand_rotation(model, &self.data).transpose() * r);
         }
     }
 

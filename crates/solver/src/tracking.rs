@@ -83,6 +83,13 @@ pub struct TrackWeights {
     /// the forearm's pronation, which the three landmark points leave to the hand's
     /// orientation alone.
     pub wrist_axis: f64,
+    /// m/rad pulling the hand's axial rotation at the wrist (`wrist_rotation`) toward neutral,
+    /// a coordinate task as OpenSim's IK has. The wrist has two degrees of freedom (flexion
+    /// and deviation; Kapandji, The Physiology of the Joints, vol. 1): the hand turns about
+    /// the forearm's axis by pronation. Without it the damped least squares splits every turn
+    /// of the hand between the two near-parallel axes, and `wrist_rotation` sits at its
+    /// +-10 deg in 61 % of the corpus's frames (subjects 1-6; 0 % with it).
+    pub wrist_twist: f64,
 }
 
 impl Default for TrackWeights {
@@ -96,6 +103,9 @@ impl Default for TrackWeights {
             orientation: 0.02,
             elbow_axis: 0.0,
             wrist_axis: 0.0,
+            // The smallest of 0.01, 0.03, 0.1 that keeps wrist_rotation off its range ends
+            // (0.01 leaves it there in 35 % of frames); the tracking errors are unchanged.
+            wrist_twist: 0.03,
         }
     }
 }
@@ -112,14 +122,14 @@ impl TrackWeights {
 
     /// These weights with some replaced, from `name=value` items separated by commas
     /// (`shoulder`, `elbow`, `wrist`, `hand`, `orientation`, `elbow_axis`,
-    /// `wrist_axis`), e.g. `elbow=1,hand=2`;
+    /// `wrist_axis`, `wrist_twist`), e.g. `elbow=1,hand=2`;
     /// checked.
     pub fn with(self, text: &str) -> Result<TrackWeights, String> {
         let mut w = self;
         for item in text.split(',').filter(|i| !i.trim().is_empty()) {
             let Some((key, value)) = item.split_once('=') else {
                 return Err(format!(
-                    "{item:?} is not name=value (names: shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis)"
+                    "{item:?} is not name=value (names: shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis, wrist_twist)"
                 ));
             };
             let v: f64 = value
@@ -134,9 +144,10 @@ impl TrackWeights {
                 "orientation" => w.orientation = v,
                 "elbow_axis" => w.elbow_axis = v,
                 "wrist_axis" => w.wrist_axis = v,
+                "wrist_twist" => w.wrist_twist = v,
                 k => {
                     return Err(format!(
-                        "unknown landmark {k:?}; use shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis"
+                        "unknown landmark {k:?}; use shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis, wrist_twist"
                     ));
                 }
             }
@@ -155,6 +166,7 @@ impl TrackWeights {
             ("orientation", self.orientation),
             ("elbow_axis", self.elbow_axis),
             ("wrist_axis", self.wrist_axis),
+            ("wrist_twist", self.wrist_twist),
         ] {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(format!(

@@ -14,6 +14,11 @@ use super::*;
 use crate::flags::*;
 use crate::hiargs::*;
 
+/// A joint angle changing by more than this between two frames is named in the summary: at
+/// 100 Hz it is 500 deg/s, a posture flip rather than a movement in the tasks the project
+/// checks (README, "Continuous angles").
+const STEP_WARN_DEG: f64 = 5.0;
+
 /// SIGINT, SIGTERM and SIGHUP set the returned flag to their number, so a conversion stops
 /// at its next message and removes its partial output; a second one ends the process at
 /// once (a later run to the same output removes what that leaves).
@@ -85,9 +90,18 @@ pub(crate) fn print_summary(s: &ConvertSummary) {
     say!("  segments: {}", lengths.join(", "));
     say!("  landmarks: {}", s.map);
     say!("  frame: {}", s.frame);
+    if let Some(st) = &s.static_trial {
+        say!("  calibrated on the static trial {st}");
+    }
     let ends = s.range_end_line();
     if !ends.is_empty() {
         say!("  at a joint range's end: {ends}");
+    }
+    let steps = s.step_line(STEP_WARN_DEG);
+    if !steps.is_empty() {
+        say!(
+            "  joint angles stepping by more than {STEP_WARN_DEG} deg between two frames: {steps}"
+        );
     }
     say!("  task: {} (--track {})", s.task, s.track);
     say!(

@@ -1,0 +1,290 @@
+//! Where the markers sit on the arm (SPEC section 6, "Initial posture"): the posture fitted to
+//! every landmark and measured axis, and from it the skin-marker offsets the solver keeps for
+//! the whole recording (the hand point in the hand's frame, the measured axes in their joint
+//! frames, the tracked hand frame against the model's).
+//!
+//! Two sources. A static trial (`Solver::calibrate_static`): the subject's calibration pose,
+//! in which the wrist is neutral by the protocol's instruction, so the posture is fitted with
+//! the wrist's three joints at zero and every offset is read off it, as OpenSim's Scale tool
+//! places markers on the model in a static pose of known coordinates. The recording is then
+//! started from those offsets: a hand marker off the hand's axis, a hand cluster at any angle
+//! on the dorsum, no longer put into the wrist's angles. Without one, the recording's first
+//! frame calibrates: the posture fitted to the landmarks alone (the wrist free), and the
+//! offsets taken there (`Solver::initialise`).
+
+use super::{FrameInput, Solver, Track, check_input};
+use crate::error::SolveError;
+use crate::fit::{FitDirection, FitOptions, FitTarget, fit_posture};
+use crate::kinematics::{forward_kinematics, hand_rotation};
+use crate::model::{MAX_AXES, MAX_DOF, MAX_LANDMARKS};
+use nalgebra::{Matrix3, Vector3};
+
+/// Joints a static calibration holds at zero: the wrist, neutral in the calibration pose.
+const NEUTRAL_IN_STATIC: [&str; 3] = ["wrist_flexion", "wrist_deviation", "wrist_rotation"];
+
+/// What a static calibration found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StaticFit {
+    /// The static pose's joint angles (rad; the wrist's at zero).
+    pub q: [f64; MAX_DOF],
+    /// Weighted RMS landmark residual of its fit (m).
+    pub rms: f64,
+    /// Whether the hand frame's offset was calibrated (the static pose had the hand frame).
+    pub hand_frame: bool,
+}
+
+/// Which offsets a calibration sets.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Source {
+    /// A static pose: the wrist held at neutral.
+    Static,
+    /// The recording's first frame, no static trial before it: the wrist free.
+    FirstFrame,
+}
+
+impl Solver {
+    /// Calibrates the markers' offsets from a static pose (`input`: the landmarks, axes, hand
+    /// and hand frame of the subject's calibration trial, in the recording's frame) before the
+    /// recording's first frame. The posture is fitted with the wrist at neutral, and the hand
+    /// point, the measured axes and the hand frame are placed on the model there; the
+    /// recording's first frame then starts from them instead of calibrating its own. Under
+    /// `Track::All` the elbow and wrist markers stay joint-centre proxies, as without a static
+    /// trial. `input.hand_orientation` must be the rotation from the hand markers' reference
+    /// configuration, the same reference as the recording's frames use.
+    ///
+    /// ```
+    /// use armcomfort_solver::kinematics::{Data, forward_kinematics, hand_rotation, landmark_position};
+    /// use armcomfort_solver::{FrameInput, Model, Settings, Solver};
+    ///
+    /// let model = Model::default_right_arm()?;
+    /// let mut data = Data::new(&model);
+    /// // A static pose: arm forward, elbow bent, wrist neutral.
+    /// forward_kinematics(&model, &mut data, &[1.0, 0.2, 0.1, 0.7, 0.3, 0.0, 0.0, 0.0]);
+    /// let mut pose = FrameInput::hand(0.0, landmark_position(&model, &data, model.hand));
+    /// for (l, x) in pose.landmarks.iter_mut().enumerate().take(model.landmarks.len()) {
+    ///     *x = Some(landmark_position(&model, &data, l));
+    /// }
+    /// pose.hand_orientation = Some(hand_rotation(&model, &data));
+    /// let mut solver = Solver::new(model, Settings::default());
+    /// let fit = solver.calibrate_static(&pose)?;
+    /// assert!(fit.rms < 1e-4 && fit.hand_frame);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn calibrate_static(&mut self, input: &FrameInput) -> Result<StaticFit, SolveError> {
+        check_input(input)?;
+        if let Some(time) = self.last_time {
+            return Err(SolveError::CalibrationAfterStart { time });
+        }
+        let Some(hand) = input.hand else {
+            return Err(SolveError::StaticPoseIncomplete {
+                what: "hand landmark",
+            });
+        };
+        let rot_t = input.base_rotation.transpose();
+        let hand_base = rot_t * (hand - input.base_position);
+        self.calibrate(input, &hand_base, &rot_t, Source::Static);
+        let fit = StaticFit {
+            q: self.q,
+            rms: self.initial_fit_rms,
+            hand_frame: self.orientation_offset.is_some(),
+        };
+        self.static_fit = Some(fit);
+        Ok(fit)
+    }
+
+    /// The static calibration, when one was made.
+    pub fn static_fit(&self) -> Option<&StaticFit> {
+        self.static_fit.as_ref()
+    }
+
+    /// The first frame's posture: after a static calibration, fitted with its offsets (the
+    /// calibrated hand point and axes, and the hand's orientation, which the offset makes the
+    /// anatomical one); otherwise fitted to the landmarks with the offsets calibrated here.
+    pub(super) fn initialise(
+        &mut self,
+        input: &FrameInput,
+        hand_base: &Vector3<f64>,
+        rot_t: &Matrix3<f64>,
+    ) {
+        if self.static_fit.is_none() {
+            self.calibrate(input, hand_base, rot_t, Source::FirstFrame);
+            return;
+        }
+        let (targets, directions) = self.fit_targets(input, hand_base, rot_t, true);
+        let orientation = self.orientation_target(input, rot_t);
+        let opts = FitOptions::default();
+        let fit = fit_posture(
+            &self.model,
+            &targets,
+            &directions,
+            orientation.as_ref(),
+            &opts,
+        );
+        self.initial_fit_rms = fit.rms;
+        self.set_posture(fit.q);
+        if self.orientation_offset.is_none()
+            && let Some(r) = input.hand_orientation
+        {
+            // A static pose without the hand frame: its offset is the first frame's.
+            self.orientation_offset =
+                Some(hand_rotation(&self.model, &self.data).transpose() * rot_t * r);
+        }
+    }
+
+    /// The fit's landmark targets and measured directions in the base frame; `calibrated`
+    /// gives each its calibrated point and axis vector instead of the model's.
+    fn fit_targets(
+        &self,
+        input: &FrameInput,
+        hand_base: &Vector3<f64>,
+        rot_t: &Matrix3<f64>,
+        calibrated: bool,
+    ) -> (Vec<FitTarget>, Vec<FitDirection>) {
+        let model = &self.model;
+        let local = |l: usize| calibrated.then(|| self.points[l]);
+        let mut targets = Vec::with_capacity(MAX_LANDMARKS);
+        for (l, x) in input
+            .landmarks
+            .iter()
+            .enumerate()
+            .take(model.landmarks.len().min(MAX_LANDMARKS))
+        {
+            if l == model.hand {
+                continue;
+            }
+            if let Some(x) = x {
+                targets.push(FitTarget {
+                    landmark: l,
+                    position: rot_t * (x - input.base_position),
+                    weight: 1.0,
+                    local: local(l),
+                });
+            }
+        }
+        targets.push(FitTarget {
+            landmark: model.hand,
+            position: *hand_base,
+            weight: 3.0,
+            local: if model.hand < MAX_LANDMARKS {
+                local(model.hand)
+            } else {
+                None
+            },
+        });
+        let mut directions = Vec::with_capacity(MAX_AXES);
+        for (k, (axis, d)) in model.axes.iter().zip(&input.axes).enumerate() {
+            if let Some(d) = d.map(|d| rot_t * d)
+                && d.norm() > 0.0
+                && d.iter().all(|c| c.is_finite())
+            {
+                directions.push(FitDirection {
+                    joint: axis.joint,
+                    vector: if calibrated && k < MAX_AXES {
+                        self.axis_vectors[k]
+                    } else {
+                        axis.vector
+                    },
+                    direction: d.normalize(),
+                    weight: self.settings.axis_weight,
+                });
+            }
+        }
+        (targets, directions)
+    }
+
+    /// `q` (clamped to the ranges) as the current posture, with its kinematics.
+    fn set_posture(&mut self, q: [f64; MAX_DOF]) {
+        let mut q0 = q;
+        for (q, (lo, hi)) in q0.iter_mut().zip(self.limits.iter()).take(self.model.dof()) {
+            *q = q.clamp(*lo, *hi);
+        }
+        self.q = q0;
+        let n = self.model.dof();
+        forward_kinematics(&self.model, &mut self.data, &self.q[..n]);
+        self.fk_q = Some(self.q);
+    }
+
+    /// Fits the posture to `input` and calibrates the offsets there.
+    fn calibrate(
+        &mut self,
+        input: &FrameInput,
+        hand_base: &Vector3<f64>,
+        rot_t: &Matrix3<f64>,
+        source: Source,
+    ) {
+        let (targets, directions) = self.fit_targets(input, hand_base, rot_t, false);
+        let mut fitted = targets.clone();
+        let model = &self.model;
+        let measured = |name: &str| {
+            model
+                .landmark(name)
+                .is_some_and(|l| targets.iter().any(|t| t.landmark == l))
+        };
+        let pronation_measured = directions.iter().any(|d| {
+            model
+                .axis("wrist_axis")
+                .is_some_and(|k| model.axes[k].joint == d.joint && model.axes[k].vector == d.vector)
+        });
+        if source == Source::Static && measured("elbow") && measured("wrist") && pronation_measured
+        {
+            // The elbow, the wrist and the styloid line place the forearm, and the wrist is
+            // neutral: the hand marker only says where it sits on the hand, so it must not
+            // pull the pose toward the model's hand point before its offset is known.
+            fitted.retain(|t| t.landmark != model.hand);
+        }
+        // The tracked hand frame is the markers' own, not the model's: it only calibrates the
+        // offset below and must not pull the posture toward it.
+        let orientation = input.hand_orientation.map(|r| rot_t * r);
+        let mut opts = FitOptions::default();
+        let neutral = |name: &str| match source {
+            Source::Static => NEUTRAL_IN_STATIC.contains(&name),
+            Source::FirstFrame => {
+                self.settings.neutral_wrist_start
+                    && self.settings.calibrate_offsets
+                    && matches!(name, "wrist_deviation" | "wrist_rotation")
+            }
+        };
+        for (h, j) in opts.hold.iter_mut().zip(&model.joints) {
+            *h = neutral(&j.name);
+        }
+        let fit = fit_posture(model, &fitted, &directions, None, &opts);
+        self.initial_fit_rms = fit.rms;
+        self.set_posture(fit.q);
+        let model = &self.model;
+        if self.settings.calibrate_offsets {
+            for t in &targets {
+                let lm = &model.landmarks[t.landmark];
+                if t.landmark >= MAX_LANDMARKS {
+                    continue;
+                }
+                // Tracking keeps the elbow and wrist markers as the joint centres' proxies (the
+                // segment lengths are their median distances): an offset fixed at one frame
+                // carries that frame's skin-marker error into every other (UE_ADL corpus,
+                // subjects 1-6: elbow RMS 6.9 mm calibrated against 5.2 mm).
+                if self.settings.track == Track::All && t.landmark != model.hand {
+                    continue;
+                }
+                let local = match lm.joint {
+                    Some(j) => self.data.rot[j].transpose() * (t.position - self.data.origin[j]),
+                    None => t.position,
+                };
+                self.points[t.landmark] = local;
+            }
+            for d in &directions {
+                if let Some(k) = model
+                    .axes
+                    .iter()
+                    .position(|a| a.joint == d.joint && a.vector == d.vector)
+                    && k < MAX_AXES
+                {
+                    let rot = d.joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]);
+                    self.axis_vectors[k] = rot.transpose() * d.direction;
+                }
+            }
+        }
+        if let Some(r) = orientation {
+            // The fixed rotation between the model's hand frame and the tracked one.
+            self.orientation_offset = Some(hand_rotation(model, &self.data).transpose() * r);
+        }
+    }
+}
