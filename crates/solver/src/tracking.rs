@@ -18,7 +18,7 @@
 //! in joint space (8 x 8) keeps the cost fixed whatever the number of landmark rows.
 
 use crate::model::MAX_DOF;
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// What drives the solver after the first frame's fit.
@@ -175,8 +175,10 @@ const NX: usize = MAX_DOF + 3;
 /// range end are chosen at the solve, so one accumulation serves every active set.
 #[derive(Clone, Copy, Debug)]
 pub struct NormalEquations {
-    a: SMatrix<f64, NX, NX>,
-    b: SVector<f64, NX>,
+    /// The upper triangle of `J^T W J`, row by row (`u[i][j]`, `i <= j`): plain arrays, so the
+    /// hot loops index without bounds checks.
+    u: [[f64; NX]; NX],
+    b: [f64; NX],
     n: usize,
 }
 
@@ -184,8 +186,8 @@ impl NormalEquations {
     /// Empty equations over `n` joints (at most `MAX_DOF`) and the base's translation.
     pub fn new(n: usize) -> NormalEquations {
         NormalEquations {
-            a: SMatrix::zeros(),
-            b: SVector::zeros(),
+            u: [[0.0; NX]; NX],
+            b: [0.0; NX],
             n: n.min(MAX_DOF),
         }
     }
@@ -205,17 +207,24 @@ impl NormalEquations {
             return;
         }
         // The upper triangle only (`at` reads it); the base's columns are the unit vectors.
-        let n = self.n;
+        let n = self.n.min(MAX_DOF);
         if let Some(cols) = cols {
-            for i in 0..n {
+            // A point on the upper arm has no column past its joint: those products are zeros
+            // and adding them changes nothing, so they are not formed.
+            let last = cols[..n]
+                .iter()
+                .rposition(|c| *c != Vector3::zeros())
+                .map_or(0, |i| i + 1);
+            for i in 0..last {
                 let ci = w2 * cols[i];
                 self.b[i] += ci.dot(e);
-                for j in i..n {
-                    self.a[(i, j)] += ci.dot(&cols[j]);
+                let row = &mut self.u[i];
+                for j in i..last {
+                    row[j] += ci.dot(&cols[j]);
                 }
                 if moves_with_base {
                     for k in 0..3 {
-                        self.a[(i, MAX_DOF + k)] += ci[k];
+                        row[MAX_DOF + k] += ci[k];
                     }
                 }
             }
@@ -223,18 +232,15 @@ impl NormalEquations {
         if moves_with_base {
             for k in 0..3 {
                 self.b[MAX_DOF + k] += w2 * e[k];
-                self.a[(MAX_DOF + k, MAX_DOF + k)] += w2;
+                self.u[MAX_DOF + k][MAX_DOF + k] += w2;
             }
         }
     }
 
     /// Entry (i, j) of the symmetric `J^T W J`, from the upper triangle `add` fills.
+    #[inline]
     fn at(&self, i: usize, j: usize) -> f64 {
-        if i <= j {
-            self.a[(i, j)]
-        } else {
-            self.a[(j, i)]
-        }
+        if i <= j { self.u[i][j] } else { self.u[j][i] }
     }
 
     /// The damped step `M^-1 J^T W e + lambda^2 M^-1 z`, `M = J^T W J + lambda^2 I` (see the
@@ -253,51 +259,57 @@ impl NormalEquations {
             return None;
         }
         let l2 = lambda * lambda;
+        let n = self.n.min(MAX_DOF);
         let mut x = [0.0; NX];
+        // The active unknowns (ascending) and the fixed joints (ascending).
         let mut idx = [0usize; NX];
-        let mut m = 0;
-        for i in 0..NX {
-            let active = if i < MAX_DOF {
-                if i < self.n
-                    && let Some(v) = fixed[i]
-                {
+        let mut held = [0usize; MAX_DOF];
+        let (mut m, mut h) = (0, 0);
+        for i in 0..n {
+            match fixed[i] {
+                Some(v) => {
                     x[i] = v;
+                    held[h] = i;
+                    h += 1;
                 }
-                i < self.n && fixed[i].is_none()
-            } else {
-                free_base
-            };
-            if active {
-                idx[m] = i;
+                None => {
+                    idx[m] = i;
+                    m += 1;
+                }
+            }
+        }
+        if free_base {
+            for k in 0..3 {
+                idx[m] = MAX_DOF + k;
                 m += 1;
             }
         }
         // The active unknowns' system, with the fixed steps moved to the right-hand side.
         let mut a = [[0.0; NX]; NX];
         let mut r = [0.0; NX];
-        for (p, &i) in idx[..m].iter().enumerate() {
+        for p in 0..m {
+            let i = idx[p];
             let mut rhs = self.b[i];
             if let Some(z) = z.filter(|_| i < MAX_DOF) {
                 rhs += l2 * z[i];
             }
-            for (j, xj) in x.iter().enumerate().take(self.n) {
-                if fixed[j].is_some() {
-                    rhs -= self.at(i, j) * xj;
-                }
+            for &j in &held[..h] {
+                rhs -= self.at(i, j) * x[j];
             }
             r[p] = rhs;
             // idx ascends, so j <= i here: the upper triangle's (j, i).
-            for (q, &j) in idx[..=p].iter().enumerate() {
-                a[p][q] = self.a[(j, i)];
+            let row = &mut a[p];
+            for q in 0..=p {
+                row[q] = self.u[idx[q]][i];
             }
-            a[p][p] += l2;
+            row[p] += l2;
         }
         cholesky_solve(&mut a, &mut r, m)?;
-        for (p, &i) in idx[..m].iter().enumerate() {
-            x[i] = r[p];
+        for p in 0..m {
+            x[idx[p]] = r[p];
         }
         let mut dq = [0.0; MAX_DOF];
-        dq[..self.n].copy_from_slice(&x[..self.n]);
+        dq[..n].copy_from_slice(&x[..n]);
         Some((dq, Vector3::new(x[MAX_DOF], x[MAX_DOF + 1], x[MAX_DOF + 2])))
     }
 
@@ -332,10 +344,27 @@ impl NormalEquations {
 /// it the system's size, changes from solve to solve: nalgebra's static Cholesky would factor
 /// every one of the `NX` rows, identity rows included. `None` if not positive definite.
 fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Option<()> {
+    // One copy per size: with the size known at compile time the short triangular loops
+    // unroll. The arithmetic, and its order, is the same for every size.
+    macro_rules! sized {
+        ($($k:literal)*) => {
+            match m {
+                $($k => cholesky_solve_sized::<$k>(a, r),)*
+                _ => None,
+            }
+        };
+    }
+    const _: () = assert!(NX == 15);
+    sized!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+}
+
+/// `cholesky_solve` for the leading `M` x `M` block.
+#[inline(always)]
+fn cholesky_solve_sized<const M: usize>(a: &mut [[f64; NX]; NX], r: &mut [f64; NX]) -> Option<()> {
     // One division per row (its inverse pivot), not one per element: the substitutions are
     // chains of dependent operations, and a division's latency is many multiplications'.
     let mut inv = [0.0; NX];
-    for j in 0..m {
+    for j in 0..M {
         let mut d = a[j][j];
         for k in 0..j {
             d -= a[j][k] * a[j][k];
@@ -345,7 +374,7 @@ fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Optio
         }
         let il = 1.0 / d.sqrt();
         inv[j] = il;
-        for i in j + 1..m {
+        for i in j + 1..M {
             let mut v = a[i][j];
             for k in 0..j {
                 v -= a[i][k] * a[j][k];
@@ -353,16 +382,16 @@ fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Optio
             a[i][j] = v * il;
         }
     }
-    for i in 0..m {
+    for i in 0..M {
         let mut v = r[i];
         for k in 0..i {
             v -= a[i][k] * r[k];
         }
         r[i] = v * inv[i];
     }
-    for i in (0..m).rev() {
+    for i in (0..M).rev() {
         let mut v = r[i];
-        for k in i + 1..m {
+        for k in i + 1..M {
             v -= a[k][i] * r[k];
         }
         r[i] = v * inv[i];
