@@ -260,9 +260,9 @@ impl NormalEquations {
         }
         let l2 = lambda * lambda;
         let n = self.n.min(MAX_DOF);
-        let mut x = [0.0; NX];
-        // The active unknowns (ascending) and the fixed joints (ascending).
-        let mut idx = [0usize; NX];
+        let mut x = [0.0; MAX_DOF];
+        // The free joints (ascending) and the held ones (ascending).
+        let mut idx = [0usize; MAX_DOF];
         let mut held = [0usize; MAX_DOF];
         let (mut m, mut h) = (0, 0);
         for i in 0..n {
@@ -278,23 +278,52 @@ impl NormalEquations {
                 }
             }
         }
+        // The base's block of `M` is diagonal (`add` fills only its diagonal: the base's columns
+        // are unit vectors), so the base is eliminated exactly (its Schur complement) and only
+        // the free joints are factored: 8 unknowns, not 11, whichever joints are held.
+        let mut inv_d = [0.0; 3];
+        let mut rb = [0.0; 3];
         if free_base {
             for k in 0..3 {
-                idx[m] = MAX_DOF + k;
-                m += 1;
+                let c = MAX_DOF + k;
+                inv_d[k] = 1.0 / (self.u[c][c] + l2);
+                let mut v = self.b[c];
+                for &j in &held[..h] {
+                    v -= self.u[j][c] * x[j];
+                }
+                rb[k] = v;
             }
         }
-        // The active unknowns' system, with the fixed steps moved to the right-hand side.
+        // The joints' coupling to the base, scaled by the base's inverse pivots.
+        let coupling = |i: usize| -> ([f64; 3], [f64; 3]) {
+            let g = [
+                self.u[i][MAX_DOF],
+                self.u[i][MAX_DOF + 1],
+                self.u[i][MAX_DOF + 2],
+            ];
+            (g, [g[0] * inv_d[0], g[1] * inv_d[1], g[2] * inv_d[2]])
+        };
+        // The free joints' system, with the held steps and the base moved to the right-hand side.
         let mut a = [[0.0; NX]; NX];
         let mut r = [0.0; NX];
+        let mut g = [[0.0; 3]; MAX_DOF];
+        let mut gs = [[0.0; 3]; MAX_DOF];
+        if free_base {
+            for p in 0..m {
+                (g[p], gs[p]) = coupling(idx[p]);
+            }
+        }
         for p in 0..m {
             let i = idx[p];
             let mut rhs = self.b[i];
-            if let Some(z) = z.filter(|_| i < MAX_DOF) {
+            if let Some(z) = z {
                 rhs += l2 * z[i];
             }
             for &j in &held[..h] {
                 rhs -= self.at(i, j) * x[j];
+            }
+            if free_base {
+                rhs -= gs[p][0] * rb[0] + gs[p][1] * rb[1] + gs[p][2] * rb[2];
             }
             r[p] = rhs;
             // idx ascends, so j <= i here: the upper triangle's (j, i).
@@ -302,15 +331,30 @@ impl NormalEquations {
             for q in 0..=p {
                 row[q] = self.u[idx[q]][i];
             }
+            if free_base {
+                for q in 0..=p {
+                    row[q] -= gs[p][0] * g[q][0] + gs[p][1] * g[q][1] + gs[p][2] * g[q][2];
+                }
+            }
             row[p] += l2;
         }
         cholesky_solve(&mut a, &mut r, m)?;
-        for p in 0..m {
-            x[idx[p]] = r[p];
-        }
         let mut dq = [0.0; MAX_DOF];
         dq[..n].copy_from_slice(&x[..n]);
-        Some((dq, Vector3::new(x[MAX_DOF], x[MAX_DOF + 1], x[MAX_DOF + 2])))
+        for p in 0..m {
+            dq[idx[p]] = r[p];
+        }
+        let mut db = Vector3::zeros();
+        if free_base {
+            for k in 0..3 {
+                let mut v = rb[k];
+                for p in 0..m {
+                    v -= g[p][k] * r[p];
+                }
+                db[k] = v * inv_d[k];
+            }
+        }
+        Some((dq, db))
     }
 
     /// The damped objective's slope along joint `j`'s step at (`dq`, `db`): positive where
