@@ -304,8 +304,8 @@ impl NormalEquations {
             (g, [g[0] * inv_d[0], g[1] * inv_d[1], g[2] * inv_d[2]])
         };
         // The free joints' system, with the held steps and the base moved to the right-hand side.
-        let mut a = [[0.0; NX]; NX];
-        let mut r = [0.0; NX];
+        let mut a = [[0.0; MAX_DOF]; MAX_DOF];
+        let mut r = [0.0; MAX_DOF];
         let mut g = [[0.0; 3]; MAX_DOF];
         let mut gs = [[0.0; 3]; MAX_DOF];
         if free_base {
@@ -328,12 +328,14 @@ impl NormalEquations {
             r[p] = rhs;
             // idx ascends, so j <= i here: the upper triangle's (j, i).
             let row = &mut a[p];
-            for q in 0..=p {
-                row[q] = self.u[idx[q]][i];
-            }
             if free_base {
+                let c = gs[p];
                 for q in 0..=p {
-                    row[q] -= gs[p][0] * g[q][0] + gs[p][1] * g[q][1] + gs[p][2] * g[q][2];
+                    row[q] = self.u[idx[q]][i] - (c[0] * g[q][0] + c[1] * g[q][1] + c[2] * g[q][2]);
+                }
+            } else {
+                for q in 0..=p {
+                    row[q] = self.u[idx[q]][i];
                 }
             }
             row[p] += l2;
@@ -386,8 +388,12 @@ impl NormalEquations {
 /// Solves `A x = r` in place for the symmetric positive definite leading `m` x `m` block of `a`
 /// (its lower triangle is read); `r` becomes x. Written here because the active set, and with
 /// it the system's size, changes from solve to solve: nalgebra's static Cholesky would factor
-/// every one of the `NX` rows, identity rows included. `None` if not positive definite.
-fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Option<()> {
+/// every one of the `MAX_DOF` rows, identity rows included. `None` if not positive definite.
+fn cholesky_solve(
+    a: &mut [[f64; MAX_DOF]; MAX_DOF],
+    r: &mut [f64; MAX_DOF],
+    m: usize,
+) -> Option<()> {
     // One copy per size: with the size known at compile time the short triangular loops
     // unroll. The arithmetic, and its order, is the same for every size.
     macro_rules! sized {
@@ -398,16 +404,19 @@ fn cholesky_solve(a: &mut [[f64; NX]; NX], r: &mut [f64; NX], m: usize) -> Optio
             }
         };
     }
-    const _: () = assert!(NX == 15);
-    sized!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+    const _: () = assert!(MAX_DOF == 12);
+    sized!(0 1 2 3 4 5 6 7 8 9 10 11 12)
 }
 
 /// `cholesky_solve` for the leading `M` x `M` block.
 #[inline(always)]
-fn cholesky_solve_sized<const M: usize>(a: &mut [[f64; NX]; NX], r: &mut [f64; NX]) -> Option<()> {
+fn cholesky_solve_sized<const M: usize>(
+    a: &mut [[f64; MAX_DOF]; MAX_DOF],
+    r: &mut [f64; MAX_DOF],
+) -> Option<()> {
     // One division per row (its inverse pivot), not one per element: the substitutions are
     // chains of dependent operations, and a division's latency is many multiplications'.
-    let mut inv = [0.0; NX];
+    let mut inv = [0.0; MAX_DOF];
     for j in 0..M {
         let mut d = a[j][j];
         for k in 0..j {
