@@ -571,6 +571,7 @@ pub fn convert(
                         topics::LANDMARKS,
                         MEASURED_TOPIC,
                         topics::MARKER_ERRORS,
+                        topics::PLOT_ANGLE,
                         topics::PLOT_CAPACITY,
                         topics::PLOT_COMFORT,
                         topics::PLOT_DISCOMFORT,

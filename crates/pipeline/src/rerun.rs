@@ -12,6 +12,7 @@
 //! | topic | from | JointState arrays |
 //! |---|---|---|
 //! | `/joint_states` | `/arm/joint_angles`, `/arm/joint_torques` | position = angle (rad), velocity (rad/s), effort = torque (N m) |
+//! | `/arm/plot/angle` | `/arm/joint_angles` | position = angle (deg), velocity (deg/s) |
 //! | `/arm/plot/capacity` | `/arm/joint_torques` | effort = max_torque (N m) |
 //! | `/arm/plot/comfort` | `/arm/comfort` | position = comfort cl |
 //! | `/arm/plot/discomfort` | `/arm/comfort` | position = discomfort dcl, then `dcl_star` = arm_discomfort |
@@ -36,8 +37,9 @@ use armcomfort_writer::{ChannelId, OutputWriter, Profile, WriteOptions, ros2};
 use crate::error::PipelineError;
 
 /// The topics [`rerun_copy`] adds, in the order of its channels.
-pub const ADDED_TOPICS: [&str; 4] = [
+pub const ADDED_TOPICS: [&str; 5] = [
     ROS2_JOINT_STATES,
+    topics::PLOT_ANGLE,
     topics::PLOT_CAPACITY,
     topics::PLOT_COMFORT,
     topics::PLOT_DISCOMFORT,
@@ -190,8 +192,8 @@ pub fn rerun_input(mut source: impl Read + Seek, file: &str) -> Result<RerunInpu
 /// assert_eq!(rerun_input(&mut input, "trial.mcap")?, RerunInput::NeedsCopy);
 /// let copy = dir.path().join("trial.rerun.mcap");
 /// let s = rerun_copy(&mut input, "trial.mcap", &copy, false)?;
-/// // /joint_states and the three plot channels, one message each for the one frame.
-/// assert_eq!(s.added_messages, 4);
+/// // /joint_states and the four plot channels, one message each for the one frame.
+/// assert_eq!(s.added_messages, 5);
 /// // The copy is what Rerun opens as it is; bytes in memory read the same way.
 /// let copied = std::io::Cursor::new(std::fs::read(&copy)?);
 /// assert_eq!(rerun_input(copied, "trial.rerun.mcap")?, RerunInput::Ready);
@@ -309,11 +311,79 @@ pub fn rerun_copy(
     Ok(summary)
 }
 
+/// Log times from this one on (2000-01-01T00:00:00Z, ns since the Unix epoch) are taken for
+/// wall-clock stamps; earlier ones for times since the recording's start (a C3D or TRC
+/// import starts at 0), which Rerun shows as durations rather than as dates in 1970.
+pub const WALL_CLOCK_FROM_NS: u64 = 946_684_800_000_000_000;
+
+/// What a Rerun recording of a converted file is called and on which clock it runs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordingFacts {
+    /// The input file's stem (the metadata's `input_file`, else the converted file's own).
+    pub application_id: String,
+    /// The application id, then the subject where a subject file was given.
+    pub recording_name: String,
+    /// Log time of the earliest message (ns); `None` without messages.
+    pub start_ns: Option<u64>,
+    /// The log times are wall-clock stamps (see [`WALL_CLOCK_FROM_NS`]).
+    pub wall_clock: bool,
+    /// The model's joints (the metadata's `joints`), in the order of the plotted series.
+    pub joints: Vec<String>,
+}
+
+/// The [`RecordingFacts`] of the armcomfort output read from `source` (named `file`; `stem` is
+/// its file stem, the name when its metadata names no input). Reads the summary and the
+/// metadata records, not the messages.
+pub fn recording_facts(
+    mut source: impl Read + Seek,
+    file: &str,
+    stem: &str,
+) -> Result<RecordingFacts, PipelineError> {
+    let overview = armcomfort_reader::scan(&mut source, file)?;
+    let side = armcomfort_reader::mcap_input::side_records(&mut source, file)?;
+    let meta = side.metadata.iter().find(|m| m.name == "armcomfort");
+    let get = |key: &str| meta.and_then(|m| m.metadata.get(key)).map(String::as_str);
+    let stem_of = |p: &str| {
+        Path::new(p)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .filter(|s| !s.is_empty())
+    };
+    let application_id = get("input_file")
+        .and_then(stem_of)
+        .unwrap_or_else(|| stem.to_string());
+    // A subject file names the subject; the built-in defaults name nobody.
+    let subject = get("subject_source")
+        .filter(|s| *s != crate::options::DEFAULT_SUBJECT_SOURCE)
+        .and_then(stem_of);
+    let recording_name = match subject {
+        Some(s) => format!("{application_id} ({s})"),
+        None => application_id.clone(),
+    };
+    let joints = get("joints")
+        .map(|j| {
+            j.split(',')
+                .filter(|s| !s.is_empty())
+                .map(String::from)
+                .collect()
+        })
+        .unwrap_or_default();
+    Ok(RecordingFacts {
+        application_id,
+        recording_name,
+        start_ns: overview.message_start_time,
+        wall_clock: overview
+            .message_start_time
+            .is_some_and(|t| t >= WALL_CLOCK_FROM_NS),
+        joints,
+    })
+}
+
 /// The added channels ([`ADDED_TOPICS`] order; `None` where the input has the topic) and the
 /// angles and torques waiting for their partner of the same log time.
 #[derive(Default)]
 struct Added {
-    channels: [Option<ChannelId>; 4],
+    channels: [Option<ChannelId>; 5],
     angles: Option<(u64, JointAngles)>,
     torques: Option<(u64, JointTorques)>,
     cdr: ros2::Cdr,
@@ -330,10 +400,23 @@ impl Added {
         file: &str,
     ) -> Result<u64, PipelineError> {
         let t = m.log_time;
-        let [joint_states, capacity, comfort, discomfort] = self.channels;
+        let [joint_states, angle, capacity, comfort, discomfort] = self.channels;
         let mut written = 0;
         match m.channel.topic.as_str() {
-            topics::JOINT_ANGLES => self.angles = Some((t, decode(m, file)?)),
+            topics::JOINT_ANGLES => {
+                let a: JointAngles = decode(m, file)?;
+                if let Some(ch) = angle {
+                    let joints = a.joints.iter();
+                    ros2::angles_deg(
+                        &mut self.cdr,
+                        t,
+                        joints.map(|j| (j.name.as_str(), j.angle, j.velocity)),
+                    );
+                    w.write_raw(ch, t, self.cdr.bytes())?;
+                    written += 1;
+                }
+                self.angles = Some((t, a));
+            }
             topics::JOINT_TORQUES => {
                 let torques: JointTorques = decode(m, file)?;
                 if let Some(ch) = capacity {
@@ -616,7 +699,7 @@ mod tests {
             s.copied_messages,
             a.messages.values().map(Vec::len).sum::<usize>() as u64
         );
-        assert_eq!(s.added_messages, 4 * 3);
+        assert_eq!(s.added_messages, 5 * 3);
         assert_eq!(s.copied_side_records, 2);
 
         // Everything the input had, unchanged.
@@ -715,6 +798,19 @@ mod tests {
                 floats(&dcl[k].1, "velocity").is_empty() && floats(&dcl[k].1, "effort").is_empty()
             );
         }
+        // The angle plot in degrees, from the same messages.
+        let deg = joint_states(&b, topics::PLOT_ANGLE);
+        for (k, ang) in angles.iter().enumerate() {
+            assert_eq!(deg[k].0, a.messages[topics::JOINT_ANGLES][k].1);
+            assert_eq!(strings(&deg[k].1, "name"), names);
+            let want: Vec<f64> = ang.joints.iter().map(|j| j.angle.to_degrees()).collect();
+            assert_eq!(floats(&deg[k].1, "position"), want);
+            let want: Vec<f64> = ang.joints.iter().map(|j| j.velocity.to_degrees()).collect();
+            assert_eq!(floats(&deg[k].1, "velocity"), want);
+            assert!(floats(&deg[k].1, "effort").is_empty());
+        }
+        // Frame 1: 1.1 rad is 63.025 deg.
+        assert!((floats(&deg[1].1, "position")[0] - 63.025_357_464_390_5).abs() < 1e-9);
         // Frame 1's values, as written (not only equal to what was read back).
         assert_eq!(floats(&js[1].1, "position"), [1.1, -1.2]);
         assert_eq!(floats(&cap[1].1, "effort"), [41.0, 12.5]);
@@ -775,7 +871,7 @@ mod tests {
         assert_eq!(b.channels[ROS2_JOINT_STATES].3, "json");
         assert_eq!(b.messages[ROS2_JOINT_STATES].len(), 3);
         assert_eq!(b.messages[topics::PLOT_COMFORT].len(), 3);
-        assert_eq!(s.added_messages, 3 * 3);
+        assert_eq!(s.added_messages, 4 * 3);
     }
 
     #[test]

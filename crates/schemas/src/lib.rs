@@ -62,6 +62,10 @@ pub mod topics {
     pub const MEASURED_LANDMARKS: &str = "/arm/measured_landmarks";
     /// Distance from each solved landmark to the measured one, per frame.
     pub const MARKER_ERRORS: &str = "/arm/marker_errors";
+    /// Plot channel for Rerun: `sensor_msgs/msg/JointState` whose `position` is each joint's
+    /// angle in degrees and `velocity` its angular velocity in deg/s (plots read in degrees);
+    /// `effort` is empty.
+    pub const PLOT_ANGLE: &str = "/arm/plot/angle";
     /// Plot channel for Rerun: `sensor_msgs/msg/JointState` whose `effort` is each joint's
     /// torque capacity tau_max (N m); `position` and `velocity` are empty.
     pub const PLOT_CAPACITY: &str = "/arm/plot/capacity";

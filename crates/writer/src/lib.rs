@@ -280,8 +280,8 @@ struct ArmChannels {
     torques: ChannelId,
     comfort: ChannelId,
     landmarks: ChannelId,
-    /// The ROS 2 profile's plot channels (capacity, comfort, discomfort); see [`ros2`].
-    plots: Option<[ChannelId; 3]>,
+    /// The ROS 2 profile's plot channels (angle, capacity, comfort, discomfort); see [`ros2`].
+    plots: Option<[ChannelId; 4]>,
 }
 
 /// An MCAP file being written; appears at its final path only on
@@ -499,6 +499,7 @@ impl OutputWriter {
                 comfort: self.ros2_channel(topics::COMFORT, ros2::names::COMFORT)?,
                 landmarks: self.ros2_channel(topics::LANDMARKS, ros2::names::LANDMARKS)?,
                 plots: Some([
+                    self.ros2_channel(topics::PLOT_ANGLE, ros2::names::JOINT_STATE)?,
                     self.ros2_channel(topics::PLOT_CAPACITY, ros2::names::JOINT_STATE)?,
                     self.ros2_channel(topics::PLOT_COMFORT, ros2::names::JOINT_STATE)?,
                     self.ros2_channel(topics::PLOT_DISCOMFORT, ros2::names::JOINT_STATE)?,
@@ -708,10 +709,13 @@ impl OutputWriter {
             c.bytes(),
         )?;
 
-        let Some([capacity, comfort, discomfort]) = ch.plots else {
+        let Some([angle, capacity, comfort, discomfort]) = ch.plots else {
             return Ok(());
         };
         let names = || f.joint_names.iter().map(String::as_str);
+        let q = f.q.iter().zip(f.qd).map(|(q, qd)| (*q, *qd));
+        ros2::angles_deg(c, t, names().zip(q).map(|(n, (q, qd))| (n, q, qd)));
+        emit(&mut self.records, &mut self.sequences, angle, t, c.bytes())?;
         ros2::capacity(c, t, names().zip(f.tau_max.iter().copied()));
         emit(
             &mut self.records,

@@ -25,6 +25,7 @@
 //!
 //! | topic | array | value per joint |
 //! |---|---|---|
+//! | [`PLOT_ANGLE`](crate::topics::PLOT_ANGLE) | `position`, `velocity` | joint angle (deg) and angular velocity (deg/s), [`angles_deg`] |
 //! | [`PLOT_CAPACITY`](crate::topics::PLOT_CAPACITY) | `effort` | torque capacity tau_max (N m), [`capacity`] |
 //! | [`PLOT_COMFORT`](crate::topics::PLOT_COMFORT) | `position` | comfort level cl, [`comfort`] |
 //! | [`PLOT_DISCOMFORT`](crate::topics::PLOT_DISCOMFORT) | `position` | dcl = 1 - cl, then [`DCL_STAR`](crate::topics::DCL_STAR) = dcl*, [`discomfort`] |
@@ -297,6 +298,30 @@ fn plot<'a>(
             cdr.count(0);
         }
     }
+}
+
+/// Encodes [`PLOT_ANGLE`](crate::topics::PLOT_ANGLE): `position` = the angle in degrees and
+/// `velocity` = the angular velocity in deg/s per (joint name, angle rad, velocity rad/s).
+pub fn angles_deg<'a>(
+    cdr: &mut Cdr,
+    t_ns: u64,
+    joints: impl Iterator<Item = (&'a str, f64, f64)> + Clone,
+) {
+    cdr.start();
+    cdr.header(t_ns, "");
+    cdr.count(joints.clone().count());
+    for (name, _, _) in joints.clone() {
+        cdr.string(name);
+    }
+    cdr.count(joints.clone().count());
+    for (_, q, _) in joints.clone() {
+        cdr.f64(q.to_degrees());
+    }
+    cdr.count(joints.clone().count());
+    for (_, _, qd) in joints.clone() {
+        cdr.f64(qd.to_degrees());
+    }
+    cdr.count(0);
 }
 
 /// Encodes [`PLOT_CAPACITY`](crate::topics::PLOT_CAPACITY): `effort` = tau_max (N m) per

@@ -175,9 +175,9 @@ pub(crate) fn run_convert(a: ConvertArgs) -> Result<ExitCode> {
     })
 }
 
-/// `rerun mcap convert` of `mcap` (as it is when `ready`, the ros2 profile; else of a
-/// Rerun-ready copy in a temporary file, removed afterwards) to `rrd`, through a temporary
-/// file renamed when complete.
+/// The Rerun recording of `mcap` (as it is when `ready`, the ros2 profile; else of a
+/// Rerun-ready copy in a temporary file, removed afterwards) with its layout, written to `rrd`
+/// through a temporary file renamed when complete; see [`super::rerun_layout`].
 pub(crate) fn write_rrd(mcap: &Path, rrd: &Path, force: bool, ready: bool) -> Result<()> {
     let Some(bin) = rerun() else {
         bail!(
@@ -190,21 +190,10 @@ pub(crate) fn write_rrd(mcap: &Path, rrd: &Path, force: bool, ready: bool) -> Re
     for w in &src.warnings {
         eprintln!("warning: {w}");
     }
-    let run = std::process::Command::new(&bin)
-        .args(["mcap", "convert"])
-        .arg(&src.path)
-        .arg("-o")
-        .arg(out.path())
-        .output()
-        .with_context(|| format!("running {}", bin.display()))?;
-    if !run.status.success() {
-        // Dropping `out` removes what rerun wrote.
-        let err = String::from_utf8_lossy(&run.stderr);
-        bail!(
-            "rerun mcap convert {} failed: {}",
-            mcap.display(),
-            err.lines().last().unwrap_or("no message")
-        );
+    // Dropping `out` on an error removes what rerun wrote.
+    let warnings = super::rerun_layout::write_recording(&bin, mcap, &src.path, out.path())?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
     }
     out.finish()?;
     Ok(())

@@ -11,6 +11,7 @@ pub(crate) mod import;
 pub(crate) mod inspect;
 pub(crate) mod model;
 pub(crate) mod report;
+pub(crate) mod rerun_layout;
 pub(crate) mod view;
 
 pub(crate) fn progress_bar(show: bool) -> ProgressBar {

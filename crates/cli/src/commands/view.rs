@@ -17,18 +17,38 @@ pub(crate) fn run_view(a: ViewArgs) -> Result<ExitCode> {
             a.input.display()
         );
     };
-    // An .rrd is Rerun's own; an MCAP is checked, and a protobuf-profile one is opened
-    // through its Rerun-ready copy, kept until rerun exits.
+    // An .rrd is Rerun's own; an MCAP is checked, a protobuf-profile one copied into its
+    // Rerun-ready form, and either made into a recording with its layout (as `convert --rrd`
+    // does), kept in a temporary directory until rerun exits.
     let is_rrd = a
         .input
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("rrd"));
-    let src = RerunFile::prepare(&a.input, is_rrd)?;
-    for w in &src.warnings {
-        eprintln!("warning: {w}");
-    }
+    let mut _dir = None;
+    let open = if is_rrd {
+        a.input.clone()
+    } else {
+        let src = RerunFile::prepare(&a.input, false)?;
+        for w in &src.warnings {
+            eprintln!("warning: {w}");
+        }
+        let dir = tempfile::Builder::new()
+            .prefix("armcomfort-view-")
+            .tempdir()
+            .context("creating a temporary directory for the Rerun recording")?;
+        let stem = a
+            .input
+            .file_stem()
+            .map_or_else(|| "converted".into(), |s| s.to_string_lossy().into_owned());
+        let rrd = dir.path().join(format!("{stem}.rrd"));
+        for w in super::rerun_layout::write_recording(&bin, &a.input, &src.path, &rrd)? {
+            eprintln!("warning: {w}");
+        }
+        _dir = Some(dir);
+        rrd
+    };
     let status = std::process::Command::new(&bin)
-        .arg(&src.path)
+        .arg(&open)
         .status()
         .with_context(|| format!("running {}", bin.display()))?;
     Ok(if status.success() {
