@@ -647,8 +647,10 @@ fn view_without_rerun_on_the_path_fails_before_reading_the_file_and_leaves_no_te
     );
 }
 
-/// A stand-in `rerun` on the PATH (no window): it saves what it is given, then exits with
-/// `status`. Returns the directory to put first on the PATH.
+/// A stand-in `rerun` on the PATH (no window): `rerun mcap convert SRC -o OUT` saves SRC and
+/// writes a placeholder OUT, `rerun rrd filter IN -o OUT` copies, and opening a file saves what
+/// it is given, then exits with `status`. A shell script, not the pip one: no layout is made.
+/// Returns the directory to put first on the PATH.
 #[cfg(unix)]
 fn stub_rerun(dir: &Path, saved: &Path, status: i32) -> std::path::PathBuf {
     use std::os::unix::fs::PermissionsExt;
@@ -658,7 +660,11 @@ fn stub_rerun(dir: &Path, saved: &Path, status: i32) -> std::path::PathBuf {
     std::fs::write(
         &script,
         format!(
-            "#!/bin/sh\nprintf '%s\\n' \"$@\" > '{0}.args'\ncp \"$1\" '{0}'\nexit {status}\n",
+            "#!/bin/sh\ncase \"$1 $2\" in\n\
+             'mcap convert') cp \"$3\" '{0}'; printf 'rrd' > \"$5\"; exit 0;;\n\
+             'rrd filter') cp \"$3\" \"$5\"; exit 0;;\n\
+             esac\n\
+             printf '%s\\n' \"$@\" > '{0}.args'\nexit {status}\n",
             saved.display()
         ),
     )
@@ -669,7 +675,8 @@ fn stub_rerun(dir: &Path, saved: &Path, status: i32) -> std::path::PathBuf {
 
 #[cfg(unix)]
 #[test]
-fn view_hands_rerun_a_temporary_copy_with_the_plot_channels_and_ros2_or_rrd_files_as_they_are() {
+fn view_opens_a_temporary_recording_of_the_rerun_ready_copy_or_of_a_ros2_file_and_rrd_files_as_they_are()
+ {
     let dir = tempfile::tempdir().unwrap();
     let pb = dir.path().join("box.mcap");
     convert("box_transfer.mcap", &pb, &[]);
@@ -697,16 +704,21 @@ fn view_hands_rerun_a_temporary_copy_with_the_plot_channels_and_ros2_or_rrd_file
         (o, args.lines().map(str::to_string).collect::<Vec<_>>())
     };
 
-    // The protobuf profile: a copy in TMPDIR, removed once rerun has exited.
+    // The protobuf profile: its Rerun-ready copy imported, and the recording opened, both in
+    // TMPDIR and removed once rerun has exited.
     let (o, args) = view(&pb);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("no Rerun layout"),
+        "a rerun that is not the pip one gets no layout, and says so"
+    );
     assert_eq!(args.len(), 1, "{args:?}");
     assert_eq!(
         Path::new(&args[0]).parent().unwrap().parent().unwrap(),
         tmp,
         "{args:?}"
     );
-    assert!(args[0].ends_with("box.rerun.mcap"), "{args:?}");
+    assert!(args[0].ends_with("box.rrd"), "{args:?}");
     assert_eq!(
         std::fs::read_dir(&tmp).unwrap().count(),
         0,
@@ -728,6 +740,7 @@ fn view_hands_rerun_a_temporary_copy_with_the_plot_channels_and_ros2_or_rrd_file
     }
     for topic in [
         "/joint_states",
+        "/arm/plot/angle",
         "/arm/plot/capacity",
         "/arm/plot/comfort",
         "/arm/plot/discomfort",
@@ -739,16 +752,18 @@ fn view_hands_rerun_a_temporary_copy_with_the_plot_channels_and_ros2_or_rrd_file
     }
     assert_eq!(
         given.channels.len(),
-        original.channels.len() + 4,
-        "only the four channels added"
+        original.channels.len() + 5,
+        "only the five channels added"
     );
 
-    // The ros2 profile and an .rrd: the file itself.
-    for file in [&r2, &rrd] {
-        let (o, args) = view(file);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        assert_eq!(args, [file.display().to_string()]);
-    }
+    // The ros2 profile is imported as it is; an .rrd is opened as it is.
+    let (o, args) = view(&r2);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(args[0].ends_with("box-ros2.rrd"), "{args:?}");
+    assert_eq!(std::fs::read(&saved).unwrap(), std::fs::read(&r2).unwrap());
+    let (o, args) = view(&rrd);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(args, [rrd.display().to_string()]);
 
     // rerun's failure is view's.
     let bin = stub_rerun(dir.path(), &saved, 3);
@@ -769,4 +784,214 @@ fn rrd_print(rrd: &std::path::Path) -> String {
         .output()
         .unwrap();
     String::from_utf8_lossy(&print.stdout).into_owned()
+}
+
+/// What `tests/python/read_rerun_layout.py` reads from a recording through the Rerun SDK.
+fn rerun_layout(python: &str, rrd: &Path) -> serde_json::Value {
+    let o = Command::new(python)
+        .arg(repo().join("tests/python/read_rerun_layout.py"))
+        .arg(rrd)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// Whether `entity` is in a view's contents query (`/a/**` a subtree, `- ` excluding).
+fn in_view(query: &[serde_json::Value], entity: &str) -> bool {
+    let mut inside = false;
+    for q in query.iter().filter_map(|q| q.as_str()) {
+        let (keep, pattern) = match q.strip_prefix("- ") {
+            Some(p) => (false, p),
+            None => (true, q.strip_prefix("+ ").unwrap_or(q)),
+        };
+        let hit = match pattern.strip_suffix("/**") {
+            Some(root) => {
+                entity == root || entity.starts_with(&format!("{root}/")) || root.is_empty()
+            }
+            None => entity == pattern,
+        };
+        if hit {
+            inside = keep;
+        }
+    }
+    inside
+}
+
+#[test]
+fn the_rerun_recording_opens_with_the_arm_layout_named_after_the_input_on_a_timeline_from_0_s() {
+    let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
+    if !tool_available(
+        "rerun",
+        Command::new("rerun").arg("--version"),
+        "pip install rerun-sdk",
+    ) || !tool_available(
+        "the Rerun SDK (python: rerun.chunk)",
+        Command::new(&python).args(["-c", "import rerun.chunk"]),
+        "pip install rerun-sdk",
+    ) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for (name, extra) in [("protobuf", &[][..]), ("ros2", &["--profile", "ros2"][..])] {
+        let out = dir.path().join(format!("converted-{name}.mcap"));
+        let rrd = dir.path().join(format!("{name}.rrd"));
+        let mut args = vec!["--rrd", rrd.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        convert("box_transfer.mcap", &out, &args);
+        let v = rerun_layout(&python, &rrd);
+
+        // One recording and its blueprint, both of the application named after the input
+        // file (not the converted file, nor a temporary copy).
+        let stores = v["stores"].as_array().unwrap();
+        let kinds: Vec<(&str, &str)> = stores
+            .iter()
+            .map(|s| {
+                (
+                    s["kind"].as_str().unwrap(),
+                    s["application_id"].as_str().unwrap(),
+                )
+            })
+            .collect();
+        assert_eq!(
+            kinds,
+            [("recording", "box_transfer"), ("blueprint", "box_transfer")],
+            "{name}"
+        );
+        assert_eq!(stores[0]["recording_id"], "box_transfer", "{name}");
+
+        // The views: a 3D view and the plots a biomechanist reads, titled with their units.
+        let views = v["views"].as_array().unwrap();
+        let mut titles: Vec<(&str, &str)> = views
+            .iter()
+            .map(|w| (w["class"].as_str().unwrap(), w["name"].as_str().unwrap()))
+            .collect();
+        titles.sort();
+        assert_eq!(
+            titles,
+            [
+                ("3D", "Arm, trunk and markers (lab, m)"),
+                (
+                    "TimeSeries",
+                    "Comfort cl per joint (1 at ease, 0 at capacity)"
+                ),
+                (
+                    "TimeSeries",
+                    "Discomfort dcl per joint; dcl* (black) follows the limiting joint"
+                ),
+                ("TimeSeries", "Joint angles (deg)"),
+                ("TimeSeries", "Joint velocities (deg/s)"),
+                ("TimeSeries", "Torque (thick) against capacity (thin), N m"),
+            ],
+            "{name}"
+        );
+
+        // Every view has data: each plot's every entity has a value at every frame; the 3D
+        // view has the arm's transforms and geometry (and the markers in the protobuf profile).
+        let entities = v["entities"].as_object().unwrap();
+        let rows = |e: &str, component: &str| entities[e][component].as_u64().unwrap_or(0);
+        for w in views {
+            let query = w["query"].as_array().unwrap();
+            let inside: Vec<&String> = entities.keys().filter(|e| in_view(query, e)).collect();
+            if w["class"] == "TimeSeries" {
+                assert!(!inside.is_empty(), "{name}: {w}");
+                for e in &inside {
+                    assert_eq!(rows(e, "Scalars:scalars"), 580, "{name}: {e} in {w}");
+                }
+            } else {
+                // The arm on /tf with the URDF's thorax axes; the solved landmarks (spheres)
+                // and measured ones (wire spheres), each labelled, at every frame.
+                assert!(inside.contains(&&"/tf".to_string()), "{name}: /tf in {w}");
+                assert!(rows("/tf", "Transform3D:translation") >= 580, "{name}");
+                for (e, component, n) in [
+                    (
+                        "/right_arm_8dof/visual_geometries/thorax/thorax_x_axis",
+                        "Cylinders3D:lengths",
+                        1,
+                    ),
+                    ("/scene/solved_landmarks", "Points3D:positions", 580),
+                    ("/scene/solved_landmarks", "Points3D:labels", 580),
+                    ("/scene/measured_landmarks", "Ellipsoids3D:centers", 580),
+                    ("/scene/measured_landmarks", "Ellipsoids3D:labels", 580),
+                ] {
+                    assert!(inside.contains(&&e.to_string()), "{name}: {e} in {w}");
+                    assert_eq!(rows(e, component), n, "{name}: {e} {component}");
+                }
+                let colors = |e: &str| v["colors"][e].as_array().unwrap().clone();
+                assert_ne!(
+                    colors("/scene/solved_landmarks"),
+                    colors("/scene/measured_landmarks"),
+                    "{name}: solved and measured landmarks in one colour"
+                );
+                let forearm = "/right_arm_8dof/visual_geometries/forearm/forearm_bone";
+                if name == "protobuf" {
+                    // The measured markers, labelled; Foxglove's comfort-coloured segments
+                    // stand for the URDF's bones, which are left out of the view; dcl* and
+                    // the limiting joint labelled.
+                    for (e, component) in [
+                        ("/scene/markers", "Points3D:positions"),
+                        ("/scene/markers", "Points3D:labels"),
+                        ("/scene/segments", "Cylinders3D:centers"),
+                        ("/scene/segments", "Cylinders3D:colors"),
+                        ("/scene/dcl_star", "Points3D:labels"),
+                    ] {
+                        assert!(inside.contains(&&e.to_string()), "{name}: {e} in {w}");
+                        assert_eq!(rows(e, component), 580, "{name}: {e} {component}");
+                    }
+                    assert!(
+                        colors("/scene/segments").len() > 10,
+                        "the segments' colours follow comfort: {:?}",
+                        colors("/scene/segments")
+                    );
+                    assert!(!inside.contains(&&forearm.to_string()), "{name}: {w}");
+                } else {
+                    // No Foxglove scene in the ros2 profile: the URDF's arm.
+                    assert!(inside.contains(&&forearm.to_string()), "{name}: {w}");
+                    assert!(rows(forearm, "Cylinders3D:lengths") > 0, "{name}");
+                }
+                assert!(
+                    !inside.iter().any(|e| e.starts_with("/arm/plot")),
+                    "{name}: plots in the 3D view"
+                );
+            }
+        }
+        // No series without values: the plot channels' empty arrays are not in the recording.
+        for (e, c) in entities {
+            if let Some(n) = c.get("Scalars:scalars") {
+                assert_eq!(n.as_u64(), Some(580), "{name}: {e}");
+            }
+        }
+        assert!(
+            !entities.contains_key("/arm/plot/capacity/position"),
+            "{name}"
+        );
+        // Nor messages no view draws: their values are on the plots or in the scene.
+        for e in [
+            "/arm/comfort",
+            "/arm/landmarks",
+            "/arm/measured_landmarks",
+            "/arm/scene",
+            "/markers",
+            "/markers/points",
+        ] {
+            assert!(!entities.contains_key(e), "{name}: {e}");
+        }
+        // Named after the input file, not a temporary copy.
+        assert_eq!(v["recording_name"], "box_transfer", "{name}");
+
+        // The box sample has no wall-clock stamps: durations from 0 s, the time panel on
+        // the log time, paused (at the start), not following the end as a live stream.
+        let timelines = v["timelines"].as_object().unwrap();
+        let log_time = &timelines["message_log_time"];
+        assert_eq!(log_time["type"], "duration[ns]", "{name}");
+        assert_eq!(log_time["min"], 0, "{name}");
+        for (t, info) in timelines {
+            assert!(
+                info["type"].as_str().unwrap().starts_with("duration"),
+                "{name}: {t}"
+            );
+        }
+        assert_eq!(v["time_panel"]["timeline"], "message_log_time", "{name}");
+        assert_eq!(v["time_panel"]["play_state"], 1, "{name}: Paused");
+    }
 }

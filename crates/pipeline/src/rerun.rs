@@ -1020,4 +1020,57 @@ mod tests {
             [0.9]
         );
     }
+
+    #[test]
+    fn a_recording_is_named_after_its_input_and_subject_and_on_wall_clock_time_only_with_such_stamps()
+     {
+        let dir = tempfile::tempdir().unwrap();
+        // No input named: the file's own stem; epoch stamps of 2023 are wall-clock.
+        let bytes = protobuf_output(dir.path(), None);
+        let f = recording_facts(mem(&bytes), "in.mcap", "in").unwrap();
+        assert_eq!(f.application_id, "in");
+        assert_eq!(f.recording_name, "in");
+        assert_eq!(f.start_ns, Some(T0));
+        assert!(f.wall_clock);
+        // The metadata's input file, subject file and joints; times from 5 ns are not.
+        let path = dir.path().join("out.mcap");
+        let mut w = OutputWriter::create(&path, &[], &WriteOptions::default()).unwrap();
+        let ch = w.add_channel("/markers", "", "", &[], "json").unwrap();
+        w.write_raw(ch, 5, b"{}").unwrap();
+        w.write_raw(ch, 2_000_000_000, b"{}").unwrap();
+        let meta = |subject: &str| -> BTreeMap<String, String> {
+            [
+                ("input_file".into(), "trials/box_transfer.c3d".into()),
+                ("subject_source".into(), subject.into()),
+                ("joints".into(), "elbow_flexion,wrist_flexion".into()),
+            ]
+            .into()
+        };
+        w.write_metadata("armcomfort", meta("subjects/s07.toml"))
+            .unwrap();
+        w.finish().unwrap();
+        let f = recording_facts(mem(&std::fs::read(&path).unwrap()), "out.mcap", "out").unwrap();
+        assert_eq!(f.application_id, "box_transfer");
+        assert_eq!(f.recording_name, "box_transfer (s07)");
+        assert_eq!(f.start_ns, Some(5));
+        assert!(!f.wall_clock);
+        assert_eq!(f.joints, JOINTS);
+        // The built-in subject names nobody.
+        let mut w = OutputWriter::create(
+            &path,
+            &[],
+            &WriteOptions {
+                force: true,
+                ..WriteOptions::default()
+            },
+        )
+        .unwrap();
+        w.write_metadata("armcomfort", meta(crate::options::DEFAULT_SUBJECT_SOURCE))
+            .unwrap();
+        w.finish().unwrap();
+        let f = recording_facts(mem(&std::fs::read(&path).unwrap()), "out.mcap", "out").unwrap();
+        assert_eq!(f.recording_name, "box_transfer");
+        assert_eq!(f.start_ns, None);
+        assert!(!f.wall_clock);
+    }
 }

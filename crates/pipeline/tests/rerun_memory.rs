@@ -63,9 +63,12 @@ fn a_large_converted_file_is_copied_for_rerun_in_a_small_fraction_of_its_size() 
     let file = std::fs::File::open(&input).unwrap();
     let (s, peak) = peak_growth(|| rerun_copy(file, "session.mcap", &out, false).unwrap());
 
-    // Per frame, the marker message and the writer's four.
+    // Per frame, the marker message and the writer's four copied; one per added topic.
     assert_eq!(s.copied_messages, 4_000 * 5);
-    assert_eq!(s.added_messages, 4_000 * 4);
+    assert_eq!(
+        s.added_messages,
+        4_000 * armcomfort_pipeline::rerun::ADDED_TOPICS.len() as u64
+    );
     assert_eq!(s.copied_side_records, 1);
     assert!(s.bytes as usize > size, "{} bytes", s.bytes);
     // Reading it whole would take the file's size at least; streamed, a chunk or two read

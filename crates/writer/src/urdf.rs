@@ -42,6 +42,15 @@ const SEGMENT_RADII: [(&str, f64); 3] = [("upper_arm", 0.03), ("forearm", 0.025)
 const DEFAULT_RADIUS: f64 = 0.025;
 const JOINT_SPHERE_RADIUS: f64 = 0.035;
 const BONE_RGBA: &str = "0.85 0.72 0.55 1";
+/// The thorax frame drawn as three axes (x red, y green, z blue) so the arm does not float:
+/// a display length and radius (m), not a body measure.
+const THORAX_AXIS_LENGTH: f64 = 0.15;
+const THORAX_AXIS_RADIUS: f64 = 0.004;
+const THORAX_AXES_RGBA: [(&str, [f64; 3], &str); 3] = [
+    ("x", [1.0, 0.0, 0.0], "0.85 0.15 0.15 1"),
+    ("y", [0.0, 1.0, 0.0], "0.15 0.7 0.2 1"),
+    ("z", [0.0, 0.0, 1.0], "0.15 0.3 0.85 1"),
+];
 const JOINT_RGBA: &str = "0.25 0.45 0.8 1";
 
 /// Every name in the URDF, computed once so the text and the name lists agree.
@@ -205,7 +214,11 @@ pub fn arm_urdf(model: &Model, robot_name: &str) -> String {
             vec3(&Vector3::from(THORAX_AXES[k]))
         );
         w!("  </joint>");
-        w!(r#"  <link name="{child}"/>"#);
+        if child == THORAX_LINK {
+            thorax_axes(&mut o);
+        } else {
+            w!(r#"  <link name="{child}"/>"#);
+        }
         parent = child;
     }
 
@@ -315,6 +328,37 @@ pub fn arm_urdf(model: &Model, robot_name: &str) -> String {
     }
     w!("</robot>");
     o
+}
+
+/// The thorax link with its frame drawn as three axis cylinders (see [`THORAX_AXIS_LENGTH`]).
+fn thorax_axes(o: &mut String) {
+    let _ = writeln!(o, r#"  <link name="{THORAX_LINK}">"#);
+    for (axis, d, rgba) in THORAX_AXES_RGBA {
+        let d = Vector3::from(d);
+        let [roll, pitch, yaw] = z_onto(&d);
+        let name = format!("thorax_{axis}_axis");
+        let _ = writeln!(o, r#"    <visual name="{name}">"#);
+        let _ = writeln!(
+            o,
+            r#"      <origin xyz="{}" rpy="{} {} {}"/>"#,
+            vec3(&(d * (THORAX_AXIS_LENGTH / 2.0))),
+            num(roll),
+            num(pitch),
+            num(yaw)
+        );
+        let _ = writeln!(
+            o,
+            r#"      <geometry><cylinder radius="{}" length="{}"/></geometry>"#,
+            num(THORAX_AXIS_RADIUS),
+            num(THORAX_AXIS_LENGTH)
+        );
+        let _ = writeln!(
+            o,
+            r#"      <material name="{name}"><color rgba="{rgba}"/></material>"#
+        );
+        let _ = writeln!(o, "    </visual>");
+    }
+    let _ = writeln!(o, "  </link>");
 }
 
 /// URDF rpy (roll, pitch, yaw; R = Rz(yaw) Ry(pitch) Rx(roll)) turning +z onto unit `d`.

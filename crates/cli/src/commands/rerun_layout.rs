@@ -1,20 +1,23 @@
 //! A Rerun recording (.rrd) of a converted MCAP, with a layout (blueprint) made for the arm.
 //!
 //! Rerun's binary does the import (`rerun mcap convert`: its MCAP importer turns `/tf`, the
-//! URDF, the marker points and the `JointState` plot channels into entities), names it after
-//! the input file (`--application-id`, `--recording-id`) and, for a file whose times are not
-//! wall-clock stamps, puts it on duration timelines from 0 s (`--timeline-type duration`)
-//! instead of dates in 1970. The channels Rerun can only store as raw protobuf bytes (what the
-//! plot channels already show) are left out, so no entity is there without a view.
+//! URDF and the `JointState` plot channels into entities, and armcomfort's own messages into
+//! reflected structs), names it after the input file (`--application-id`, `--recording-id`)
+//! and, for a file whose times are not wall-clock stamps, puts it on duration timelines from
+//! 0 s (`--timeline-type duration`) instead of dates in 1970.
 //!
-//! The blueprint is written by the Rerun SDK (`rerun_blueprint.py`) and routed behind the
-//! recording (`rerun rrd route`), so it opens with it. Why Python: a blueprint is Arrow data in
-//! Rerun's store format, which only Rerun's SDKs write; the `rerun` crate cannot be built here
-//! and Rerun's CLI makes no blueprints. The `rerun` that `pip install rerun-sdk` installs is
-//! itself a Python script that starts the binary shipped in the package, so wherever that
-//! `rerun` is, its Python with the SDK is too: that interpreter (the script's `#!` line) is the
-//! one used, never another. A `rerun` installed otherwise gets the recording without the layout
-//! and a warning saying how to get it.
+//! The Rerun SDK (`rerun_blueprint.py`) then reads the markers, the landmarks and Foxglove's
+//! scene from that import and writes them as Rerun archetypes (labelled points, comfort-coloured
+//! segments), with the recording's name, and writes the blueprint. The messages no view draws
+//! and the plot channels' empty arrays are dropped (`rerun rrd filter`), and the scene and the
+//! blueprint routed behind the recording (`rerun rrd route`), so it opens with them. Why
+//! Python: a blueprint is Arrow data in Rerun's store format, which only Rerun's SDKs write; the
+//! `rerun` crate cannot be built here and Rerun's CLI makes no blueprints. The `rerun` that
+//! `pip install rerun-sdk` installs is itself a Python script that starts the binary shipped in
+//! the package, so wherever that `rerun` is, its Python with the SDK is too: that interpreter
+//! (the script's `#!` line) is the one used, never another. A `rerun` installed otherwise gets
+//! the recording without the layout and the scene (the markers unlabelled) and a warning saying
+//! how to get them.
 
 use anyhow::{Context, Result, bail};
 use armcomfort_pipeline::rerun::{RecordingFacts, recording_facts};
@@ -24,10 +27,21 @@ use std::process::Command;
 /// The blueprint writer, run by the Python beside the pip `rerun`.
 const BLUEPRINT_PY: &str = include_str!("rerun_blueprint.py");
 
-/// Topics left out of the import: armcomfort's protobuf messages (Rerun stores them as raw
-/// bytes, no view draws them; their values are on the plot channels), the Foxglove scene and
-/// joint states (no Rerun importer for them) and the input's marker frames.
-const NOT_IMPORTED: &str = "^/(markers|arm/(joint_angles|joint_torques|comfort|landmarks|measured_landmarks|marker_errors|scene|joint_states))$";
+/// Topics left out of the import: armcomfort's protobuf messages whose values are on the plot
+/// channels (Rerun would store them as messages no view draws) and Foxglove's joint states
+/// (no Rerun importer for them).
+const NOT_IMPORTED: &str = "^/arm/(joint_angles|joint_torques|comfort|marker_errors|joint_states)$";
+
+/// Imported as messages (Rerun decodes them by reflection), read by the blueprint script,
+/// which draws them as labelled points, comfort-coloured segments and the dcl* label (see
+/// `rerun_blueprint.py`), then dropped; with them the unlabelled `/markers/points`.
+const DRAWN_BY_SCRIPT: [&str; 5] = [
+    "/markers",
+    "/arm/landmarks",
+    "/arm/measured_landmarks",
+    "/arm/scene",
+    "/markers/points",
+];
 
 /// The timeline every imported entity has (the MCAP log time); the time panel shows it.
 pub(crate) const TIMELINE: &str = "message_log_time";
@@ -43,9 +57,6 @@ const EMPTY_PLOT_ARRAYS: [&str; 7] = [
     "/arm/plot/discomfort/velocity",
     "/arm/plot/discomfort/effort",
 ];
-
-/// Entity of the measured markers (`/markers/points`, a `foxglove.PointCloud`).
-const MARKERS: &str = "/markers/points";
 
 /// The Python of a pip-installed `rerun` (from its `#!` line), if `bin` is that script.
 fn sdk_python(bin: &Path) -> Option<PathBuf> {
@@ -150,6 +161,38 @@ pub(crate) fn write_recording(
         import.args(["--timeline-type", "duration"]);
     }
     run(&mut import, &format!("rerun mcap convert {name}"))?;
+
+    let python = sdk_python(bin);
+    let scene = dir.path().join("scene.rrd");
+    let blueprint = dir.path().join("layout.rbl");
+    if let Some(python) = &python {
+        let dropped = |e: &String| {
+            EMPTY_PLOT_ARRAYS.contains(&e.as_str()) || DRAWN_BY_SCRIPT.contains(&e.as_str())
+        };
+        let have: Vec<String> = entities(bin, &imported)?
+            .into_iter()
+            .filter(|e| !dropped(e))
+            .collect();
+        let arg = serde_json::json!({
+            "out": blueprint,
+            "application_id": facts.application_id,
+            "timeline": TIMELINE,
+            "joints": facts.joints,
+            "entities": have,
+            "data": imported,
+            "scene_out": scene,
+            "recording_id": facts.recording_name,
+            "recording_name": facts.recording_name,
+        });
+        run(
+            Command::new(python)
+                .arg("-c")
+                .arg(BLUEPRINT_PY)
+                .arg(arg.to_string()),
+            &format!("{} (the Rerun SDK's scene and blueprint)", python.display()),
+        )?;
+    }
+
     let data = dir.path().join("data.rrd");
     let mut filter = Command::new(bin);
     filter
@@ -160,10 +203,15 @@ pub(crate) fn write_recording(
     for e in EMPTY_PLOT_ARRAYS {
         filter.args(["--drop-entity", e]);
     }
+    if python.is_some() {
+        for e in DRAWN_BY_SCRIPT {
+            filter.args(["--drop-entity", e]);
+        }
+    }
     run(&mut filter, "rerun rrd filter")?;
 
     let mut warnings = Vec::new();
-    let Some(python) = sdk_python(bin) else {
+    if python.is_none() {
         // A copy into `out` (its file stays the one locked by the caller's AtomicFile).
         std::fs::copy(&data, out).with_context(|| format!("writing {}", out.display()))?;
         warnings.push(format!(
@@ -173,33 +221,14 @@ pub(crate) fn write_recording(
             bin.display()
         ));
         return Ok(warnings);
-    };
-    let blueprint = dir.path().join("layout.rbl");
-    let named = dir.path().join("name.rrd");
-    let arg = serde_json::json!({
-        "out": blueprint,
-        "application_id": facts.application_id,
-        "timeline": TIMELINE,
-        "joints": facts.joints,
-        "entities": entities(bin, &data)?,
-        "markers": MARKERS,
-        "recording_id": facts.recording_name,
-        "recording_name": facts.recording_name,
-        "name_out": named,
-    });
-    run(
-        Command::new(&python)
-            .arg("-c")
-            .arg(BLUEPRINT_PY)
-            .arg(arg.to_string()),
-        &format!("{} (the Rerun SDK's blueprint)", python.display()),
-    )?;
+    }
     run(
         Command::new(bin)
             .args(["rrd", "route"])
-            .arg(&data)
-            .arg(&named)
+            // The blueprint first: a viewer given the data before it starts playing it.
             .arg(&blueprint)
+            .arg(&data)
+            .arg(&scene)
             .arg("-o")
             .arg(out),
         "rerun rrd route",
