@@ -833,6 +833,8 @@ fn the_rerun_recording_opens_with_the_arm_layout_named_after_the_input_on_a_time
         return;
     }
     let dir = tempfile::tempdir().unwrap();
+    // The first frame's points as the protobuf messages have them (both profiles solve alike).
+    let mut first_points = BTreeMap::new();
     for (name, extra) in [("protobuf", &[][..]), ("ros2", &["--profile", "ros2"][..])] {
         let out = dir.path().join(format!("converted-{name}.mcap"));
         let rrd = dir.path().join(format!("{name}.rrd"));
@@ -840,6 +842,67 @@ fn the_rerun_recording_opens_with_the_arm_layout_named_after_the_input_on_a_time
         args.extend_from_slice(extra);
         convert("box_transfer.mcap", &out, &args);
         let v = rerun_layout(&python, &rrd);
+        if name == "protobuf" {
+            let f = read_mcap(&out);
+            for topic in ["/markers", "/arm/landmarks", "/arm/measured_landmarks"] {
+                first_points.insert(topic, points(&f.channels[topic].decoded()[0]));
+            }
+        }
+        // The scene's points are the messages' (occluded ones left out), labelled with their
+        // names: the markers as they are, the landmarks as solved or measured.
+        let mut drawn = vec![
+            (
+                "/scene/solved_landmarks",
+                "Points3D",
+                "/arm/landmarks",
+                " (solved)",
+            ),
+            (
+                "/scene/measured_landmarks",
+                "Ellipsoids3D",
+                "/arm/measured_landmarks",
+                " (measured)",
+            ),
+        ];
+        if name == "protobuf" {
+            drawn.push(("/scene/markers", "Points3D", "/markers", ""));
+        }
+        for (entity, archetype, topic, suffix) in drawn {
+            let row = &v["first"][entity];
+            let at = if archetype == "Points3D" {
+                "positions"
+            } else {
+                "centers"
+            };
+            let labels = row[format!("{archetype}:labels")].as_array().unwrap();
+            let xyz = row[format!("{archetype}:{at}")].as_array().unwrap();
+            let got: BTreeMap<String, Vec<f64>> = labels
+                .iter()
+                .zip(xyz)
+                .map(|(l, p)| {
+                    let p = p.as_array().unwrap().iter();
+                    (
+                        l.as_str().unwrap().to_string(),
+                        p.map(|c| c.as_f64().unwrap()).collect(),
+                    )
+                })
+                .collect();
+            let want: BTreeMap<String, [f64; 3]> = first_points[topic]
+                .iter()
+                .filter_map(|(n, p)| p.map(|p| (format!("{n}{suffix}"), p)))
+                .collect();
+            assert_eq!(
+                got.keys().collect::<Vec<_>>(),
+                want.keys().collect::<Vec<_>>(),
+                "{name}: {entity}"
+            );
+            assert!(want.len() >= 4, "{name}: {entity}: {want:?}");
+            for (l, p) in &want {
+                for k in 0..3 {
+                    assert!((got[l][k] - p[k]).abs() < 1e-6, "{name}: {entity} {l}");
+                }
+            }
+        }
 
         // One recording and its blueprint, both of the application named after the input
         // file (not the converted file, nor a temporary copy).

@@ -2,7 +2,8 @@
 the stores (kind, application id, recording id); the blueprint's views (class, name, origin,
 contents query) and time panel; per recording entity its data components with the number of
 rows holding a non-empty value; per timeline its Arrow type and earliest time (an integer);
-the recording's name; per entity with colours the distinct ones (packed RGBA).
+the recording's name; per entity with colours the distinct ones (packed RGBA); per entity
+with points its earliest row's positions (or centres) and labels.
 Usage: read_rerun_layout.py FILE.rrd"""
 import json
 import sys
@@ -38,6 +39,7 @@ out = {
     "timelines": {},
     "recording_name": None,
     "colors": {},
+    "first": {},
 }
 
 views = {}
@@ -66,9 +68,24 @@ for bp in reader.blueprints():
                     out["time_panel"][key.split(":")[1]] = row[key]
 out["views"] = [views[k] for k in sorted(views)]
 
+FIRST = (":positions", ":centers", ":labels")
+first_time = {}
 for chunk in reader.stream():
     batch = chunk.to_record_batch()
     e = out["entities"].setdefault(chunk.entity_path, {})
+    # The earliest row's points and labels, on the log time.
+    if "message_log_time" in batch.schema.names:
+        times = batch.column("message_log_time").cast("int64").to_pylist()
+        k = min(range(len(times)), key=lambda i: times[i], default=None)
+        if k is not None and times[k] < first_time.get(chunk.entity_path, float("inf")):
+            row = {
+                f.name: batch.column(f.name).to_pylist()[k]
+                for f in batch.schema
+                if f.name.endswith(FIRST)
+            }
+            if row:
+                first_time[chunk.entity_path] = times[k]
+                out["first"][chunk.entity_path] = row
     for field in batch.schema:
         kind = field_kind(field)
         col = batch.column(field.name)

@@ -728,13 +728,14 @@ fn the_ros2_profile_is_a_rosbag2_file_with_the_protobuf_profiles_values() {
         ("/arm/joint_torques", "armcomfort_msgs/msg/JointTorques"),
         ("/arm/comfort", "armcomfort_msgs/msg/Comfort"),
         ("/arm/landmarks", "armcomfort_msgs/msg/Landmarks"),
+        ("/arm/plot/angle", "sensor_msgs/msg/JointState"),
         ("/arm/plot/capacity", "sensor_msgs/msg/JointState"),
         ("/arm/plot/comfort", "sensor_msgs/msg/JointState"),
         ("/arm/plot/discomfort", "sensor_msgs/msg/JointState"),
     ] {
         assert_eq!(topics[topic]["msgtype"], ty, "{topic}: {topics}");
     }
-    assert_eq!(topics.as_object().unwrap().len(), 11, "{topics}");
+    assert_eq!(topics.as_object().unwrap().len(), 12, "{topics}");
     let msgs = &v["messages"];
     // serde_json parses floats to within an ulp, not exactly.
     let num = |x: &serde_json::Value| x.as_f64().unwrap();
@@ -791,12 +792,20 @@ fn the_ros2_profile_is_a_rosbag2_file_with_the_protobuf_profiles_values() {
         }
         assert!((num(&c["arm_discomfort"]) - f.arm_discomfort).abs() < 1e-12);
         assert_eq!(c["flags"], 5);
-        // The plot channels for Rerun: capacity, cl, and dcl then dcl*, each joint by name.
+        // The plot channels for Rerun: angle and velocity in degrees, capacity, cl, and dcl
+        // then dcl*, each joint by name.
         let plot = |topic: &str, array: &str| {
             let m = &msgs[topic][k]["msg"];
             let values: Vec<f64> = m[array].as_array().unwrap().iter().map(num).collect();
             (m["name"].clone(), values)
         };
+        let (names, deg) = plot("/arm/plot/angle", "position");
+        assert_eq!(names, serde_json::json!(joint_names));
+        let (_, deg_s) = plot("/arm/plot/angle", "velocity");
+        for i in 0..f.q.len() {
+            assert!((deg[i] - f.q[i].to_degrees()).abs() < 1e-9);
+            assert!((deg_s[i] - f.qd[i].to_degrees()).abs() < 1e-9);
+        }
         let (names, capacity) = plot("/arm/plot/capacity", "effort");
         assert_eq!(names, serde_json::json!(joint_names));
         let (names, cl) = plot("/arm/plot/comfort", "position");

@@ -14,10 +14,11 @@ Run by `armcomfort convert --rrd` and `armcomfort view` with the Python beside t
 """
 
 import json
-import math
 import sys
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
@@ -31,7 +32,7 @@ TIMELINE = arg["timeline"]
 # The importer decodes armcomfort's own messages by reflection (a struct per message); they
 # become labelled points (markers, solved and measured landmarks), the comfort-coloured
 # segments of Foxglove's scene and its dcl* label, on the same timeline, in the lab frame.
-SCENE_TOPICS = ["/markers", "/arm/landmarks", "/arm/measured_landmarks", "/arm/scene"]
+# Chunk by chunk, as the importer wrote them: memory stays that of a chunk.
 # Measured markers grey and small. The solved landmarks orange spheres just wider than the
 # segments (Foxglove's white would vanish on the viewer's light theme), the measured ones
 # blue wire spheres around them: both show whether they coincide or not.
@@ -40,129 +41,157 @@ SOLVED = (255, 140, 0)
 MEASURED = (51, 102, 255)
 
 
-def reflected(path, topics):
-    """Per topic: its messages (reflected structs) and log times (ns), in time order."""
-    out = {t: [] for t in topics}
-    kind = None
+def messages(path, topics):
+    """(topic, log times in ns, reflected messages as an Arrow struct array) per chunk."""
     for chunk in RrdReader(path).stream():
-        if chunk.entity_path not in out:
+        if chunk.entity_path not in topics:
             continue
         batch = chunk.to_record_batch()
         cols = [f.name for f in batch.schema if f.name.endswith(":message")]
         if not cols or TIMELINE not in batch.schema.names:
             continue
         t = batch.column(TIMELINE)
-        kind = kind or str(t.type)
-        for ns, m in zip(t.cast("int64").to_pylist(), batch.column(cols[0]).to_pylist()):
-            if ns is not None and m:
-                out[chunk.entity_path].append((ns, m[0]))
-    for v in out.values():
-        v.sort(key=lambda x: x[0])
-    return out, kind
-
-
-def points_of(m):
-    """(names, xyz list) of a MarkerFrame (protobuf) or Landmarks (ROS 2) message, occluded and
-    non-finite points left out."""
-    names = m.get("names") or m.get("name") or []
-    pos = m.get("positions")
-    if pos is not None:
-        xyz = [pos[3 * i : 3 * i + 3] for i in range(len(pos) // 3)]
-    else:
-        xyz = [[p["x"], p["y"], p["z"]] for p in m.get("position") or []]
-    occ = m.get("occluded") or []
-    keep = []
-    for i, (n, p) in enumerate(zip(names, xyz)):
-        if (i < len(occ) and occ[i]) or not all(math.isfinite(c) for c in p):
-            continue
-        keep.append((n, p))
-    return [n for n, _ in keep], [p for _, p in keep]
-
-
-def frame_of(m):
-    """The coordinate frame a message's points are in (the lab frame's name)."""
-    f = m.get("frame_id") or (m.get("header") or {}).get("frame_id")
-    for e in m.get("entities") or []:
-        f = f or e.get("frame_id")
-    return f or "lab"
+        lists = batch.column(cols[0])
+        # One message per row: each of the list's values, at its row's time.
+        rows = np.asarray(lists.value_parent_indices())
+        ns = np.asarray(t.cast(pa.int64()).fill_null(0))[rows]
+        yield chunk.entity_path, str(t.type), ns, lists.flatten()
 
 
 def time_column(ns, kind):
     ns = np.asarray(ns, dtype=np.int64)
-    if kind is not None and kind.startswith("duration"):
+    if kind.startswith("duration"):
         return rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
     return rr.TimeColumn(TIMELINE, timestamp=ns.astype("datetime64[ns]"))
 
 
-def send_points(rec, entity, msgs, kind, label, color, radius, cage=False):
-    """Per message its points, named on hover (`label` of the point's name): solid spheres, or
+def field(structs, *names):
+    """The first of `names` that `structs` has (the protobuf and ROS 2 spellings differ)."""
+    for n in names:
+        if structs.type.get_field_index(n) >= 0:
+            return structs.field(n)
+    return None
+
+
+def frame_of(structs):
+    """The coordinate frame of the messages' points (the lab frame's name)."""
+    f = field(structs, "frame_id")
+    if f is None and field(structs, "header") is not None:
+        f = field(structs, "header").field("frame_id")
+    if f is None and field(structs, "entities") is not None:
+        f = field(structs, "entities").flatten().field("frame_id")
+    values = [v for v in (f.to_pylist() if f is not None else []) if v]
+    return values[0] if values else "lab"
+
+
+def points(structs):
+    """Per message its number of points, and the points' names and xyz, occluded and
+    non-finite ones left out; None for messages that are not MarkerFrame or Landmarks."""
+    names, occluded = field(structs, "names", "name"), field(structs, "occluded")
+    flat, xyz_struct = field(structs, "positions"), field(structs, "position")
+    if names is None or (flat is None and xyz_struct is None):
+        return None
+    if flat is not None:
+        xyz = np.asarray(flat.flatten().fill_null(np.nan), dtype=np.float64)
+        if len(xyz) % 3:
+            return None
+        xyz = xyz.reshape(-1, 3)
+    else:
+        v = xyz_struct.flatten()
+        xyz = np.column_stack([np.asarray(v.field(c).fill_null(np.nan)) for c in "xyz"])
+    per = np.asarray(names.value_lengths().fill_null(0))
+    if len(xyz) != per.sum():
+        return None
+    keep = np.isfinite(xyz).all(axis=1)
+    if occluded is not None:
+        occ = np.asarray(occluded.flatten().fill_null(False), dtype=bool)
+        if len(occ) == len(keep):
+            keep &= ~occ
+    owner = np.repeat(np.arange(len(per)), per)
+    lengths = np.bincount(owner[keep], minlength=len(per))
+    return lengths, names.flatten().filter(pa.array(keep)), xyz[keep]
+
+
+started = set()
+
+
+def send_points(rec, entity, kind, ns, structs, suffix, color, radius, cage=False):
+    """The messages' points, named on hover (the point's name and `suffix`): solid spheres, or
     with `cage` wireframe spheres, which show the solid one inside where the two coincide."""
-    if not msgs:
+    got = points(structs)
+    if got is None:
+        print(f"{entity}: messages without names and positions, not drawn", file=sys.stderr)
         return
-    times, lengths, positions, labels = [], [], [], []
-    for ns, m in msgs:
-        n, p = points_of(m)
-        times.append(ns)
-        lengths.append(len(p))
-        positions.extend(p)
-        labels.extend(label(x) for x in n)
-    positions = np.array(positions, dtype=np.float32).reshape(-1, 3)
-    rec.log(entity, rr.CoordinateFrame(frame_of(msgs[0][1])), static=True)
-    if cage:
-        rec.log(
-            entity,
-            rr.Ellipsoids3D.from_fields(
+    lengths, names, xyz = got
+    labels = pc.binary_join_element_wise(names, pa.scalar(suffix), "").to_pylist()
+    xyz = xyz.astype(np.float32)
+    if entity not in started:
+        started.add(entity)
+        rec.log(entity, rr.CoordinateFrame(frame_of(structs)), static=True)
+        if cage:
+            style = rr.Ellipsoids3D.from_fields(
                 colors=[color],
                 fill_mode=rr.components.FillMode.MajorWireframe,
                 line_radii=[0.0015],
                 show_labels=False,
-            ),
-            static=True,
-        )
+            )
+        else:
+            style = rr.Points3D.from_fields(colors=[color], radii=[radius], show_labels=False)
+        rec.log(entity, style, static=True)
+    if cage:
         columns = rr.Ellipsoids3D.columns(
-            centers=positions, half_sizes=np.full_like(positions, radius), labels=labels
+            centers=xyz, half_sizes=np.full_like(xyz, radius), labels=labels
         )
     else:
-        rec.log(entity, rr.Points3D.from_fields(colors=[color], radii=[radius], show_labels=False), static=True)
-        columns = rr.Points3D.columns(positions=positions, labels=labels)
-    rec.send_columns(entity, indexes=[time_column(times, kind)], columns=columns.partition(lengths))
+        columns = rr.Points3D.columns(positions=xyz, labels=labels)
+    rec.send_columns(entity, indexes=[time_column(ns, kind)], columns=columns.partition(lengths))
     have.add(entity)
 
 
 def rgb8(c):
-    return [int(round(255 * max(0.0, min(1.0, c.get(k, 0.0))))) for k in ("r", "g", "b")] + [255]
+    return [int(round(255 * max(0.0, min(1.0, c.get(k) or 0.0)))) for k in ("r", "g", "b")] + [255]
 
 
-def send_segments(rec, msgs, kind):
+def xyz_of(p, keys="xyz", default=0.0):
+    p = p or {}
+    return [p.get(k) if p.get(k) is not None else default for k in keys]
+
+
+def send_segments(rec, kind, ns, structs):
     """Foxglove's scene: each segment a cylinder in its comfort colour (green at ease, red at
     capacity, grey unknown); dcl* and the limiting joint as a label above the hand."""
-    if not msgs:
-        return
     times, lengths, centers, quats, lens, radii, colors = [], [], [], [], [], [], []
     text_times, text_pos, texts = [], [], []
-    for ns, m in msgs:
+    for t, m in zip(ns, structs.to_pylist()):
         n = 0
-        for e in m.get("entities") or []:
+        for e in (m or {}).get("entities") or []:
             for c in e.get("cylinders") or []:
                 pose, size = c.get("pose") or {}, c.get("size") or {}
-                p, q = pose.get("position") or {}, pose.get("orientation") or {}
-                centers.append([p.get("x", 0.0), p.get("y", 0.0), p.get("z", 0.0)])
-                quats.append([q.get("x", 0.0), q.get("y", 0.0), q.get("z", 0.0), q.get("w", 1.0)])
-                lens.append(size.get("z", 0.0))
-                radii.append(size.get("x", 0.0) / 2)
+                centers.append(xyz_of(pose.get("position")))
+                q = pose.get("orientation") or {"w": 1.0}
+                quats.append(xyz_of(q, "xyzw"))
+                lens.append(size.get("z") or 0.0)
+                radii.append((size.get("x") or 0.0) / 2)
                 colors.append(rgb8(c.get("color") or {}))
                 n += 1
-            for t in e.get("texts") or []:
-                p = (t.get("pose") or {}).get("position") or {}
-                text_times.append(ns)
-                text_pos.append([p.get("x", 0.0), p.get("y", 0.0), p.get("z", 0.0)])
-                texts.append(t.get("text", ""))
-        times.append(ns)
+            for x in e.get("texts") or []:
+                text_times.append(t)
+                text_pos.append(xyz_of((x.get("pose") or {}).get("position")))
+                texts.append(x.get("text") or "")
+        times.append(t)
         lengths.append(n)
-    frame = frame_of(msgs[0][1])
     entity = "/scene/segments"
-    rec.log(entity, rr.CoordinateFrame(frame), static=True)
-    rec.log(entity, rr.Cylinders3D.from_fields(fill_mode=rr.components.FillMode.Solid), static=True)
+    if entity not in started:
+        started.add(entity)
+        frame = frame_of(structs)
+        rec.log(entity, rr.CoordinateFrame(frame), static=True)
+        rec.log(entity, rr.Cylinders3D.from_fields(fill_mode=rr.components.FillMode.Solid), static=True)
+        rec.log("/scene/dcl_star", rr.CoordinateFrame(frame), static=True)
+        rec.log(
+            "/scene/dcl_star",
+            rr.Points3D.from_fields(radii=[0.001], colors=[(0, 0, 0)], show_labels=True),
+            static=True,
+        )
     rec.send_columns(
         entity,
         indexes=[time_column(times, kind)],
@@ -176,26 +205,31 @@ def send_segments(rec, msgs, kind):
     )
     have.add(entity)
     if texts:
-        entity = "/scene/dcl_star"
-        rec.log(entity, rr.CoordinateFrame(frame), static=True)
-        rec.log(entity, rr.Points3D.from_fields(radii=[0.001], colors=[(0, 0, 0)], show_labels=True), static=True)
         rec.send_columns(
-            entity,
+            "/scene/dcl_star",
             indexes=[time_column(text_times, kind)],
-            columns=rr.Points3D.columns(positions=np.array(text_pos, dtype=np.float32).reshape(-1, 3), labels=texts),
+            columns=rr.Points3D.columns(
+                positions=np.array(text_pos, dtype=np.float32).reshape(-1, 3), labels=texts
+            ),
         )
-        have.add(entity)
+        have.add("/scene/dcl_star")
 
 
 rec = rr.RecordingStream(arg["application_id"], recording_id=arg["recording_id"])
 rec.save(arg["scene_out"])
 # The name the viewer lists (Rerun's importer names none): a property of the recording.
 rec.send_recording_name(arg["recording_name"])
-msgs, kind = reflected(arg["data"], SCENE_TOPICS)
-send_points(rec, "/scene/markers", msgs["/markers"], kind, lambda n: n, MARKER_GREY, 0.008)
-send_points(rec, "/scene/solved_landmarks", msgs["/arm/landmarks"], kind, lambda n: f"{n} (solved)", SOLVED, 0.028)
-send_points(rec, "/scene/measured_landmarks", msgs["/arm/measured_landmarks"], kind, lambda n: f"{n} (measured)", MEASURED, 0.036, cage=True)
-send_segments(rec, msgs["/arm/scene"], kind)
+SCENE = {
+    "/markers": ("/scene/markers", "", MARKER_GREY, 0.008, False),
+    "/arm/landmarks": ("/scene/solved_landmarks", " (solved)", SOLVED, 0.028, False),
+    "/arm/measured_landmarks": ("/scene/measured_landmarks", " (measured)", MEASURED, 0.036, True),
+}
+for topic, kind, ns, structs in messages(arg["data"], set(SCENE) | {"/arm/scene"}):
+    if topic == "/arm/scene":
+        send_segments(rec, kind, ns, structs)
+    else:
+        entity, suffix, color, radius, cage = SCENE[topic]
+        send_points(rec, entity, kind, ns, structs, suffix, color, radius, cage)
 rec.flush()
 
 # One colour per joint in every plot (Tableau 10), so a joint reads the same in each.

@@ -32,15 +32,18 @@ const BLUEPRINT_PY: &str = include_str!("rerun_blueprint.py");
 /// (no Rerun importer for them).
 const NOT_IMPORTED: &str = "^/arm/(joint_angles|joint_torques|comfort|marker_errors|joint_states)$";
 
+/// The measured markers as a plain point cloud (`foxglove.PointCloud`, no names).
+const MARKER_POINTS: &str = "/markers/points";
+
 /// Imported as messages (Rerun decodes them by reflection), read by the blueprint script,
 /// which draws them as labelled points, comfort-coloured segments and the dcl* label (see
-/// `rerun_blueprint.py`), then dropped; with them the unlabelled `/markers/points`.
+/// `rerun_blueprint.py`), then dropped; with them the unlabelled [`MARKER_POINTS`].
 const DRAWN_BY_SCRIPT: [&str; 5] = [
     "/markers",
     "/arm/landmarks",
     "/arm/measured_landmarks",
     "/arm/scene",
-    "/markers/points",
+    MARKER_POINTS,
 ];
 
 /// The timeline every imported entity has (the MCAP log time); the time panel shows it.
@@ -203,8 +206,10 @@ pub(crate) fn write_recording(
     for e in EMPTY_PLOT_ARRAYS {
         filter.args(["--drop-entity", e]);
     }
-    if python.is_some() {
-        for e in DRAWN_BY_SCRIPT {
+    // Without the script the messages still go (no view draws them); the plain point cloud
+    // then stays for the markers.
+    for e in DRAWN_BY_SCRIPT {
+        if python.is_some() || e != MARKER_POINTS {
             filter.args(["--drop-entity", e]);
         }
     }
@@ -214,10 +219,11 @@ pub(crate) fn write_recording(
     if python.is_none() {
         // A copy into `out` (its file stays the one locked by the caller's AtomicFile).
         std::fs::copy(&data, out).with_context(|| format!("writing {}", out.display()))?;
+        // Named after the converted file: `out` may be a temporary file renamed later.
         warnings.push(format!(
-            "{}: no Rerun layout: {} is not the `rerun` of `pip install rerun-sdk`, whose \
-             Python writes the blueprint; Rerun arranges the views itself",
-            out.display(),
+            "{name}: no Rerun layout in its recording: {} is not the `rerun` of `pip install \
+             rerun-sdk`, whose Python writes the blueprint and the labelled scene; Rerun \
+             arranges the views itself",
             bin.display()
         ));
         return Ok(warnings);
