@@ -1,4 +1,4 @@
-"""Writes the Rerun blueprint (.rbl) of an armcomfort recording with the Rerun SDK.
+"""Writes the Rerun blueprint (.rbl) and the drawn scene of an armcomfort recording (Rerun SDK).
 
 Run by `armcomfort convert --rrd` and `armcomfort view` with the Python beside the pip `rerun`
 (see rerun_layout.rs). Argument: one JSON object with
