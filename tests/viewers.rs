@@ -425,20 +425,26 @@ const RERUN_PLOTS: [(&str, &str, &str); 6] = [
     ),
 ];
 
-#[test]
-fn rerun_plots_every_joints_angle_velocity_torque_capacity_comfort_and_dcl_star_in_both_profiles() {
+/// The Python with Rerun's SDK, when `rerun` and the SDK are installed (else the test skips).
+fn rerun_and_its_sdk() -> Option<String> {
     let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
-    if !tool_available(
+    (tool_available(
         "rerun",
         Command::new("rerun").arg("--version"),
         "pip install rerun-sdk",
-    ) || !tool_available(
+    ) && tool_available(
         "the Rerun SDK (python: rerun.chunk)",
         Command::new(&python).args(["-c", "import rerun.chunk"]),
         "pip install rerun-sdk",
-    ) {
+    ))
+    .then_some(python)
+}
+
+#[test]
+fn rerun_plots_every_joints_angle_velocity_torque_capacity_comfort_and_dcl_star_in_both_profiles() {
+    let Some(python) = rerun_and_its_sdk() else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     // The protobuf profile's values, which both recordings must plot.
     let pb = dir.path().join("pb.mcap");
@@ -820,18 +826,9 @@ fn in_view(query: &[serde_json::Value], entity: &str) -> bool {
 
 #[test]
 fn the_rerun_recording_opens_with_the_arm_layout_named_after_the_input_on_a_timeline_from_0_s() {
-    let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
-    if !tool_available(
-        "rerun",
-        Command::new("rerun").arg("--version"),
-        "pip install rerun-sdk",
-    ) || !tool_available(
-        "the Rerun SDK (python: rerun.chunk)",
-        Command::new(&python).args(["-c", "import rerun.chunk"]),
-        "pip install rerun-sdk",
-    ) {
+    let Some(python) = rerun_and_its_sdk() else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     // The first frame's points as the protobuf messages have them (both profiles solve alike).
     let mut first_points = BTreeMap::new();

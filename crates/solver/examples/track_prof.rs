@@ -8,7 +8,7 @@
 //!     ... -- bench 3000      the bench's tracking input only (for `valgrind --tool=callgrind`)
 //!     ... -- time 600        best of 60 runs: the tracking step, the 6-D hand-only step, RNEA
 use armcomfort_solver::kinematics::{Data, forward_kinematics, hand_rotation, landmark_position};
-use armcomfort_solver::{FrameInput, FrameState, Model, Objective, Settings, Solver};
+use armcomfort_solver::{FrameInput, FrameState, MAX_DOF, Model, Objective, Settings, Solver};
 use nalgebra::Vector3;
 
 static DUMP: std::sync::Mutex<String> = std::sync::Mutex::new(String::new());
@@ -48,6 +48,32 @@ fn hash_state(h: &mut u64, s: &FrameState) {
     }
 }
 
+/// Frame `k` at 100 Hz of the tracking bench's motion: every joint swinging by `amp` rad
+/// about `q0`, every landmark measured with a deterministic error of `noise` m.
+fn tracking_frame(
+    m: &Model,
+    d: &mut Data,
+    q0: &[f64; MAX_DOF],
+    amp: f64,
+    noise: f64,
+    k: u64,
+) -> FrameInput {
+    let n = m.dof();
+    let t = k as f64 / 100.0;
+    let mut q = *q0;
+    for (i, v) in q.iter_mut().enumerate().take(n) {
+        *v += amp * (std::f64::consts::TAU * 0.5 * t + i as f64).sin();
+    }
+    forward_kinematics(m, d, &q[..n]);
+    let mut f = FrameInput::hand(t, landmark_position(m, d, m.hand));
+    for (i, x) in f.landmarks.iter_mut().enumerate().take(m.landmarks.len()) {
+        let j = (k as f64 * 1.7 + i as f64 * 3.1).sin();
+        *x = Some(landmark_position(m, d, i) + Vector3::new(j, -j * 0.5, j * 0.3) * noise);
+    }
+    f.hand_orientation = Some(hand_rotation(m, d));
+    f
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let mode = args.get(1).map(String::as_str).unwrap_or("all");
@@ -64,20 +90,7 @@ fn main() {
         // Best of 60 runs of `frames` tracking frames (marker generation included, precomputed).
         let mut d = Data::new(&m);
         let inputs: Vec<FrameInput> = (0..frames + 1)
-            .map(|k| {
-                let t = k as f64 / 100.0;
-                let mut q = q0;
-                for (i, v) in q.iter_mut().enumerate().take(n) {
-                    *v += 0.2 * (std::f64::consts::TAU * 0.5 * t + i as f64).sin();
-                }
-                forward_kinematics(&m, &mut d, &q[..n]);
-                let mut f = FrameInput::hand(t, landmark_position(&m, &d, m.hand));
-                for (i, x) in f.landmarks.iter_mut().enumerate().take(m.landmarks.len()) {
-                    *x = Some(landmark_position(&m, &d, i));
-                }
-                f.hand_orientation = Some(hand_rotation(&m, &d));
-                f
-            })
+            .map(|k| tracking_frame(&m, &mut d, &q0, 0.2, 0.0, k))
             .collect();
         let mut best = f64::INFINITY;
         for _ in 0..60 {
@@ -161,22 +174,7 @@ fn main() {
     let mut total = 0u64;
     for (si, &(amp, noise)) in scen.iter().enumerate() {
         let mut d = Data::new(&m);
-        let mut frame = |k: u64| {
-            let t = k as f64 / 100.0;
-            let mut q = q0;
-            for (i, v) in q.iter_mut().enumerate().take(n) {
-                *v += amp * (std::f64::consts::TAU * 0.5 * t + i as f64).sin();
-            }
-            forward_kinematics(&m, &mut d, &q[..n]);
-            let mut f = FrameInput::hand(t, landmark_position(&m, &d, m.hand));
-            for (i, x) in f.landmarks.iter_mut().enumerate().take(m.landmarks.len()) {
-                let j = (k as f64 * 1.7 + i as f64 * 3.1).sin();
-                *x =
-                    Some(landmark_position(&m, &d, i) + Vector3::new(j, -j * 0.5, j * 0.3) * noise);
-            }
-            f.hand_orientation = Some(hand_rotation(&m, &d));
-            f
-        };
+        let mut frame = |k: u64| tracking_frame(&m, &mut d, &q0, amp, noise, k);
         let mut solver = Solver::new(m.clone(), Settings::default());
         let mut h = 0xcbf29ce484222325u64;
         for k in 0..frames {
