@@ -213,7 +213,9 @@ pub fn is_output_topic(topic: &str) -> bool {
     topic.starts_with("/arm/")
 }
 
-pub(crate) fn marker_channel(
+/// The marker channel of the MCAP `path` (named `name` in errors): `wanted` when given, else
+/// the only one (or `/markers`), as convert picks it.
+pub fn marker_channel(
     path: &Path,
     name: &str,
     wanted: Option<&str>,
@@ -405,7 +407,7 @@ fn first_pass_in(
     while let Some(f) = frames.next_frame()? {
         let (r, _) = match &mut resolved {
             Some(r) => r,
-            None => resolved.insert(resolve_map(name, channel, opts, f.names)?),
+            None => resolved.insert(resolve_map(name, &channel.topic, opts, f.names)?),
         };
         let lf = frame.get_or_insert_with(|| r.new_frame());
         r.compute(f.points, lf);
@@ -428,9 +430,9 @@ fn first_pass_in(
 
 /// The landmark map (given, or the preset detected from the first frame's marker `names`)
 /// resolved against those names, and how the summary names it.
-fn resolve_map(
+pub(crate) fn resolve_map(
     name: &str,
-    channel: &ChannelInfo,
+    topic: &str,
     opts: &ConvertOptions,
     names: &[String],
 ) -> Result<(ResolvedMap, String), PipelineError> {
@@ -438,7 +440,7 @@ fn resolve_map(
         Some(m) => (m.clone(), format!("--map {m}")),
         None => {
             let mut p = Preset::detect(names)
-                .map_err(|e| PipelineError::file(name, format!("{}: {e}", channel.topic)))?;
+                .map_err(|e| PipelineError::file(name, format!("{topic}: {e}")))?;
             // Detection prefers the right arm; --side left asks for the other one.
             if opts.setup.side == armcomfort_solver::Side::Left
                 && p == Preset::PlugInGait(crate::landmarks::Side::Right)
@@ -456,8 +458,7 @@ fn resolve_map(
             (p.map(), format!("preset {} ({})", p.name(), p.map()))
         }
     };
-    let r = resolve(&map, names)
-        .map_err(|e| PipelineError::file(name, format!("{}: {e}", channel.topic)))?;
+    let r = resolve(&map, names).map_err(|e| PipelineError::file(name, format!("{topic}: {e}")))?;
     Ok((r, label))
 }
 

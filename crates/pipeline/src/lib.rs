@@ -32,6 +32,7 @@ pub mod import;
 pub mod inspect;
 pub mod landmarks;
 pub mod marker_frames;
+pub mod memory;
 pub mod options;
 pub mod rerun;
 pub mod setup;

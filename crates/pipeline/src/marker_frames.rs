@@ -37,6 +37,10 @@ impl Remap {
             points: vec![None; names.len()],
         }
     }
+    /// Samples exactly at the origin so far, taken as occluded.
+    pub(crate) fn zeros(&self) -> u64 {
+        self.zeros
+    }
     pub(crate) fn update(&mut self, names: &[String]) {
         self.index = names
             .iter()
