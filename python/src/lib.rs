@@ -943,6 +943,13 @@ fn frame_dict<'py>(
     Ok(d)
 }
 
+/// Panics inside [`detached`] with `message`: how the tests check that a panic in Rust
+/// reaches Python as `armcomfort.InternalError` and leaves the interpreter running.
+#[pyfunction]
+fn _panic_for_test(py: Python<'_>, message: String) -> PyResult<()> {
+    detached(py, || -> () { std::panic::panic_any(message) })
+}
+
 /// Runs the `armcomfort` command line `argv` (program name first); returns the exit status.
 #[pyfunction]
 fn cli_main(py: Python<'_>, argv: Vec<String>) -> PyResult<u8> {
@@ -970,6 +977,7 @@ fn _armcomfort(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(import_markers, m)?)?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(cli_main, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add_class::<Stream>()?;
     m.add("DEFAULTS", defaults(m.py())?)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;

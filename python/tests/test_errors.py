@@ -2,6 +2,7 @@
 released while solving and converting."""
 
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -91,22 +92,26 @@ def test_the_gil_is_released_while_solving() -> None:
     # A long take: the box transfer played forward and back ten times.
     forth_back = np.concatenate([m.positions, m.positions[::-1]] * 10)
     long = ac.Markers.from_arrays(forth_back, m.names, rate=m.rate)
-    done = threading.Event()
-    result = {}
+    span = {}
 
     def work() -> None:
-        result["r"] = ac.solve(long)
-        done.set()
+        span["start"] = time.perf_counter()
+        span["result"] = ac.solve(long)
+        span["end"] = time.perf_counter()
 
     t = threading.Thread(target=work)
-    spins = 0
+    ticks = []
     t.start()
-    # With the GIL held for the whole solve this loop could not run until it ended.
-    while not done.is_set():
-        spins += 1
+    # This thread runs Python while the other solves: with the GIL held for the whole solve
+    # it would make no progress between the solve's start and end.
+    while t.is_alive():
+        ticks.append(time.perf_counter())
     t.join()
-    assert result["r"].n_frames == long.n_frames
-    assert spins > 1000
+    assert span["result"].n_frames == long.n_frames
+    inside = [x for x in ticks if span["start"] < x < span["end"]]
+    edges = [span["start"], *inside, span["end"]]
+    longest_pause = max(b - a for a, b in zip(edges, edges[1:]))
+    assert longest_pause < 0.5 * (span["end"] - span["start"]), (longest_pause, len(inside))
 
 
 def test_two_threads_convert_two_recordings_to_what_one_thread_writes(tmp_path: Path) -> None:
@@ -144,3 +149,12 @@ def test_the_console_script_runs_the_command_line() -> None:
     bad = run("convert")
     assert bad.returncode == 2  # clap's usage error, as the binary
     assert "Usage" in bad.stderr
+
+
+def test_a_panic_in_rust_is_an_internal_error_not_an_abort() -> None:
+    from armcomfort import _armcomfort
+
+    with pytest.raises(ac.InternalError, match="armcomfort panicked.*the marker went to Mars"):
+        _armcomfort._panic_for_test("the marker went to Mars")
+    # The interpreter and the package still work.
+    assert ac.solve(ac.read_markers(BOX_C3D)).n_frames > 100
