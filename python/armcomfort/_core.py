@@ -414,6 +414,11 @@ def solve(
     object, or ezc3d's ``(4, m, n)`` points array with its ``labels`` and ``rate`` (then give
     ``units="mm"`` for millimetres), or an ``(n, m, 3)`` array with ``labels``. The GIL is
     released while solving.
+
+    The numbers are ``convert``'s to rounding, with one exception: on an MCAP of more than
+    12,000 marker messages ``convert`` measures the segment lengths, rate and heading on a
+    sample of the file's chunks, while ``solve`` measures them on every frame, so a long
+    recording's set-up (and so its numbers) can differ slightly.
     """
     m = _as_markers(markers, times, rate, labels)
     opts = _options({k: v for k, v in locals().items() if k in _SETUP_KEYS})

@@ -143,3 +143,12 @@ def test_to_pandas_has_a_column_per_joint_quantity_indexed_by_time() -> None:
     e = r.joint("elbow_flexion")
     np.testing.assert_array_equal(df[("torques", "elbow_flexion")].to_numpy(), r.torques[:, e])
     assert df.index.name == "time_s"
+
+
+def test_markers_to_pandas_has_a_column_per_marker_axis_in_metres() -> None:
+    pytest.importorskip("pandas")
+    m = ac.read_markers(BOX_C3D)
+    df = m.to_pandas()
+    assert df.shape == (m.n_frames, 3 * m.n_markers)
+    np.testing.assert_array_equal(df[(m.names[0], "z")].to_numpy(), m.positions[:, 0, 2])
+    np.testing.assert_array_equal(df.index.to_numpy(), m.times)
