@@ -194,7 +194,7 @@ class Markers:
 
     def to_pandas(self) -> Any:
         """A DataFrame indexed by time (s) with columns (marker, axis) in metres."""
-        import pandas as pd
+        import pandas as pd  # type: ignore[import-untyped,unused-ignore]
 
         cols = pd.MultiIndex.from_product([self.names, ["x", "y", "z"]],
                                           names=["marker", "axis"])
@@ -323,7 +323,7 @@ class Result:
     def to_pandas(self) -> Any:
         """A DataFrame indexed by time (s): one column per (quantity, joint or landmark).
         Needs pandas."""
-        import pandas as pd
+        import pandas as pd  # type: ignore[import-untyped,unused-ignore]
 
         cols: Dict[Any, Any] = {}
         for q in ("angles", "velocities", "accelerations", "torques", "capacities",
