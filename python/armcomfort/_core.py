@@ -496,7 +496,7 @@ class StreamSolver:
     solver. :meth:`push` returns the frames it finished (after the pipeline's fixed delay of
     the gap filler and the zero-lag filter), :meth:`flush` the rest at the end.
 
-    Each returned frame is a dict: ``time`` (s), ``angles``, ``velocities``,
+    Each returned frame is a dict: ``time`` (s), ``time_ns``, ``angles``, ``velocities``,
     ``accelerations``, ``torques``, ``capacities``, ``comfort``, ``discomfort`` (j,),
     ``dcl_star``, ``limiting_joint``, ``flags``, ``landmarks`` and ``measured`` (4, 3),
     ``marker_errors`` and ``tracked`` (4,). The set-up options are :func:`solve`'s.
@@ -512,10 +512,13 @@ class StreamSolver:
         """Whether the calibration frames have been measured and solving has started."""
         return bool(self._inner.calibrated)
 
-    def push(self, time: float, positions: Any) -> List[Dict[str, Any]]:
+    def push(self, time: float, positions: Any, *,
+             time_ns: Optional[int] = None) -> List[Dict[str, Any]]:
         """Pushes one frame: ``time`` in s and ``positions`` ``(m, 3)`` in the names' order
-        (NaN where occluded); returns the frames finished so far (often none)."""
-        self._inner.push(float(time), _float_array(positions, "positions"))
+        (NaN where occluded); returns the frames finished so far (often none). ``time_ns``,
+        when given, is the exact stamp in ns (a ROS 2 header's), used instead of ``time``."""
+        self._inner.push(float(time), _float_array(positions, "positions"),
+                         None if time_ns is None else int(time_ns))
         return [f for _, f in self._inner.take()]
 
     def flush(self) -> List[Dict[str, Any]]:

@@ -926,6 +926,7 @@ fn frame_dict<'py>(
     let n = c.dof;
     let d = PyDict::new(py);
     d.set_item("time", o.log_time_ns as f64 * 1e-9)?;
+    d.set_item("time_ns", o.log_time_ns)?;
     d.set_item("angles", array(py, c.q.clone(), &[n])?)?;
     d.set_item("velocities", array(py, c.qd.clone(), &[n])?)?;
     d.set_item("accelerations", array(py, c.qdd.clone(), &[n])?)?;

@@ -152,3 +152,16 @@ def test_markers_to_pandas_has_a_column_per_marker_axis_in_metres() -> None:
     assert df.shape == (m.n_frames, 3 * m.n_markers)
     np.testing.assert_array_equal(df[(m.names[0], "z")].to_numpy(), m.positions[:, 0, 2])
     np.testing.assert_array_equal(df.index.to_numpy(), m.times)
+
+
+def test_the_streaming_solver_stamps_frames_with_the_exact_ns_stamps_given() -> None:
+    m = ac.read_markers(BOX_C3D)
+    stream = ac.StreamSolver(m.names, calibration=50)
+    # Wall-clock stamps (2026), too large for a float's ns: the frames keep them exactly.
+    start = 1_798_000_000_123_456_789
+    stamps = [start + round(t * 1e9) for t in m.times]
+    frames = []
+    for k in range(m.n_frames):
+        frames += stream.push(m.times[k], m.positions[k], time_ns=stamps[k])
+    frames += stream.flush()
+    assert [f["time_ns"] for f in frames] == stamps
