@@ -158,3 +158,10 @@ def test_a_panic_in_rust_is_an_internal_error_not_an_abort() -> None:
         _armcomfort._panic_for_test("the marker went to Mars")
     # The interpreter and the package still work.
     assert ac.solve(ac.read_markers(BOX_C3D)).n_frames > 100
+
+
+def test_loading_a_file_convert_did_not_write_is_an_input_error_saying_so() -> None:
+    with pytest.raises(ac.InputError, match="box_transfer.mcap: no /arm/joint_angles messages"):
+        ac.load(BOX_MCAP)
+    with pytest.raises(ac.InputError, match="looks like a C3D file"):
+        ac.load(BOX_C3D)
