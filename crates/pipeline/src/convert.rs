@@ -527,6 +527,10 @@ pub fn convert(
         ..ConvertSummary::default()
     };
     summary.warnings.extend(prepared.warnings.iter().cloned());
+    if let Some(p) = &prepared.setup.static_pose {
+        // A static trial that was not still: its median pose calibrated the arm.
+        summary.warnings.extend(p.warnings.iter().cloned());
+    }
     let model = prepared.setup.model.clone();
     let joint_names = model.joint_names();
     let landmark_names: Vec<String> = ["shoulder", "elbow", "wrist", "hand"]

@@ -14,6 +14,8 @@ fn every_shipped_trial_takes_its_lengths_and_offsets_from_its_static_trial() {
     for t in trials(&shipped()).unwrap() {
         let pose = static_pose(&t).unwrap();
         assert!(pose.frames >= 20, "{}: {} frames", t.name, pose.frames);
+        // Still poses: no landmark moves by more than 20 mm (interquartile range).
+        assert!(pose.warnings.is_empty(), "{:?}", pose.warnings);
         let mut opts = ConvertOptions::defaults().unwrap();
         opts.setup.static_pose = Some(pose.clone());
         let s = convert_trial(&t, &opts, work.path()).unwrap();
