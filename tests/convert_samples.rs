@@ -576,6 +576,60 @@ fn a_trc_file_imports_and_converts() {
     assert_eq!(read_mcap(&out).channels["/arm/comfort"].messages.len(), 580);
 }
 
+#[test]
+fn a_c3d_or_trc_file_converts_directly_as_its_import_would() {
+    let dir = tempfile::tempdir().unwrap();
+    let c3d = test_data("pyomeca_markers_analogs_box_transfer.c3d");
+    let trc = dir.path().join("box.trc");
+    let rec = armcomfort_reader::import_path(&c3d).unwrap();
+    std::fs::write(&trc, armcomfort_reader::write_trc(&rec)).unwrap();
+    // The shipped sample log is this C3D's import (`sample_logs_are_the_import_...`).
+    let via_import = dir.path().join("via-import.mcap");
+    let r = run(&[
+        "convert",
+        sample("box_transfer.mcap").to_str().unwrap(),
+        "-o",
+        via_import.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    let reference = read_mcap(&via_import);
+    for input in [&c3d, &trc] {
+        let out = dir.path().join("direct.mcap");
+        let r = run(&[
+            "convert",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--force",
+        ]);
+        assert_eq!(r.status, 0, "{}", r.stderr);
+        // The summary and the metadata name the recording, not a temporary file.
+        assert!(r.stdout.contains(input.to_str().unwrap()), "{}", r.stdout);
+        let f = read_mcap(&out);
+        let name = input.file_name().unwrap().to_str().unwrap();
+        assert_eq!(f.metadata["armcomfort"]["input_file"], name);
+        for topic in [
+            "/markers",
+            "/arm/joint_angles",
+            "/arm/joint_torques",
+            "/arm/comfort",
+        ] {
+            let (a, b) = (
+                &f.channels[topic].messages,
+                &reference.channels[topic].messages,
+            );
+            assert_eq!(a.len(), 580, "{name} {topic}");
+            if input == &c3d {
+                // The same markers to the bit, so the same solve to the bit.
+                assert!(
+                    a.iter().zip(b).all(|(x, y)| x.data == y.data),
+                    "{name} {topic}"
+                );
+            }
+        }
+    }
+}
+
 /// Names with counts or sizes.
 type Counted = Vec<(String, usize)>;
 

@@ -298,7 +298,8 @@ pub(crate) struct SetupArgs {
 
 #[derive(clap::Args)]
 pub(crate) struct ConvertArgs {
-    /// One or more MCAP files with an armcomfort.MarkerFrame channel.
+    /// One or more MCAP files with a marker channel (armcomfort.MarkerFrame or ROS 2 Markers),
+    /// or C3D / TRC files (imported first, as `import` writes them).
     #[arg(required = true)]
     pub(crate) inputs: Vec<PathBuf>,
     /// Output file, or an existing directory (required for several inputs).

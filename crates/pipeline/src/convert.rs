@@ -502,10 +502,41 @@ pub(crate) fn resolve_map(
     Ok((r, label))
 }
 
-/// Converts one file. `progress(0, total)` is called once the first pass (a sample of the
-/// file for lengths, rate and heading) is done and the solve starts, then `progress(done,
-/// total)` every few thousand messages.
+/// Converts one file: an MCAP recording, or a C3D or TRC file (by its extension), imported
+/// first. `progress(0, total)` is called once the first pass (a sample of the file for lengths,
+/// rate and heading) is done and the solve starts, then `progress(done, total)` every few
+/// thousand messages.
 pub fn convert(
+    input: &Path,
+    output: &Path,
+    opts: &ConvertOptions,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<ConvertSummary, PipelineError> {
+    if !is_marker_file(input) {
+        return convert_mcap(input, output, opts, progress);
+    }
+    // A C3D or TRC recording: imported first, as `armcomfort import` writes it, into a
+    // temporary MCAP under the input's own file name (so messages and metadata name the
+    // recording); the output then carries that /markers channel.
+    armcomfort_writer::check_output_path(output, &[input], opts.write.force)?;
+    let name = file_name(input);
+    let dir = tempfile::tempdir()
+        .map_err(|e| PipelineError::file(&name, format!("cannot make a temporary folder: {e}")))?;
+    let imported = dir.path().join(&name);
+    crate::import::import_file(input, &imported, &crate::import::ImportOptions::default())?;
+    let mut summary = convert_mcap(&imported, output, opts, progress)?;
+    summary.input = input.display().to_string();
+    Ok(summary)
+}
+
+/// Whether `path` names a C3D or TRC file (by its extension), which `convert` imports first.
+fn is_marker_file(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("c3d") || e.eq_ignore_ascii_case("trc"))
+}
+
+fn convert_mcap(
     input: &Path,
     output: &Path,
     opts: &ConvertOptions,
