@@ -595,16 +595,9 @@ fn a_c3d_or_trc_file_converts_directly_as_its_import_would() {
     let reference = read_mcap(&via_import);
     for input in [&c3d, &trc] {
         let out = dir.path().join("direct.mcap");
-        let r = run(&[
-            "convert",
-            input.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--force",
-        ]);
-        assert_eq!(r.status, 0, "{}", r.stderr);
+        let stdout = crate::input_layouts::convert_ok(input, &out);
         // The summary and the metadata name the recording, not a temporary file.
-        assert!(r.stdout.contains(input.to_str().unwrap()), "{}", r.stdout);
+        assert!(stdout.contains(input.to_str().unwrap()), "{stdout}");
         let f = read_mcap(&out);
         let name = input.file_name().unwrap().to_str().unwrap();
         assert_eq!(f.metadata["armcomfort"]["input_file"], name);

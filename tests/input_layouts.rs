@@ -15,7 +15,8 @@ fn angles(out: &Path) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn convert_ok(input: &Path, out: &Path) -> String {
+/// `convert INPUT -o OUT --force`, which must succeed; its stdout (the summary).
+pub(crate) fn convert_ok(input: &Path, out: &Path) -> String {
     let r = run(&[
         "convert",
         input.to_str().unwrap(),

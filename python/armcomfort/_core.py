@@ -452,9 +452,9 @@ def convert(
     channel: Optional[str] = None,
     **options: Any,
 ) -> Union[Dict[str, Any], List[Dict[str, Any]]]:
-    """Converts MCAP recordings as ``armcomfort convert IN... -o OUT`` does and returns the
-    summary's numbers (a dict; a list of dicts for several inputs, then ``output`` is a
-    directory and each output takes its input's file name).
+    """Converts recordings (MCAP, or C3D / TRC imported first) as ``armcomfort convert IN...
+    -o OUT`` does and returns the summary's numbers (a dict; a list of dicts for several
+    inputs, then ``output`` is a directory and each output takes its input's file name).
 
     Writing options: ``compression`` (``"lz4"`` default, ``"zstd1"``, ``"zstd"``,
     ``"none"``), ``profile`` (``"protobuf"`` default, ``"ros2"``), ``viz=False``

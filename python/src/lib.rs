@@ -681,6 +681,9 @@ fn summary_dict<'py>(py: Python<'py>, s: &ConvertSummary) -> PyResult<Bound<'py,
     d.set_item("clock", &s.clock)?;
     d.set_item("elapsed_s", s.elapsed_s)?;
     d.set_item("warnings", s.warnings.clone())?;
+    d.set_item("static_trial", s.static_trial.clone())?;
+    // Per joint: (name, its largest change between two frames in rad, when in s).
+    d.set_item("largest_steps", s.largest_steps.clone())?;
     let segments = PyList::empty(py);
     for l in &s.lengths {
         let x = PyDict::new(py);

@@ -60,6 +60,10 @@ def test_a_static_trial_calibrates_solve_as_it_does_convert(tmp_path: Path) -> N
     run_ok("convert", markers_mcap, "-o", out, "--quiet", "--map", ADL_MAP, "--static", static)
     solved = ac.solve(ac.read_markers(ADL_TRC), map=ADL_MAP, static=static)
     assert_same(solved, ac.load(out))
+    # The library call converts the TRC itself and names the static trial in its summary.
+    summary = ac.convert(ADL_TRC, tmp_path / "library.mcap", map=ADL_MAP, static=static)
+    assert summary["static_trial"].startswith("ADL001_static_R.trc (")
+    assert_same(ac.load(tmp_path / "library.mcap"), solved)
     # The static trial changed the solve: its segment lengths, not the recording's.
     plain = ac.solve(ac.read_markers(ADL_TRC), map=ADL_MAP)
     assert [s["length_m"] for s in solved.segments] != [s["length_m"] for s in plain.segments]
