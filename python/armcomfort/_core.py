@@ -54,7 +54,7 @@ _OPTIONS_DOC = """
         Null-space gain, largest damping (m), Newton refinements per frame.
     static : path
         The subject's static calibration trial (C3D, TRC or MCAP, the same marker names):
-        segment lengths and marker offsets from it (``--static``).
+        the neutral posture and the markers' places on the arm from it (``--static``).
 """
 
 _SETUP_KEYS = (

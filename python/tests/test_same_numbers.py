@@ -64,9 +64,11 @@ def test_a_static_trial_calibrates_solve_as_it_does_convert(tmp_path: Path) -> N
     summary = ac.convert(ADL_TRC, tmp_path / "library.mcap", map=ADL_MAP, static=static)
     assert summary["static_trial"].startswith("ADL001_static_R.trc (")
     assert_same(ac.load(tmp_path / "library.mcap"), solved)
-    # The static trial changed the solve: its segment lengths, not the recording's.
+    # The static trial changed the solve (its neutral wrist), not the segment lengths, which
+    # stay the recording's own.
     plain = ac.solve(ac.read_markers(ADL_TRC), map=ADL_MAP)
-    assert [s["length_m"] for s in solved.segments] != [s["length_m"] for s in plain.segments]
+    assert [s["length_m"] for s in solved.segments] == [s["length_m"] for s in plain.segments]
+    assert np.abs(solved.angles - plain.angles).max() > 0.05
 
 
 def test_a_ros2_bag_solves_to_the_commands_values(tmp_path: Path) -> None:

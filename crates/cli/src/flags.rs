@@ -290,8 +290,10 @@ pub(crate) struct SetupArgs {
     #[arg(long)]
     pub(crate) iterations: Option<usize>,
     /// The subject's static calibration trial (C3D, TRC or MCAP, the same marker names): the
-    /// segment lengths and the markers' offsets on the arm are taken from it, with the wrist
-    /// neutral in that pose, instead of from the recording's first frame.
+    /// neutral posture, with the wrist neutral in that pose, places the markers on the arm
+    /// (the hand frame, the measured axes, the hand marker's direction) instead of the
+    /// recording's first frame. Segment lengths stay the recording's (the static's where the
+    /// recording cannot measure one); a warning names any that differ by more than 10 %.
     #[arg(long = "static", value_name = "FILE")]
     pub(crate) static_trial: Option<PathBuf>,
 }

@@ -34,8 +34,9 @@ pub struct SetupOptions {
     /// Metres per unit of the input's positions: 1 for metres (what MarkerFrame holds), 0.001
     /// for a recorder that wrote millimetres (`--units mm`).
     pub units_m: f64,
-    /// The subject's static calibration trial (`--static`): segment lengths and the markers'
-    /// offsets are taken from it instead of from the recording (`static_pose.rs`).
+    /// The subject's static calibration trial (`--static`): the markers' places on the arm
+    /// in its neutral posture, and the segment lengths the recording cannot measure
+    /// (`static_pose.rs`).
     pub static_pose: Option<std::sync::Arc<crate::static_pose::StaticPose>>,
 }
 
@@ -112,6 +113,11 @@ pub fn base_axes(forward: [f64; 3], up: [f64; 3]) -> Result<Matrix3<f64>, String
 
 /// Heights the subject validation accepts (m): the bounds of the plausible segment lengths.
 const HEIGHTS_M: (f64, f64) = (0.5, 2.6);
+
+/// A static trial's segment length more than this share away from the recording's is worth a
+/// warning: the corpus's segments vary by 3-9 mm SD within a trial (skin motion), about 2-4 %
+/// of a forearm, so 10 % is a different marker placement, not noise (an armcomfort choice).
+const STATIC_LENGTH_WARN: f64 = 0.10;
 
 /// Refuses measured segment lengths no human arm has: the markers in another unit (the
 /// likely one is named, with the `--units` that fixes it) or a landmark map that pairs the
@@ -217,8 +223,12 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
     };
     let mut subject = opts.subject.clone();
     check_lengths(stats, &spec, &subject, &opts.profile)?;
-    // A static trial's lengths, where it has them, stand for the recording's (OpenSim's Scale
-    // tool measures them in the static pose, where no segment is foreshortened by skin motion).
+    // The recording's own lengths come first, a static trial's only where the recording cannot
+    // measure a segment: tracking has to pass through the recording's markers, and a static
+    // whose markers sat differently does not fit them (UE_ADL corpus, recording minus static
+    // median: upper arm +16 +- 12 mm, forearm +2 +- 11, hand -3 +- 5 over 320 trials; with the
+    // static's lengths subjects 1-6 track at elbow / wrist 8.0 / 7.6 mm RMS, with the
+    // recording's 4.6 / 4.1). What the static gives is the neutral posture (`calibration.rs`).
     let from_static = opts.static_pose.as_deref();
     if let Some(p) = from_static {
         check_lengths(&p.stats, &spec, &subject, &opts.profile)
@@ -226,9 +236,24 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
     }
     let mut lengths = Vec::new();
     for seg in &spec.segments {
+        let usable = |m: &LengthStat| m.frames >= 3 && m.median > 0.02;
+        let in_recording = stats.length(&seg.name).filter(usable);
         let in_static = from_static
             .and_then(|p| p.stats.length(&seg.name))
-            .filter(|m| m.frames >= 3 && m.median > 0.02);
+            .filter(usable);
+        if let (Some(r), Some(st), Some(p)) = (in_recording, in_static, from_static)
+            && (r.median - st.median).abs() > STATIC_LENGTH_WARN * r.median
+        {
+            warnings.push(format!(
+                "segment {}: {} m in the static trial {} but {} m in the recording; the \
+                 recording's is used (were the markers moved between the two?)",
+                seg.name,
+                sig(st.median),
+                p.source,
+                sig(r.median)
+            ));
+        }
+        let in_static = in_static.filter(|_| in_recording.is_none());
         let measured = in_static.or_else(|| stats.length(&seg.name));
         if let Some(&given) = subject.segment_lengths.get(&seg.name) {
             lengths.push(SegmentLength {

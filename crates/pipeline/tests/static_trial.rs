@@ -8,33 +8,50 @@ fn shipped() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/ue_adl")
 }
 
+/// Frames at either end of `joint`'s range.
+fn at_range_end(s: &armcomfort_pipeline::convert::ConvertSummary, joint: &str) -> u64 {
+    s.joint_limits
+        .iter()
+        .find(|j| j.0 == joint)
+        .map_or(0, |j| j.1 + j.2)
+}
+
+fn rms_mm(s: &armcomfort_pipeline::convert::ConvertSummary, landmark: &str) -> f64 {
+    s.marker_errors
+        .iter()
+        .find(|m| m.landmark == landmark)
+        .map_or(f64::NAN, |m| m.rms_m * 1e3)
+}
+
 #[test]
-fn every_shipped_trial_takes_its_lengths_and_offsets_from_its_static_trial() {
+fn a_static_trial_takes_the_wrist_off_its_range_end_with_the_recordings_lengths() {
     let work = tempfile::tempdir().unwrap();
-    for t in trials(&shipped()).unwrap() {
-        let pose = static_pose(&t).unwrap();
+    let (mut frames, mut dev_plain, mut dev_static) = (0, 0, 0);
+    let (mut err_plain, mut err_static) = ([0.0; 2], [0.0; 2]);
+    let all = trials(&shipped()).unwrap();
+    for t in &all {
+        let pose = static_pose(t).unwrap();
         assert!(pose.frames >= 20, "{}: {} frames", t.name, pose.frames);
         // Still poses: no landmark moves by more than 20 mm (interquartile range).
         assert!(pose.warnings.is_empty(), "{:?}", pose.warnings);
+        let plain = convert_trial(t, &ConvertOptions::defaults().unwrap(), work.path()).unwrap();
         let mut opts = ConvertOptions::defaults().unwrap();
         opts.setup.static_pose = Some(pose.clone());
-        let s = convert_trial(&t, &opts, work.path()).unwrap();
+        let s = convert_trial(t, &opts, work.path()).unwrap();
         let line = s.static_trial.as_deref().unwrap_or_default();
         assert!(
             line.contains(&pose.source) && line.contains("hand frame calibrated"),
             "{}: {line:?}",
             t.name
         );
-        for l in &s.lengths {
-            assert!(
-                l.source.contains("static trial"),
-                "{}: {} {}",
-                t.name,
-                l.segment,
-                l.source
-            );
-            let static_len = pose.stats.length(&l.segment).unwrap().median;
-            assert!((l.length - static_len).abs() < 1e-12, "{}", l.segment);
+        // The segments are the recording's own, as without the static trial.
+        assert_eq!(s.lengths, plain.lengths, "{}", t.name);
+        frames += s.frames;
+        dev_plain += at_range_end(&plain, "wrist_deviation");
+        dev_static += at_range_end(&s, "wrist_deviation");
+        for (k, l) in ["elbow", "wrist"].iter().enumerate() {
+            err_plain[k] += rms_mm(&plain, l) / all.len() as f64;
+            err_static[k] += rms_mm(&s, l) / all.len() as f64;
         }
         // The hand stays held on its marker through the calibrated offsets.
         assert_eq!(s.hand_off_frames, 0, "{}", t.name);
@@ -50,6 +67,18 @@ fn every_shipped_trial_takes_its_lengths_and_offsets_from_its_static_trial() {
             })
             .unwrap();
         assert_eq!(meta.get("static_trial").map(String::as_str), Some(line));
+    }
+    // Measured on these 4,480 frames: deviation at its radial end in 2,333 of them calibrated
+    // on the first frame, 60 on the static trial; the elbow and wrist tracked no worse (mean
+    // RMS 3.7 / 3.8 mm against 3.6 / 3.7).
+    assert_eq!(frames, 4480);
+    assert!(dev_plain > 2000, "{dev_plain}");
+    assert!(dev_static < 100, "{dev_static}");
+    for k in 0..2 {
+        assert!(
+            err_static[k] <= err_plain[k],
+            "{err_static:?} {err_plain:?}"
+        );
     }
 }
 

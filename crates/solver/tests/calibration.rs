@@ -126,6 +126,33 @@ fn a_static_trial_makes_the_wrist_read_its_true_angles_through_offset_markers() 
 }
 
 #[test]
+fn a_static_hand_marker_further_out_keeps_its_direction_at_the_recordings_hand_length() {
+    let m = Model::default_right_arm().unwrap();
+    let mk = markers();
+    let stat = [1.0, 0.15, 0.2, 0.6, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    // The static's hand marker 15 mm further from the wrist, along its own direction, than the
+    // recording's frames put it (the UE_ADL corpus's statics differ by up to 17 mm): only the
+    // direction is the static's to give.
+    let mut pose = frame(&m, &mk, 0.0, &stat);
+    let w = m.landmark("wrist").unwrap();
+    let (wrist, hand) = (pose.landmarks[w].unwrap(), pose.hand.unwrap());
+    let moved = wrist + (hand - wrist) * (1.0 + 0.015 / (hand - wrist).norm());
+    pose.hand = Some(moved);
+    pose.landmarks[m.hand] = Some(moved);
+    let mut s = Solver::new(m.clone(), settings());
+    s.calibrate_static(&pose).unwrap();
+    let local = s.calibrated_points()[m.hand];
+    let length = m.landmarks[m.hand].point.norm();
+    assert!(
+        (local.norm() - length).abs() < 1e-9,
+        "{} against {length}",
+        local.norm()
+    );
+    let err = wrist_error(&mut s, &m, &mk);
+    assert!(err < 0.7, "wrist off by {err:.2} deg");
+}
+
+#[test]
 fn without_the_wrist_twist_task_a_pronation_splits_onto_the_hands_axial_rotation() {
     let m = Model::default_right_arm().unwrap();
     let mk = markers();

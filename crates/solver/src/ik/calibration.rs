@@ -5,8 +5,10 @@
 //!
 //! Two sources. A static trial (`Solver::calibrate_static`): the subject's calibration pose,
 //! in which the wrist is neutral by the protocol's instruction, so the posture is fitted with
-//! the wrist's three joints at zero and every offset is read off it, as OpenSim's Scale tool
-//! places markers on the model in a static pose of known coordinates. The recording is then
+//! the wrist's three joints at zero and every offset is read off it (of the hand marker its
+//! direction from the wrist; its distance is the model's hand length, the recording's), as
+//! OpenSim's Scale tool places markers on the model in a static pose of known coordinates. The
+//! recording is then
 //! started from those offsets: a hand marker off the hand's axis, a hand cluster at any angle
 //! on the dorsum, no longer put into the wrist's angles. Without one, the recording's first
 //! frame calibrates: the posture fitted to the landmarks alone (the wrist free), and the
@@ -264,10 +266,20 @@ impl Solver {
                 if self.settings.track == Track::All && t.landmark != model.hand {
                     continue;
                 }
-                let local = match lm.joint {
+                let mut local = match lm.joint {
                     Some(j) => self.data.rot[j].transpose() * (t.position - self.data.origin[j]),
                     None => t.position,
                 };
+                if source == Source::Static && t.landmark == model.hand && lm.joint.is_some() {
+                    // The static says in which direction from the wrist the hand marker sits
+                    // on the hand (its neutral posture); how far, the model's hand length,
+                    // which is the recording's own (`setup.rs`, the static's differs by up to
+                    // 17 mm on the UE_ADL corpus).
+                    let length = lm.point.norm();
+                    if local.norm() > 1e-6 && length > 0.0 {
+                        local = local.normalize() * length;
+                    }
+                }
                 self.points[t.landmark] = local;
             }
             for d in &directions {
