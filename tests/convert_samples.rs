@@ -21,6 +21,8 @@ const JOINTS: [&str; 8] = [
 struct Expect {
     markers: [&'static [&'static str]; 4],
     rms_bound: [f64; 4],
+    /// The largest change of any written joint angle between two frames allowed (deg).
+    step_bound: f64,
 }
 
 const BOX: Expect = Expect {
@@ -30,8 +32,13 @@ const BOX: Expect = Expect {
         &["STYLr", "STYLu"],
         &["INDEX", "LASTC"],
     ],
-    // Today: shoulder 9.6, elbow 5.8, wrist 4.4, hand 1.4 mm.
-    rms_bound: [0.015, 0.008, 0.006, 0.002],
+    // Today: shoulder 13.0, elbow 5.1, wrist 6.4, hand 0.8 mm (the wrist 5.7 before the
+    // continuity task and the blend of a returning marker, which trade 0.7 mm of it for the
+    // 39.5 deg step below).
+    rms_bound: [0.015, 0.008, 0.007, 0.002],
+    // Today 5.02 deg (wrist flexion at 4.95 s, a steady turn over four frames); 39.5 deg of
+    // wrist flexion at 1.51 s before the wrist marker's return after its gap was blended.
+    step_bound: 5.5,
 };
 
 const TENNIS: Expect = Expect {
@@ -39,6 +46,9 @@ const TENNIS: Expect = Expect {
     // A fast serve seen through a 6 Hz filter. Today: shoulder 69.1, elbow 17.0, wrist 11.1,
     // hand 5.4 mm.
     rms_bound: [0.09, 0.025, 0.015, 0.008],
+    // A serve at 50 Hz. Today 39.0 deg (wrist flexion at 14.90 s); 85.0 deg of shoulder
+    // rotation at 3.80 s before `TrackWeights::continuity`.
+    step_bound: 42.0,
 };
 
 /// A landmark from the raw input markers (the mean of its markers), if all are present.
@@ -89,6 +99,12 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
         }
     }
     stepped.sort_by(|a, b| b.0.total_cmp(&a.0));
+    if let Some((step, name)) = stepped.first() {
+        assert!(
+            *step < expect.step_bound,
+            "{name} steps by {step:.2} deg between two frames"
+        );
+    }
     let line = r
         .stdout
         .lines()

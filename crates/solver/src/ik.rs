@@ -402,6 +402,13 @@ impl Targets {
 /// Elbow, wrist, hand.
 const TRACKED: usize = 3;
 
+/// Seconds over which an elbow or wrist landmark that comes back after a gap regains its full
+/// weight (from a tenth of it): the posture the objective chose without it blends into the
+/// marker's instead of stepping there in one frame (the box sample's wrist stepped by 39.5 deg
+/// of flexion at 1.51 s, when STYLu returned). Its default `--max-gap` span (an armcomfort
+/// choice): a gap shorter than that is filled from the marker's own neighbours.
+const RETURN_BLEND_S: f64 = 0.1;
+
 /// Weighted RMS landmark error (m) above which a tracked frame is refitted (skin-marker
 /// noise and segment-length spread keep it at a few mm on the UE_ADL trials).
 pub const TRACK_RECOVER_RMS: f64 = 0.02;
@@ -495,6 +502,10 @@ pub struct Solver {
     distal_from: usize,
     /// Elbow, wrist and hand: model landmark index, tracking weight, `*_PREDICTED` bit.
     tracked: [Option<(usize, f64, u32)>; TRACKED],
+    /// Per tracked landmark: when it came back after missing frames (`RETURN_BLEND_S`), and
+    /// whether it was missing at the last frame.
+    returned_at: [Option<f64>; TRACKED],
+    missing: [bool; TRACKED],
     /// The `*_PREDICTED` bits of every landmark in `tracked`.
     predicted_all: u32,
     /// Where the chain's base sits from the shoulder marker (base frame): 0 unless the
@@ -524,6 +535,9 @@ pub struct Solver {
     static_fit: Option<StaticFit>,
     /// The hand's axial rotation at the wrist (`TrackWeights::wrist_twist`), by joint index.
     wrist_twist: Option<usize>,
+    /// The posture the frame being tracked started from (the previous frame's), for
+    /// `TrackWeights::continuity`; `None` on a first or resumed frame.
+    frame_start: Option<[f64; MAX_DOF]>,
     /// The first frame's base offset: with the shoulder marker, the origin of `first` and of
     /// the fit's coordinates, which the floating base of later frames must not carry along.
     first_offset: Vector3<f64>,
@@ -585,6 +599,8 @@ impl Solver {
             limits,
             distal_from,
             tracked,
+            returned_at: [None; TRACKED],
+            missing: [false; TRACKED],
             predicted_all,
             base_offset: Vector3::zeros(),
             tracking_cost: None,
@@ -610,6 +626,7 @@ impl Solver {
                 .iter()
                 .position(|j| j.name == "wrist_rotation")
                 .filter(|j| *j < MAX_DOF),
+            frame_start: None,
             first_offset: Vector3::zeros(),
             model,
             settings,
@@ -833,6 +850,7 @@ impl Solver {
         let dt = input.time - prev;
         let resumed = self.buf.back().is_some_and(|s| s.held);
         let orient = self.orientation_target(input, &rot_t);
+        self.note_returns(input);
         let mut targets = self.targets(input, &rot_t);
         let tracking = self.settings.track == Track::All && targets.drives_more_than_hand();
         if tracking && targets.predicted & flags::ELBOW_PREDICTED != 0 {
@@ -964,6 +982,18 @@ impl Solver {
         Ok(out)
     }
 
+    /// Notes which elbow and wrist landmarks come back this frame after missing ones.
+    fn note_returns(&mut self, input: &FrameInput) {
+        for (k, slot) in self.tracked.iter().enumerate().take(TRACKED - 1) {
+            let Some((l, _, _)) = *slot else { continue };
+            let seen = input.landmarks[l].is_some();
+            if seen && self.missing[k] {
+                self.returned_at[k] = Some(input.time);
+            }
+            self.missing[k] = !seen;
+        }
+    }
+
     /// The landmarks that drive this frame under `Track::All` (base frame), and the
     /// `*_PREDICTED` bits of the tracked landmarks it lacks.
     fn targets(&self, input: &FrameInput, rot_t: &Matrix3<f64>) -> Targets {
@@ -1002,9 +1032,14 @@ impl Solver {
                         t.hand = Some(xb);
                     }
                     if w > 0.0 {
+                        let blend = self.returned_at[k.min(TRACKED - 1)]
+                            .filter(|_| k + 1 < TRACKED)
+                            .map_or(1.0, |t0| {
+                                (0.1 + 0.9 * (input.time - t0) / RETURN_BLEND_S).clamp(0.1, 1.0)
+                            });
                         t.landmark[t.len] = l;
                         t.position[t.len] = xb;
-                        t.weight[t.len] = w;
+                        t.weight[t.len] = w * blend;
                         t.len += 1;
                         t.others += usize::from(k + 1 < TRACKED);
                     } else {
@@ -1161,10 +1196,13 @@ impl Solver {
     ) -> Errors {
         let boosted = self.boosted(targets);
         if resumed {
+            // After a gap the posture catches up with the markers freely.
+            self.frame_start = None;
             self.segment += 1;
             let e = self.refine_tracking(&boosted, orient, 50);
             return self.hold_hand(targets, orient, e);
         }
+        self.frame_start = Some(self.q);
         let qd0 = self.null_step(dt, g_base, head, hand.as_ref(), orient.as_ref());
         let before = self.q;
         let (s, f, _) = self.update_tracking(&boosted, orient, Some(&qd0));
@@ -1707,6 +1745,17 @@ impl Solver {
                 &Vector3::new(-self.q[j], 0.0, 0.0),
                 s.weights.wrist_twist,
             );
+        }
+        // The recorded arm's (`Track::All`); the learned elbow's prediction stays as fitted.
+        if let Some(q0) = self
+            .frame_start
+            .filter(|_| s.weights.continuity > 0.0 && s.track == Track::All)
+        {
+            // A coordinate task per joint toward the frame's start: a viscous term, so a frame
+            // changes a joint by a step only when the markers ask for more than it costs.
+            for j in 0..n {
+                ne.add_coordinate(j, q0[j] - self.q[j], s.weights.continuity);
+            }
         }
         if sigma < s.singular_threshold {
             flags |= flags::NEAR_SINGULAR;

@@ -90,6 +90,11 @@ pub struct TrackWeights {
     /// of the hand between the two near-parallel axes, and `wrist_rotation` sits at its
     /// +-10 deg in 61 % of the corpus's frames (subjects 1-6; 0 % with it).
     pub wrist_twist: f64,
+    /// m/rad pulling each joint toward its angle at the previous frame: a frame's turn of 1 rad
+    /// costs as much as this many metres of landmark error. Where two postures fit the markers
+    /// about equally (a joint leaving its range end, a shoulder near its gimbal), the solve
+    /// then stays on the nearer one instead of stepping across in one frame.
+    pub continuity: f64,
 }
 
 impl Default for TrackWeights {
@@ -106,6 +111,7 @@ impl Default for TrackWeights {
             // The smallest of 0.01, 0.03, 0.1 that keeps wrist_rotation off its range ends
             // (0.01 leaves it there in 35 % of frames); the tracking errors are unchanged.
             wrist_twist: 0.03,
+            continuity: CONTINUITY_DEFAULT,
         }
     }
 }
@@ -122,14 +128,14 @@ impl TrackWeights {
 
     /// These weights with some replaced, from `name=value` items separated by commas
     /// (`shoulder`, `elbow`, `wrist`, `hand`, `orientation`, `elbow_axis`,
-    /// `wrist_axis`, `wrist_twist`), e.g. `elbow=1,hand=2`;
+    /// `wrist_axis`, `wrist_twist`, `continuity`), e.g. `elbow=1,hand=2`;
     /// checked.
     pub fn with(self, text: &str) -> Result<TrackWeights, String> {
         let mut w = self;
         for item in text.split(',').filter(|i| !i.trim().is_empty()) {
             let Some((key, value)) = item.split_once('=') else {
                 return Err(format!(
-                    "{item:?} is not name=value (names: shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis, wrist_twist)"
+                    "{item:?} is not name=value (names: shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis, wrist_twist, continuity)"
                 ));
             };
             let v: f64 = value
@@ -145,9 +151,10 @@ impl TrackWeights {
                 "elbow_axis" => w.elbow_axis = v,
                 "wrist_axis" => w.wrist_axis = v,
                 "wrist_twist" => w.wrist_twist = v,
+                "continuity" => w.continuity = v,
                 k => {
                     return Err(format!(
-                        "unknown landmark {k:?}; use shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis, wrist_twist"
+                        "unknown landmark {k:?}; use shoulder, elbow, wrist, hand, orientation, elbow_axis, wrist_axis, wrist_twist, continuity"
                     ));
                 }
             }
@@ -167,6 +174,7 @@ impl TrackWeights {
             ("elbow_axis", self.elbow_axis),
             ("wrist_axis", self.wrist_axis),
             ("wrist_twist", self.wrist_twist),
+            ("continuity", self.continuity),
         ] {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(format!(
@@ -177,6 +185,13 @@ impl TrackWeights {
         Ok(())
     }
 }
+
+/// `TrackWeights::continuity`'s default, the smallest of 0.005, 0.01, 0.02, 0.05 after which
+/// no trial of the UE_ADL corpus's subjects 1-6 calibrated on its static trial steps by more
+/// than 5 deg between two frames (13, 11, 6, 0, 0 of 240; 59, 56, 30, 5, 0 on the first frame),
+/// with the tracking errors unchanged to 0.1 mm (checked on subjects 7-8: 8 -> 0 and 14 -> 3 of
+/// 80; README, "Continuous angles").
+const CONTINUITY_DEFAULT: f64 = 0.02;
 
 /// Unknowns of the tracking least squares: the joints, then the base's translation.
 const NX: usize = MAX_DOF + 3;
@@ -246,6 +261,15 @@ impl NormalEquations {
                 self.b[MAX_DOF + k] += w2 * e[k];
                 self.u[MAX_DOF + k][MAX_DOF + k] += w2;
             }
+        }
+    }
+
+    /// Adds the row `w (e - dq_j)`: a coordinate task on joint `j` alone (no base column).
+    pub fn add_coordinate(&mut self, j: usize, e: f64, w: f64) {
+        if j < self.n {
+            let w2 = w * w;
+            self.u[j][j] += w2;
+            self.b[j] += w2 * e;
         }
     }
 
