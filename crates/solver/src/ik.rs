@@ -1511,7 +1511,12 @@ impl Solver {
         orient: Option<Matrix3<f64>>,
         iterations: usize,
     ) -> Errors {
-        let mut e = self.error_tracking(t, orient.as_ref());
+        if iterations == 0 {
+            return self.error_tracking(t, orient.as_ref());
+        }
+        // The errors before the first update are not needed: every field is replaced by the
+        // last update's (sigma_min and flags start neutral).
+        let mut e = no_errors();
         for _ in 0..iterations {
             let (s, f, step) = self.update_tracking(t, orient, None);
             let now = self.error_tracking(t, orient.as_ref());
@@ -1668,7 +1673,8 @@ impl Solver {
                 }
                 sigma = smallest_eigenvalue(&g).max(0.0).sqrt();
             }
-            ne.add(Some(&cols), free_base, &e, t.weight[k]);
+            let last = joint.map_or(0, |j| j + 1);
+            ne.add_leading(&cols, last, free_base, &e, t.weight[k]);
         }
         if let Some(rt) = orient
             && t.orientation > 0.0
@@ -1680,7 +1686,8 @@ impl Solver {
                 e *= s.max_orientation_step / angle;
             }
             angular_jacobian(&self.data, hand_joint, &mut cols);
-            ne.add(Some(&cols), false, &e, t.orientation);
+            let last = hand_joint.map_or(0, |j| j + 1);
+            ne.add_leading(&cols, last, false, &e, t.orientation);
         }
         for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
             let Some(d) = d else { continue };
@@ -1698,15 +1705,8 @@ impl Solver {
         if let Some(j) = self.wrist_twist
             && s.weights.wrist_twist > 0.0
         {
-            // A coordinate task: one row, q_j + dq_j toward 0, written as a 3-row block.
-            let mut c = [Vector3::zeros(); MAX_DOF];
-            c[j] = Vector3::x();
-            ne.add(
-                Some(&c),
-                false,
-                &Vector3::new(-self.q[j], 0.0, 0.0),
-                s.weights.wrist_twist,
-            );
+            // A coordinate task: one row, q_j + dq_j toward 0.
+            ne.add_coordinate(j, -self.q[j], s.weights.wrist_twist);
         }
         if sigma < s.singular_threshold {
             flags |= flags::NEAR_SINGULAR;

@@ -214,38 +214,101 @@ impl NormalEquations {
         e: &Vector3<f64>,
         w: f64,
     ) {
+        match cols {
+            Some(cols) => {
+                let n = self.n.min(MAX_DOF);
+                let last = cols[..n]
+                    .iter()
+                    .rposition(|c| *c != Vector3::zeros())
+                    .map_or(0, |i| i + 1);
+                self.add_leading(cols, last, moves_with_base, e, w);
+            }
+            None => self.add_base(moves_with_base, e, w * w),
+        }
+    }
+
+    /// `add` of a block whose columns past the first `last` are zero (a point on the upper arm
+    /// has no column past its joint: those products are zeros and adding them changes
+    /// nothing, so they are not formed).
+    pub fn add_leading(
+        &mut self,
+        cols: &[Vector3<f64>; MAX_DOF],
+        last: usize,
+        moves_with_base: bool,
+        e: &Vector3<f64>,
+        w: f64,
+    ) {
         let w2 = w * w;
         if w2 == 0.0 {
             return;
         }
-        // The upper triangle only (`at` reads it); the base's columns are the unit vectors.
-        let n = self.n.min(MAX_DOF);
-        if let Some(cols) = cols {
-            // A point on the upper arm has no column past its joint: those products are zeros
-            // and adding them changes nothing, so they are not formed.
-            let last = cols[..n]
-                .iter()
-                .rposition(|c| *c != Vector3::zeros())
-                .map_or(0, |i| i + 1);
-            for i in 0..last {
-                let ci = w2 * cols[i];
-                self.b[i] += ci.dot(e);
-                let row = &mut self.u[i];
-                for j in i..last {
-                    row[j] += ci.dot(&cols[j]);
+        // One copy per width, as `cholesky_solve`: the rows' loops then have fixed lengths.
+        macro_rules! sized {
+            ($($k:literal)*) => {
+                match last.min(self.n.min(MAX_DOF)) {
+                    $($k => self.add_sized::<$k>(cols, moves_with_base, e, w2),)*
+                    _ => {}
                 }
-                if moves_with_base {
-                    for k in 0..3 {
-                        row[MAX_DOF + k] += ci[k];
-                    }
-                }
+            };
+        }
+        const _: () = assert!(MAX_DOF == 12);
+        sized!(1 2 3 4 5 6 7 8 9 10 11 12);
+        self.add_base(moves_with_base, e, w2);
+    }
+
+    /// The block's terms on the base's unknowns alone (its columns are the unit vectors).
+    #[inline]
+    fn add_base(&mut self, moves_with_base: bool, e: &Vector3<f64>, w2: f64) {
+        if w2 == 0.0 || !moves_with_base {
+            return;
+        }
+        for k in 0..3 {
+            self.b[MAX_DOF + k] += w2 * e[k];
+            self.u[MAX_DOF + k][MAX_DOF + k] += w2;
+        }
+    }
+
+    /// The joint terms of `add_leading` for `L` leading columns, the columns' coordinates in
+    /// three arrays: with `L` fixed the loops unroll. Each entry's arithmetic is the one a
+    /// nalgebra dot gives: `(w2 c_i) . c_j` summed x, y, then z.
+    #[inline(always)]
+    fn add_sized<const L: usize>(
+        &mut self,
+        cols: &[Vector3<f64>; MAX_DOF],
+        moves_with_base: bool,
+        e: &Vector3<f64>,
+        w2: f64,
+    ) {
+        let mut cx = [0.0; L];
+        let mut cy = [0.0; L];
+        let mut cz = [0.0; L];
+        for j in 0..L {
+            cx[j] = cols[j].x;
+            cy[j] = cols[j].y;
+            cz[j] = cols[j].z;
+        }
+        for i in 0..L {
+            let (wx, wy, wz) = (w2 * cx[i], w2 * cy[i], w2 * cz[i]);
+            self.b[i] += wx * e.x + wy * e.y + wz * e.z;
+            let row = &mut self.u[i];
+            for j in i..L {
+                row[j] += wx * cx[j] + wy * cy[j] + wz * cz[j];
+            }
+            if moves_with_base {
+                row[MAX_DOF] += wx;
+                row[MAX_DOF + 1] += wy;
+                row[MAX_DOF + 2] += wz;
             }
         }
-        if moves_with_base {
-            for k in 0..3 {
-                self.b[MAX_DOF + k] += w2 * e[k];
-                self.u[MAX_DOF + k][MAX_DOF + k] += w2;
-            }
+    }
+
+    /// `add` of a one-row coordinate task on joint `j` alone (column x, error (e, 0, 0)):
+    /// `add`'s terms exactly, without its zeros.
+    pub fn add_coordinate(&mut self, j: usize, e: f64, w: f64) {
+        let w2 = w * w;
+        if w2 != 0.0 && j < self.n.min(MAX_DOF) {
+            self.b[j] += w2 * e;
+            self.u[j][j] += w2;
         }
     }
 
