@@ -460,6 +460,29 @@ struct AngleFilter {
     segment: Option<u64>,
 }
 
+/// What `forward_kinematics` gave a solved frame's angles, kept so `finalize` copies it
+/// instead of recomputing it (the model's joints never change after `Solver::new`, so the same
+/// angles give the same kinematics to the bit).
+#[derive(Clone, Copy)]
+struct Kinematics {
+    /// The frame it belongs to (`usize::MAX`: none).
+    index: usize,
+    q: [f64; MAX_DOF],
+    rot: [Matrix3<f64>; MAX_DOF],
+    origin: [Vector3<f64>; MAX_DOF],
+    axis: [Vector3<f64>; MAX_DOF],
+}
+
+impl Kinematics {
+    const NONE: Kinematics = Kinematics {
+        index: usize::MAX,
+        q: [0.0; MAX_DOF],
+        rot: [Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0); MAX_DOF],
+        origin: [Vector3::new(0.0, 0.0, 0.0); MAX_DOF],
+        axis: [Vector3::new(0.0, 0.0, 0.0); MAX_DOF],
+    };
+}
+
 /// Streaming comfort IK with inverse dynamics.
 pub struct Solver {
     model: Model,
@@ -483,6 +506,8 @@ pub struct Solver {
     /// Per model axis, the segment it twists about: (its frame's joint, its direction there).
     axis_twist: [Option<(usize, Vector3<f64>)>; MAX_AXES],
     buf: VecDeque<Solved>,
+    /// The solved frames' kinematics by frame index modulo its length (as many as `buf` holds).
+    kin: Vec<Kinematics>,
     next_emit: usize,
     count: usize,
     segment: u64,
@@ -623,6 +648,7 @@ impl Solver {
             axis_weights,
             axis_twist,
             buf: VecDeque::with_capacity(8),
+            kin: vec![Kinematics::NONE; 8],
             next_emit: 0,
             count: 0,
             segment: 0,
@@ -664,6 +690,9 @@ impl Solver {
         // Frames wait in `buf` for the filter: room for all of them from the start.
         let need = filter.delay() as usize + 8;
         self.buf.reserve(need.saturating_sub(self.buf.len()));
+        if self.kin.len() < need {
+            self.kin = vec![Kinematics::NONE; need];
+        }
         self.angle_filter = Some(AngleFilter {
             filter,
             done: 0,
@@ -895,6 +924,18 @@ impl Solver {
             qf: None,
         };
         self.buf.push_back(solved);
+        let n = self.model.dof();
+        let slot = self.count % self.kin.len();
+        let k = &mut self.kin[slot];
+        if self.fk_q == Some(self.q) {
+            k.index = self.count;
+            k.q = self.q;
+            k.rot[..n].copy_from_slice(&self.data.rot[..n]);
+            k.origin[..n].copy_from_slice(&self.data.origin[..n]);
+            k.axis[..n].copy_from_slice(&self.data.axis[..n]);
+        } else {
+            k.index = usize::MAX;
+        }
         self.count += 1;
         self.last_time = Some(input.time);
     }
@@ -2260,7 +2301,16 @@ impl Solver {
         }
         let rot_t = c.base_rotation.transpose();
         let g_base = rot_t * self.gravity;
-        forward_kinematics(&self.model, &mut self.out_data, &c.q[..n]);
+        let k = &self.kin[c.index % self.kin.len()];
+        if k.index == c.index && k.q == c.q {
+            let d = &mut self.out_data;
+            d.q[..n].copy_from_slice(&k.q[..n]);
+            d.rot[..n].copy_from_slice(&k.rot[..n]);
+            d.origin[..n].copy_from_slice(&k.origin[..n]);
+            d.axis[..n].copy_from_slice(&k.axis[..n]);
+        } else {
+            forward_kinematics(&self.model, &mut self.out_data, &c.q[..n]);
+        }
         let mut landmarks = [Vector3::zeros(); MAX_LANDMARKS];
         for (l, lm) in self.model.landmarks.iter().enumerate().take(MAX_LANDMARKS) {
             landmarks[l] = c.base_position
