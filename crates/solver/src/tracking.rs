@@ -699,6 +699,31 @@ mod tests {
     }
 
     #[test]
+    fn a_coordinate_task_equals_its_three_row_block_to_the_bit() {
+        // `add_coordinate` skips the block's zero products: the equations, and so the step,
+        // must be exactly those of the 3-row block with column x on joint 7 alone.
+        let n = 8;
+        let blocks = columns(41, n, 2);
+        let mut full = NormalEquations::new(n);
+        let mut direct = NormalEquations::new(n);
+        for (k, cols) in blocks.iter().enumerate() {
+            let e = Vector3::new(0.01, -0.02, 0.03) * (k + 1) as f64;
+            full.add(Some(cols), true, &e, 1.5);
+            direct.add(Some(cols), true, &e, 1.5);
+        }
+        let mut c = [Vector3::zeros(); MAX_DOF];
+        c[7] = Vector3::x();
+        full.add(Some(&c), false, &Vector3::new(-0.3, 0.0, 0.0), 0.03);
+        direct.add_coordinate(7, -0.3, 0.03);
+        let free = [None; MAX_DOF];
+        let a = full.solve(0.005, None, &free, true).unwrap();
+        let b = direct.solve(0.005, None, &free, true).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(full.b, direct.b);
+        assert_ne!(a.0[7], 0.0);
+    }
+
+    #[test]
     fn zero_or_invalid_damping_is_refused() {
         let ne = NormalEquations::new(8);
         let free = [None; MAX_DOF];
