@@ -927,7 +927,7 @@ impl Solver {
         let n = self.model.dof();
         let slot = self.count % self.kin.len();
         let k = &mut self.kin[slot];
-        if self.fk_q == Some(self.q) {
+        if self.fk_q.is_some_and(|f| same_bits(&f, &self.q)) {
             k.index = self.count;
             k.q = self.q;
             k.rot[..n].copy_from_slice(&self.data.rot[..n]);
@@ -2302,7 +2302,7 @@ impl Solver {
         let rot_t = c.base_rotation.transpose();
         let g_base = rot_t * self.gravity;
         let k = &self.kin[c.index % self.kin.len()];
-        if k.index == c.index && k.q == c.q {
+        if k.index == c.index && same_bits(&k.q, &c.q) {
             let d = &mut self.out_data;
             d.q[..n].copy_from_slice(&k.q[..n]);
             d.rot[..n].copy_from_slice(&k.rot[..n]);
@@ -2353,6 +2353,11 @@ impl Solver {
             orientation_target: c.orientation_target,
         })
     }
+}
+
+/// Whether two postures are the same to the bit (`==` would equate -0 and 0).
+fn same_bits(a: &[f64; MAX_DOF], b: &[f64; MAX_DOF]) -> bool {
+    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 fn check_input(input: &FrameInput) -> Result<(), SolveError> {
