@@ -467,6 +467,29 @@ struct AngleFilter {
     segment: Option<u64>,
 }
 
+/// What `forward_kinematics` gave a solved frame's angles, kept so `finalize` copies it
+/// instead of recomputing it (the model's joints never change after `Solver::new`, so the same
+/// angles give the same kinematics to the bit).
+#[derive(Clone, Copy)]
+struct Kinematics {
+    /// The frame it belongs to (`usize::MAX`: none).
+    index: usize,
+    q: [f64; MAX_DOF],
+    rot: [Matrix3<f64>; MAX_DOF],
+    origin: [Vector3<f64>; MAX_DOF],
+    axis: [Vector3<f64>; MAX_DOF],
+}
+
+impl Kinematics {
+    const NONE: Kinematics = Kinematics {
+        index: usize::MAX,
+        q: [0.0; MAX_DOF],
+        rot: [Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0); MAX_DOF],
+        origin: [Vector3::new(0.0, 0.0, 0.0); MAX_DOF],
+        axis: [Vector3::new(0.0, 0.0, 0.0); MAX_DOF],
+    };
+}
+
 /// Streaming comfort IK with inverse dynamics.
 pub struct Solver {
     model: Model,
@@ -490,6 +513,8 @@ pub struct Solver {
     /// Per model axis, the segment it twists about: (its frame's joint, its direction there).
     axis_twist: [Option<(usize, Vector3<f64>)>; MAX_AXES],
     buf: VecDeque<Solved>,
+    /// The solved frames' kinematics by frame index modulo its length (as many as `buf` holds).
+    kin: Vec<Kinematics>,
     next_emit: usize,
     count: usize,
     segment: u64,
@@ -640,6 +665,7 @@ impl Solver {
             axis_weights,
             axis_twist,
             buf: VecDeque::with_capacity(8),
+            kin: vec![Kinematics::NONE; 8],
             next_emit: 0,
             count: 0,
             segment: 0,
@@ -681,6 +707,9 @@ impl Solver {
         // Frames wait in `buf` for the filter: room for all of them from the start.
         let need = filter.delay() as usize + 8;
         self.buf.reserve(need.saturating_sub(self.buf.len()));
+        if self.kin.len() < need {
+            self.kin = vec![Kinematics::NONE; need];
+        }
         self.angle_filter = Some(AngleFilter {
             filter,
             done: 0,
@@ -913,6 +942,18 @@ impl Solver {
             qf: None,
         };
         self.buf.push_back(solved);
+        let n = self.model.dof();
+        let slot = self.count % self.kin.len();
+        let k = &mut self.kin[slot];
+        if self.fk_q.is_some_and(|f| same_bits(&f, &self.q)) {
+            k.index = self.count;
+            k.q = self.q;
+            k.rot[..n].copy_from_slice(&self.data.rot[..n]);
+            k.origin[..n].copy_from_slice(&self.data.origin[..n]);
+            k.axis[..n].copy_from_slice(&self.data.axis[..n]);
+        } else {
+            k.index = usize::MAX;
+        }
         self.count += 1;
         self.last_time = Some(input.time);
     }
@@ -1549,7 +1590,12 @@ impl Solver {
         orient: Option<Matrix3<f64>>,
         iterations: usize,
     ) -> Errors {
-        let mut e = self.error_tracking(t, orient.as_ref());
+        if iterations == 0 {
+            return self.error_tracking(t, orient.as_ref());
+        }
+        // The errors before the first update are not needed: every field is replaced by the
+        // last update's (sigma_min and flags start neutral).
+        let mut e = no_errors();
         for _ in 0..iterations {
             let (s, f, step) = self.update_tracking(t, orient, None);
             let now = self.error_tracking(t, orient.as_ref());
@@ -1706,7 +1752,8 @@ impl Solver {
                 }
                 sigma = smallest_eigenvalue(&g).max(0.0).sqrt();
             }
-            ne.add(Some(&cols), free_base, &e, t.weight[k]);
+            let last = joint.map_or(0, |j| j + 1);
+            ne.add_leading(&cols, last, free_base, &e, t.weight[k]);
         }
         if let Some(rt) = orient
             && t.orientation > 0.0
@@ -1718,7 +1765,8 @@ impl Solver {
                 e *= s.max_orientation_step / angle;
             }
             angular_jacobian(&self.data, hand_joint, &mut cols);
-            ne.add(Some(&cols), false, &e, t.orientation);
+            let last = hand_joint.map_or(0, |j| j + 1);
+            ne.add_leading(&cols, last, false, &e, t.orientation);
         }
         for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
             let Some(d) = d else { continue };
@@ -1736,15 +1784,8 @@ impl Solver {
         if let Some(j) = self.wrist_twist
             && s.weights.wrist_twist > 0.0
         {
-            // A coordinate task: one row, q_j + dq_j toward 0, written as a 3-row block.
-            let mut c = [Vector3::zeros(); MAX_DOF];
-            c[j] = Vector3::x();
-            ne.add(
-                Some(&c),
-                false,
-                &Vector3::new(-self.q[j], 0.0, 0.0),
-                s.weights.wrist_twist,
-            );
+            // A coordinate task: one row, q_j + dq_j toward 0.
+            ne.add_coordinate(j, -self.q[j], s.weights.wrist_twist);
         }
         // The recorded arm's (`Track::All`); the learned elbow's prediction stays as fitted.
         if let Some(q0) = self
@@ -2309,7 +2350,16 @@ impl Solver {
         }
         let rot_t = c.base_rotation.transpose();
         let g_base = rot_t * self.gravity;
-        forward_kinematics(&self.model, &mut self.out_data, &c.q[..n]);
+        let k = &self.kin[c.index % self.kin.len()];
+        if k.index == c.index && same_bits(&k.q, &c.q) {
+            let d = &mut self.out_data;
+            d.q[..n].copy_from_slice(&k.q[..n]);
+            d.rot[..n].copy_from_slice(&k.rot[..n]);
+            d.origin[..n].copy_from_slice(&k.origin[..n]);
+            d.axis[..n].copy_from_slice(&k.axis[..n]);
+        } else {
+            forward_kinematics(&self.model, &mut self.out_data, &c.q[..n]);
+        }
         let mut landmarks = [Vector3::zeros(); MAX_LANDMARKS];
         for (l, lm) in self.model.landmarks.iter().enumerate().take(MAX_LANDMARKS) {
             landmarks[l] = c.base_position
@@ -2352,6 +2402,11 @@ impl Solver {
             orientation_target: c.orientation_target,
         })
     }
+}
+
+/// Whether two postures are the same to the bit (`==` would equate -0 and 0).
+fn same_bits(a: &[f64; MAX_DOF], b: &[f64; MAX_DOF]) -> bool {
+    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 fn check_input(input: &FrameInput) -> Result<(), SolveError> {
