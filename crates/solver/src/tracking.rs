@@ -327,15 +327,6 @@ impl NormalEquations {
         }
     }
 
-    /// Adds the row `w (e - dq_j)`: a coordinate task on joint `j` alone (no base column).
-    pub fn add_coordinate(&mut self, j: usize, e: f64, w: f64) {
-        if j < self.n {
-            let w2 = w * w;
-            self.u[j][j] += w2;
-            self.b[j] += w2 * e;
-        }
-    }
-
     /// Entry (i, j) of the symmetric `J^T W J`, from the upper triangle `add` fills.
     #[inline]
     fn at(&self, i: usize, j: usize) -> f64 {
