@@ -78,10 +78,11 @@ fn an_elbow_hidden_for_a_second_is_filled_from_the_other_landmarks() {
         let hidden = (400..500).contains(&k);
         assert_eq!(fl & ELBOW_PREDICTED != 0, hidden, "frame {k}: flags {fl}");
     }
-    // Filled by comfort: 52.9 mm RMS, 77.5 mm at worst from the hidden epicondyle (today): the
-    // error is 9 mm at the gap's first frame (the wrist and hand no longer share the error with
-    // the elbow) and grows as the cup is lifted, while comfort lowers the elbow. min-norm, which
-    // only keeps the joints still, fills it to 34.3 / 48.0 mm.
+    // Filled by comfort: 20.6 mm RMS, 28.5 mm at worst from the hidden epicondyle (today; 52.9 /
+    // 77.5 before the forearm and wrist were held continuous, `TrackWeights::continuity`, which
+    // keeps the clamped wrist from turning the arm): the error is 9 mm at the gap's first frame
+    // (the wrist and hand no longer share the error with the elbow) and grows as the cup is
+    // lifted. min-norm and manipulability fill it the same today (34.3 and 19.9 mm before).
     let (rms, max) = elbow_errors(&f, &truth, 400);
     println!(
         "filled elbow (comfort): RMS {:.1} mm, max {:.1} mm",
@@ -139,7 +140,8 @@ fn the_learned_elbow_fills_an_occluded_elbow_of_a_subject_it_was_not_fitted_on()
         fills.push(rms);
     }
     // Today: learned 59.4 mm RMS (73.2 at worst); comfort, min-norm and manipulability
-    // 163-164 mm (278-279 at worst), the clamped wrist turning the arm to follow the hand.
+    // 171-172 mm (234-235 at worst; 163-164 and 278-279 before `TrackWeights::continuity`),
+    // the clamped wrist turning the arm to follow the hand.
     assert!(fills[0] < 0.08, "{fills:?}");
     for other in &fills[1..] {
         assert!(fills[0] < 0.5 * other, "{fills:?}");

@@ -1792,9 +1792,11 @@ impl Solver {
             .frame_start
             .filter(|_| s.weights.continuity > 0.0 && s.track == Track::All)
         {
-            // A coordinate task per joint toward the frame's start: a viscous term, so a frame
-            // changes a joint by a step only when the markers ask for more than it costs.
-            for j in 0..n {
+            // A coordinate task per forearm and wrist joint toward the frame's start: a viscous
+            // term, so a frame changes one by a step only when the markers ask for more than it
+            // costs. Not the shoulder's and elbow's: what the markers leave free there (the
+            // swivel) stays the objective's to fill.
+            for j in self.distal_from..n {
                 ne.add_coordinate(j, q0[j] - self.q[j], s.weights.continuity);
             }
         }
