@@ -124,7 +124,9 @@ pub struct Settings {
     pub orientation_damping: f64,
     /// Smallest singular value (rad) of `J2 N1` below which the orientation level's damping starts.
     pub orientation_threshold: f64,
-    /// Weight (m per unit of direction error) of the measured axes in the first-frame fit.
+    /// Weight (m per unit of direction error) of the measured axes in the first-frame fit;
+    /// under `Track::Hand` without a static trial that fit uses the landmark points alone
+    /// (`ik/calibration.rs`).
     pub axis_weight: f64,
     /// Gravitational acceleration in the world (recording) frame, m/s^2.
     pub gravity: [f64; 3],

@@ -22,6 +22,10 @@ use nalgebra::{Matrix3, Vector3};
 /// Joints a static calibration holds at zero: the wrist, neutral in the calibration pose.
 const NEUTRAL_IN_STATIC: [&str; 3] = ["wrist_flexion", "wrist_deviation", "wrist_rotation"];
 
+/// Joints whose range the paper's mode (`Track::Hand`, no static trial) widens by the first
+/// frame's fitted angle: the hand marker's offset from the hand's axis goes into it.
+const RANGE_FROM_FIRST_FRAME: [&str; 1] = ["wrist_deviation"];
+
 /// What a static calibration found.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StaticFit {
@@ -247,7 +251,35 @@ impl Solver {
         for (h, j) in opts.hold.iter_mut().zip(&model.joints) {
             *h = neutral(&j.name);
         }
-        let fit = fit_posture(model, &fitted, &directions, None, &opts);
+        // The paper's mode from the recording's own first frame fits it as the reference loop
+        // (`tests/python/peer_predict.py`) does: to the landmark points alone, the wrist's
+        // deviation free. The measured axes contradict the points there (the epicondyle line
+        // is not the model's flexion axis), and the fitted deviation holds the hand marker's
+        // offset from the hand's axis (20-30 deg radial on a hand at rest): weighed or
+        // clamped, both turn the posture every later frame starts from. Measured on the
+        // UE_ADL reaches (README, "Against an independent peer").
+        let predicting = source == Source::FirstFrame && self.settings.track == Track::Hand;
+        let fit = if predicting {
+            let mut free = model.clone();
+            for j in &mut free.joints {
+                if RANGE_FROM_FIRST_FRAME.contains(&j.name.as_str()) {
+                    (j.lower, j.upper) = (-std::f64::consts::PI, std::f64::consts::PI);
+                }
+            }
+            fit_posture(&free, &fitted, &[], None, &opts)
+        } else {
+            fit_posture(model, &fitted, &directions, None, &opts)
+        };
+        if predicting {
+            // The range widened by the first frame's angle, toward its side: that much of it
+            // may be the marker's offset, not the wrist.
+            for (i, j) in model.joints.iter().enumerate().take(MAX_DOF) {
+                if RANGE_FROM_FIRST_FRAME.contains(&j.name.as_str()) {
+                    let (lo, hi) = self.limits[i];
+                    self.limits[i] = (lo.min(lo + fit.q[i]), hi.max(hi + fit.q[i]));
+                }
+            }
+        }
         self.initial_fit_rms = fit.rms;
         self.set_posture(fit.q);
         let model = &self.model;
