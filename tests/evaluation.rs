@@ -110,7 +110,8 @@ fn predictions_stay_above_the_floors_of_the_last_measurement() {
     let (bx, tn) = (&v["files"][0], &v["files"][1]);
     let rms = |f: &Value, m: &str, lm: &str| num(&method(f, m)[lm]["rms_3d_m"]);
     // 2026-12-15 (orientation by every joint, chosen on the UE_ADL corpus): box comfort elbow
-    // 167.9 mm, wrist 9.9 mm (R^2 0.999); tennis 131.6 / 70.0 mm.
+    // 167.9 mm, wrist 9.9 mm (R^2 0.999); tennis 131.6 / 70.0 mm. 2026-12-24 (the first frame
+    // fitted to the landmark points alone, issue 23): 128.2 / 10.0 mm; 109.4 / 73.8 mm.
     for (f, lm, bound) in [
         (bx, "elbow", 0.185),
         (bx, "wrist", 0.012),
@@ -122,7 +123,7 @@ fn predictions_stay_above_the_floors_of_the_last_measurement() {
     }
     assert!(num(&method(bx, "comfort")["wrist"]["r2_mean"]) > 0.995);
     // Comfort predicts something: it beats the first-frame floor on both landmarks of the
-    // serve and on the box's wrist. The box's elbow (168 mm against the floor's 123 mm) is the
+    // serve and on the box's wrist. The box's elbow (128 mm against the floor's 123 mm) is the
     // one place the corpus's choice loses: this subject carries the elbow out, away from the
     // swivel every objective takes.
     for (f, lm) in [(tn, "elbow"), (tn, "wrist"), (bx, "wrist")] {
@@ -144,7 +145,7 @@ fn predictions_stay_above_the_floors_of_the_last_measurement() {
             f["file"]
         );
     }
-    // On the box transfer, comfort's elbow is still the closest (169.8 and 170.1 mm).
+    // On the box transfer, comfort's elbow is still the closest (134.7 and 135.3 mm).
     assert!(rms(bx, "comfort", "elbow") < rms(bx, "min-torque", "elbow"));
     assert!(rms(bx, "comfort", "elbow") < rms(bx, "min-norm", "elbow"));
 }

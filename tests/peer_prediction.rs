@@ -1,7 +1,8 @@
 //! `evaluate`'s minimum-norm prediction against an independent peer around Pinocchio
 //! (`tests/python/peer_predict.py`: its own TRC reader, segment lengths, first-frame fit and
 //! damped pseudo-inverse on the hand's 6-D pose, no joint ranges), on the eight shipped UE_ADL
-//! trials with the model's ranges opened as the peer has none.
+//! trials with the model's ranges opened as the peer has none: with the same first-frame fit
+//! (the landmark points alone) and the same freedom, the two must agree closely.
 use armcomfort_e2e::*;
 use std::path::Path;
 use std::process::Command;
@@ -109,13 +110,14 @@ fn min_norm_prediction_agrees_with_a_pinocchio_peer_on_the_shipped_trials() {
         let p = peer[k]["mre_mm"].as_f64().unwrap();
         let o = ours(t, dir.path());
         eprintln!("{t}: ours {o:.1} mm, peer {p:.1} mm");
-        // The two differ in their first-frame fits (ours also uses the epicondyle and styloid
-        // axes), filtering and damping: measured per trial up to 4.5 mm (ADL008CL1), while a
-        // broken hand task or a wrong axis would put them tens of mm apart.
-        assert!((o - p).abs() < 6.0, "{t}: ours {o:.1} mm, peer {p:.1} mm");
+        // Both fit the first frame to the landmark points alone (ours weighed the epicondyle
+        // and styloid lines too until issue 23, up to 4.5 mm apart then, ADL008CL1) and differ
+        // in filtering, damping and task priority: measured 2026-12-24 per trial up to 0.8 mm
+        // (ADL004AL1), while a broken hand task or a wrong axis puts them tens of mm apart.
+        assert!((o - p).abs() < 1.5, "{t}: ours {o:.1} mm, peer {p:.1} mm");
         diffs.push(o - p);
     }
     let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
-    // Measured: ours 18.6, the peer 19.8 mm over the eight.
-    assert!(mean.abs() < 2.0, "mean difference {mean:.2} mm");
+    // Measured 2026-12-24: ours 19.7, the peer 19.8 mm over the eight.
+    assert!(mean.abs() < 0.5, "mean difference {mean:.2} mm");
 }
