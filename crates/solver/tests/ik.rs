@@ -455,14 +455,11 @@ fn the_epicondyle_axis_pins_the_humeral_rotation_of_a_straight_arm() {
             // Any length: the solver normalises the measured direction.
             f.axes[ea] = Some(axis_world * 0.07);
         }
-        // The first-frame fit alone (tracking would refine the posture against the points).
-        let settings = Settings {
-            track: armcomfort_solver::Track::Hand,
-            ..Settings::default()
-        };
-        let mut solver = Solver::new(m.clone(), settings);
-        solver.push(&f).unwrap();
-        solver.finish().unwrap().q[2]
+        // The posture fit alone, as a static calibration makes it (the wrist is neutral in q).
+        // The paper's mode fits its own first frame to the points alone, as the reference loop
+        // does (`tests/paper_mode.rs`).
+        let mut solver = Solver::new(m.clone(), Settings::default());
+        solver.calibrate_static(&f).unwrap().q[2]
     };
     let (with, without) = (fit(true), fit(false));
     assert!(
