@@ -90,10 +90,10 @@ pub struct TrackWeights {
     /// of the hand between the two near-parallel axes, and `wrist_rotation` sits at its
     /// +-10 deg in 61 % of the corpus's frames (subjects 1-6; 0 % with it).
     pub wrist_twist: f64,
-    /// m/rad pulling each joint toward its angle at the previous frame: a frame's turn of 1 rad
-    /// costs as much as this many metres of landmark error. Where two postures fit the markers
-    /// about equally (a joint leaving its range end, a shoulder near its gimbal), the solve
-    /// then stays on the nearer one instead of stepping across in one frame.
+    /// m/rad pulling each forearm and wrist joint toward its angle at the previous frame
+    /// (`Track::All`): a frame's turn of 1 rad costs as much as this many metres of landmark
+    /// error. Where two postures fit the markers about equally (a joint leaving its range
+    /// end), the solve then stays on the nearer one instead of stepping across in one frame.
     pub continuity: f64,
 }
 
