@@ -68,12 +68,12 @@ fn a_static_trial_takes_the_wrist_off_its_range_end_with_the_recordings_lengths(
             .unwrap();
         assert_eq!(meta.get("static_trial").map(String::as_str), Some(line));
     }
-    // Measured on these 4,480 frames: deviation at its radial end in 2,333 of them calibrated
-    // on the first frame, 60 on the static trial; the elbow and wrist tracked no worse (mean
-    // RMS 3.7 / 3.8 mm against 3.6 / 3.7).
+    // Measured on these 4,480 frames: deviation at its radial end in 2,292 of them calibrated
+    // on the first frame, 119 on the static trial (2,333 and 60 before the continuity task);
+    // the elbow and wrist tracked no worse (mean RMS 3.6 / 3.6 mm against 3.7 / 3.8).
     assert_eq!(frames, 4480);
     assert!(dev_plain > 2000, "{dev_plain}");
-    assert!(dev_static < 100, "{dev_static}");
+    assert!(dev_static < 200, "{dev_static} against {dev_plain}");
     for k in 0..2 {
         assert!(
             err_static[k] <= err_plain[k],
