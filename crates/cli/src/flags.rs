@@ -315,9 +315,11 @@ pub(crate) struct ConvertArgs {
     #[arg(long, value_enum, default_value_t = TrackArg::from(options::DEFAULT_TRACK))]
     pub(crate) track: TrackArg,
     /// Tracking weights of `--track all`; the defaults are
-    /// shoulder=0.1,elbow=1,wrist=1,hand=2,orientation=0.02,elbow_axis=0,wrist_axis=0
-    /// (position weights are dimensionless; the hand orientation's and the measured axes'
-    /// twists are in m/rad, the axes tracked only where their weight is set; a weight of 0
+    /// shoulder=0.1,elbow=1.2,wrist=1,hand=2,orientation=0.02,elbow_axis=0,wrist_axis=0,
+    /// wrist_twist=0.03,continuity=0.02 (position weights are dimensionless; the hand
+    /// orientation's, the measured axes' twists, the wrist's axial rotation and each forearm
+    /// and wrist joint's turn from the previous frame are in m/rad, the axes tracked only
+    /// where their weight is set; a weight of 0
     /// leaves that landmark to the objective, and shoulder=0 pins the chain's base to the
     /// shoulder marker; unnamed ones keep their defaults).
     #[arg(long)]

@@ -161,6 +161,8 @@ fn without_the_wrist_twist_task_a_pronation_splits_onto_the_hands_axial_rotation
     for twist in [0.0, 0.03] {
         let mut st = settings();
         st.weights.wrist_twist = twist;
+        // The twist task alone: `continuity` lags this quick turn (`tests/continuity.rs`).
+        st.weights.continuity = 0.0;
         let mut s = Solver::new(m.clone(), st);
         s.calibrate_static(&frame(&m, &mk, 0.0, &stat)).unwrap();
         // Pronation (4) and the hand's axial rotation (7): parallel axes while the wrist is
