@@ -8,9 +8,8 @@
 //! the wrist's three joints at zero and every offset is read off it (of the hand marker its
 //! direction from the wrist; its distance is the model's hand length, the recording's), as
 //! OpenSim's Scale tool places markers on the model in a static pose of known coordinates. The
-//! recording is then
-//! started from those offsets: a hand marker off the hand's axis, a hand cluster at any angle
-//! on the dorsum, no longer put into the wrist's angles. Without one, the recording's first
+//! recording is then started from those offsets: a hand marker off the hand's axis, a hand
+//! cluster at any angle on the dorsum, no longer put into the wrist's angles. Without one, the recording's first
 //! frame calibrates: the posture fitted to the landmarks alone (the wrist free), and the
 //! offsets taken there (`Solver::initialise`).
 
