@@ -47,7 +47,7 @@ const TENNIS: Expect = Expect {
     // A fast serve seen through a 6 Hz filter. Today: shoulder 69.1, elbow 17.0, wrist 11.1,
     // hand 5.4 mm.
     rms_bound: [0.09, 0.025, 0.015, 0.008],
-    // A serve at 50 Hz, whose arm turns at over 1,000 deg/s. Today 66.1 deg of shoulder
+    // A ballistic serve at 50 Hz. Today 66.1 deg of shoulder
     // rotation at 3.80 s (85.0 before `TrackWeights::continuity` held the forearm and wrist).
     step_bound: 70.0,
 };
