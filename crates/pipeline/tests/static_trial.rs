@@ -83,6 +83,26 @@ fn a_static_trial_takes_the_wrist_off_its_range_end_with_the_recordings_lengths(
 }
 
 #[test]
+fn a_tracked_epicondyle_axis_after_a_static_trial_stays_on_the_markers() {
+    // The epicondyle line tracked (`--weights elbow_axis=0.3`) from the static's offsets: its
+    // twist error is capped per linearisation as the hand's orientation error is. Uncapped,
+    // the eight trials' arms were thrown up to 518 mm off their markers; capped, 21 mm at most.
+    let work = tempfile::tempdir().unwrap();
+    let mut worst: f64 = 0.0;
+    for t in trials(&shipped()).unwrap() {
+        let mut opts = ConvertOptions::defaults().unwrap();
+        opts.setup.static_pose = Some(static_pose(&t).unwrap());
+        opts.setup.settings.weights = opts.setup.settings.weights.with("elbow_axis=0.3").unwrap();
+        let s = convert_trial(&t, &opts, work.path()).unwrap();
+        for l in ["elbow", "wrist", "hand"] {
+            let e = s.marker_errors.iter().find(|m| m.landmark == l).unwrap();
+            worst = worst.max(e.max_m);
+        }
+    }
+    assert!(worst < 0.03, "{:.1} mm", worst * 1e3);
+}
+
+#[test]
 fn a_static_trial_without_the_recordings_hand_cluster_is_refused_naming_it() {
     let work = tempfile::tempdir().unwrap();
     let t = trials(&shipped()).unwrap().remove(0);

@@ -1781,6 +1781,10 @@ impl Solver {
             for c in cols.iter_mut().take(n) {
                 *c = a * a.dot(c);
             }
+            // Capped as the hand's orientation error is: one linearisation of a twist holds for
+            // a small turn only (uncapped, `--weights elbow_axis=0.3` with a static trial threw
+            // the shipped corpus trials' arms 0.5 m off their markers).
+            let twist = twist.clamp(-s.max_orientation_step, s.max_orientation_step);
             ne.add(Some(&cols), false, &(a * twist), self.axis_weights[k]);
         }
         if let Some(j) = self.wrist_twist
