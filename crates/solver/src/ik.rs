@@ -1075,11 +1075,11 @@ impl Solver {
                         t.hand = Some(xb);
                     }
                     if w > 0.0 {
-                        let blend = self.returned_at[k.min(TRACKED - 1)]
-                            .filter(|_| k + 1 < TRACKED)
-                            .map_or(1.0, |t0| {
-                                (0.1 + 0.9 * (input.time - t0) / RETURN_BLEND_S).clamp(0.1, 1.0)
-                            });
+                        // The hand (k = TRACKED - 1) is held at full weight.
+                        let back = (k + 1 < TRACKED).then(|| self.returned_at[k]).flatten();
+                        let blend = back.map_or(1.0, |t0| {
+                            (0.1 + 0.9 * (input.time - t0) / RETURN_BLEND_S).clamp(0.1, 1.0)
+                        });
                         t.landmark[t.len] = l;
                         t.position[t.len] = xb;
                         t.weight[t.len] = w * blend;
