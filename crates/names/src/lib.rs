@@ -101,4 +101,47 @@ pub mod topics {
     pub const ARM_SCENE: &str = "/arm/scene";
     /// `foxglove.JointStates` in the protobuf profile.
     pub const JOINT_STATES: &str = "/arm/joint_states";
+
+    /// The topic of one arm's channel in a file with both arms: `/arm/...` becomes
+    /// `/arm/<side>/...` (`/arm/joint_angles` -> `/arm/left/joint_angles`); `None` (a file with
+    /// one arm) and topics outside `/arm/` are kept as they are. The channels every arm shares
+    /// (the URDF, `/tf`, `/tf_static`, `/markers/points`, the scene and the joint states) are
+    /// never passed through this.
+    pub fn of_arm(topic: &str, side: Option<&str>) -> String {
+        match (side, topic.strip_prefix("/arm/")) {
+            (Some(s), Some(rest)) => format!("/arm/{s}/{rest}"),
+            _ => topic.to_string(),
+        }
+    }
+
+    /// Each arm's topics in a file with both arms, by [`of_arm`].
+    pub const PER_ARM: [&str; 10] = [
+        JOINT_ANGLES,
+        JOINT_TORQUES,
+        COMFORT,
+        LANDMARKS,
+        MEASURED_LANDMARKS,
+        MARKER_ERRORS,
+        PLOT_ANGLE,
+        PLOT_CAPACITY,
+        PLOT_COMFORT,
+        PLOT_DISCOMFORT,
+    ];
+
+    #[cfg(test)]
+    mod tests {
+        #[test]
+        fn an_arms_topic_puts_its_side_after_arm_and_leaves_shared_topics_alone() {
+            assert_eq!(
+                super::of_arm(super::JOINT_ANGLES, Some("left")),
+                "/arm/left/joint_angles"
+            );
+            assert_eq!(
+                super::of_arm(super::PLOT_ANGLE, Some("right")),
+                "/arm/right/plot/angle"
+            );
+            assert_eq!(super::of_arm(super::COMFORT, None), "/arm/comfort");
+            assert_eq!(super::of_arm(super::TF, Some("left")), "/tf");
+        }
+    }
 }
