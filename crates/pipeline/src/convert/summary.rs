@@ -1,0 +1,306 @@
+//! What a conversion did, for the final summary: [`ConvertSummary`] and its lines.
+
+/// What a conversion did, for the final summary.
+#[derive(Clone, Debug, Default)]
+pub struct ConvertSummary {
+    /// The input file as given.
+    pub input: String,
+    /// The output file as given.
+    pub output: String,
+    /// Frames solved and written.
+    pub frames: u64,
+    /// First to last marker frame (s).
+    pub duration_s: f64,
+    /// Mean hand tracking error over the tracked frames (m).
+    pub hand_error_mean: f64,
+    /// Largest hand tracking error (m).
+    pub hand_error_max: f64,
+    /// Largest arm discomfort dcl*.
+    pub peak_dcl: f64,
+    /// The joint that attained it.
+    pub peak_joint: String,
+    /// When, from the first frame (s).
+    pub peak_time_s: f64,
+    /// Marker samples filled by interpolation.
+    pub filled_samples: u64,
+    /// Frames with a filled sample.
+    pub filled_frames: u64,
+    /// Frames with the elbow or the wrist filled from the recording over a gap longer than
+    /// `--max-gap` (`occlusion.rs`); per landmark in `marker_errors`.
+    pub filled_from_recording_frames: u64,
+    /// Long elbow and wrist gaps: filled from the recording, and left to the objective
+    /// (longer than `--max-fill`, or a neighbouring landmark missing too).
+    pub long_gaps: LongGaps,
+    /// Frames where the posture was held.
+    pub held_frames: u64,
+    /// Frames where some torque exceeded its capacity.
+    pub beyond_capacity_frames: u64,
+    /// Frames where some joint moved faster than the strength data's tabulated speeds.
+    pub outside_strength_frames: u64,
+    /// Frames flagged out of reach: no posture inside the joint ranges puts the hand there.
+    pub out_of_reach_frames: u64,
+    /// Frames with the hand further than the solver's tolerance from its target although not
+    /// out of reach (a lost hand; the solver's promise is 0).
+    pub hand_off_frames: u64,
+    /// That tolerance (m).
+    pub hand_tolerance_m: f64,
+    /// Input messages copied into the output.
+    pub copied_messages: u64,
+    /// The input's attachments and metadata records carried into the output (the metadata
+    /// of an earlier conversion, `armcomfort`, is replaced, not counted).
+    pub copied_attachments: u64,
+    /// The input's metadata records carried into the output.
+    pub copied_metadata: u64,
+    /// Marker frames skipped for repeating an earlier time.
+    pub skipped_duplicates: u64,
+    /// What the frames were timed by (`Clock::describe`): velocities, accelerations and
+    /// torques are taken over it; the results are logged at the input frames' log times.
+    pub clock: String,
+    /// Wall-clock time of the conversion (s).
+    pub elapsed_s: f64,
+    /// Data skipped or lost and doubtful input, a sentence each.
+    pub warnings: Vec<String>,
+    /// The segment lengths used and where each came from.
+    pub lengths: Vec<crate::setup::SegmentLength>,
+    /// The landmark map used, and where it came from.
+    pub map: String,
+    /// The IK task: "hand position (3-D)" or "hand pose (6-D, orientation from ...)".
+    pub task: String,
+    /// What drove the solver: "all" (every measured landmark) or "hand" (the prediction).
+    pub track: String,
+    /// Per landmark: tracking error against the measured landmark, as OpenSim's IK reports.
+    pub marker_errors: Vec<MarkerErrorSummary>,
+    /// Per joint: (name, frames at the lower end of its range, frames at the upper end).
+    pub joint_limits: Vec<(String, u64, u64)>,
+    /// Per joint: (name, frames where it attains dcl*).
+    pub limiting_frames: Vec<(String, u64)>,
+    /// Per joint: (name, the largest change of its angle between consecutive frames in rad,
+    /// and when, s from the first frame).
+    pub largest_steps: Vec<(String, f64, f64)>,
+    /// Per joint, beside `largest_steps`: how far the measured landmarks moved into that frame
+    /// (m, the largest of them; NaN if none was seen in both frames).
+    pub step_marker_motion: Vec<f64>,
+    /// The static calibration trial, when one was given: its file, frames and fit residual.
+    pub static_trial: Option<String>,
+    /// The recording's frame: up axis and heading, and what each came from.
+    pub frame: String,
+    /// The up axis and the forward direction used (unit, recording frame).
+    pub up: [f64; 3],
+    /// The forward direction.
+    pub forward: [f64; 3],
+}
+
+/// One landmark's tracking error over a conversion.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MarkerErrorSummary {
+    /// The landmark (shoulder, elbow, wrist, hand).
+    pub landmark: String,
+    /// Frames where the landmark was measured.
+    pub frames: u64,
+    /// Root mean square of the error over the measured frames (m).
+    pub rms_m: f64,
+    /// Largest error (m).
+    pub max_m: f64,
+    /// Frames where the objective placed it (not measured, or `--track hand`).
+    pub predicted_frames: u64,
+    /// Frames where it was filled from the recording over a long gap (`occlusion.rs`).
+    pub filled_from_recording_frames: u64,
+}
+
+/// Long elbow and wrist gaps over a conversion (those up to `--max-gap` are interpolated).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LongGaps {
+    /// Gaps filled from the recording (elbow, wrist).
+    pub filled: [u64; 2],
+    /// Gaps longer than `--max-fill` (elbow, wrist), left to the objective.
+    pub too_long: [u64; 2],
+    /// Gaps with a neighbouring landmark missing too (elbow, wrist), left to the objective.
+    pub unfillable: [u64; 2],
+    /// Gaps with some of the landmark's own markers seen (elbow, wrist), left to the objective.
+    pub partly_seen: [u64; 2],
+}
+
+impl LongGaps {
+    /// e.g. "elbow 2 gaps filled from the recording, wrist 1 longer than --max-fill"; empty
+    /// when there were none.
+    pub fn line(&self) -> String {
+        let mut out = Vec::new();
+        for (k, name) in ["elbow", "wrist"].iter().enumerate() {
+            let mut parts = Vec::new();
+            if self.filled[k] > 0 {
+                parts.push(format!("{} filled from the recording", self.filled[k]));
+            }
+            if self.too_long[k] > 0 {
+                parts.push(format!(
+                    "{} longer than --max-fill left to the objective",
+                    self.too_long[k]
+                ));
+            }
+            if self.unfillable[k] > 0 {
+                parts.push(format!(
+                    "{} with a neighbouring landmark missing left to the objective",
+                    self.unfillable[k]
+                ));
+            }
+            if self.partly_seen[k] > 0 {
+                parts.push(format!(
+                    "{} with some of its markers seen left to the objective",
+                    self.partly_seen[k]
+                ));
+            }
+            if !parts.is_empty() {
+                out.push(format!("{name} gaps: {}", parts.join(", ")));
+            }
+        }
+        out.join("; ")
+    }
+}
+
+/// "FILE (N frames; wrist held neutral; fit 3.1 mm RMS)", when a static trial calibrated the arm.
+pub(crate) fn static_line(
+    prepared: &crate::setup::Prepared,
+    solver: &armcomfort_solver::Solver,
+) -> Option<String> {
+    let pose = prepared.setup.static_pose.as_deref()?;
+    let fit = solver.static_fit()?;
+    Some(format!(
+        "{} ({} frames; wrist held neutral; fit {:.1} mm RMS{})",
+        pose.source,
+        pose.frames,
+        fit.rms * 1e3,
+        if fit.hand_frame {
+            "; hand frame calibrated"
+        } else {
+            ""
+        }
+    ))
+}
+
+impl ConvertSummary {
+    /// The joints whose angle stepped by more than `deg` between consecutive frames, largest
+    /// first, with how far the markers moved into that frame, e.g. "wrist_flexion 40.3 deg at
+    /// 1.51 s (markers moved up to 4 mm)"; empty when none did.
+    pub fn step_line(&self, deg: f64) -> String {
+        let mut v: Vec<(&(String, f64, f64), f64)> = self
+            .largest_steps
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.1.to_degrees() > deg)
+            .map(|(j, s)| {
+                (
+                    s,
+                    self.step_marker_motion.get(j).copied().unwrap_or(f64::NAN),
+                )
+            })
+            .collect();
+        v.sort_by(|a, b| b.0.1.total_cmp(&a.0.1));
+        v.iter()
+            .map(|((n, d, t), moved)| {
+                let markers = if moved.is_finite() {
+                    format!("markers moved up to {:.0} mm", moved * 1e3)
+                } else {
+                    "no landmark seen in both frames".to_string()
+                };
+                format!("{n} {:.1} deg at {t:.2} s ({markers})", d.to_degrees())
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// The joints that sat at an end of their range, most frames first, e.g. "wrist_deviation
+    /// 412 frames (4.12 s) at its upper end"; empty when none did.
+    pub fn range_end_line(&self) -> String {
+        let rate = if self.duration_s > 0.0 {
+            self.frames.saturating_sub(1) as f64 / self.duration_s
+        } else {
+            0.0
+        };
+        let mut ends: Vec<(u64, String)> = Vec::new();
+        for (name, lo, hi) in &self.joint_limits {
+            for (n, end) in [(*lo, "lower"), (*hi, "upper")] {
+                if n > 0 {
+                    let secs = if rate > 0.0 { n as f64 / rate } else { 0.0 };
+                    ends.push((
+                        n,
+                        format!("{name} {n} frames ({secs:.2} s) at its {end} end"),
+                    ));
+                }
+            }
+        }
+        ends.sort_by_key(|e| std::cmp::Reverse(e.0));
+        ends.into_iter().map(|e| e.1).collect::<Vec<_>>().join(", ")
+    }
+
+    /// The tracking errors as one line, e.g. "shoulder 0.3/1.2 mm, elbow 3.1/9.0 mm, ...".
+    pub fn marker_error_line(&self) -> String {
+        self.marker_errors
+            .iter()
+            .map(|m| {
+                let mut s = if m.frames > 0 {
+                    format!(
+                        "{} {:.1}/{:.1} mm",
+                        m.landmark,
+                        m.rms_m * 1e3,
+                        m.max_m * 1e3
+                    )
+                } else {
+                    format!("{} not measured", m.landmark)
+                };
+                if m.predicted_frames > 0 {
+                    s.push_str(&format!(" ({} frames predicted)", m.predicted_frames));
+                }
+                if m.filled_from_recording_frames > 0 {
+                    s.push_str(&format!(
+                        " ({} frames filled from the recording)",
+                        m.filled_from_recording_frames
+                    ));
+                }
+                s
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+pub(super) fn marker_error_summary(
+    names: &[String],
+    t: &crate::arm::ArmTotals,
+) -> Vec<MarkerErrorSummary> {
+    names
+        .iter()
+        .enumerate()
+        .map(|(k, n)| MarkerErrorSummary {
+            landmark: n.clone(),
+            frames: t.marker_errors[k].frames,
+            rms_m: t.marker_errors[k].rms(),
+            max_m: t.marker_errors[k].max,
+            predicted_frames: t.predicted[k],
+            filled_from_recording_frames: t.from_recording[k],
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_range_end_line_lists_the_joints_at_an_end_longest_first_in_seconds() {
+        let s = ConvertSummary {
+            frames: 101,
+            duration_s: 1.0,
+            joint_limits: vec![
+                ("elbow_flexion".into(), 0, 0),
+                ("wrist_deviation".into(), 10, 50),
+                ("wrist_rotation".into(), 20, 0),
+            ],
+            ..ConvertSummary::default()
+        };
+        assert_eq!(
+            s.range_end_line(),
+            "wrist_deviation 50 frames (0.50 s) at its upper end, wrist_rotation 20 frames \
+             (0.20 s) at its lower end, wrist_deviation 10 frames (0.10 s) at its lower end"
+        );
+        assert_eq!(ConvertSummary::default().range_end_line(), "");
+    }
+}
