@@ -29,7 +29,9 @@ _OPTIONS_DOC = """
         A built-in marker set the names must follow (``plug-in-gait``, ``isb-cast``,
         ``motive-conventional``, ``ue-adl``, ``ue-adl-protocol``, ``pyomeca-box-transfer``).
     side : {"right", "left"}
-        The arm to solve (default ``"right"``).
+        The arm to solve (default ``"right"``). Not given, :func:`convert` solves both arms of
+        a recording whose markers (or ``map``, with ``right.``/``left.`` keys) give both, into
+        one output; its summary then lists each arm's under ``"arms"``.
     subject, strength, model : path
         Subject TOML, strength-profile TOML, model TOML or JSON.
     max_gap : float

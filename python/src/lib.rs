@@ -234,6 +234,7 @@ fn convert_options(
     };
     let request = SetupRequest {
         side: side.unwrap_or(def.side),
+        only_side: side.is_some(),
         subject: p("subject")?,
         strength: p("strength")?,
         model: p("model")?,
@@ -728,6 +729,16 @@ fn summary_dict<'py>(py: Python<'py>, s: &ConvertSummary) -> PyResult<Bound<'py,
     d.set_item("frame", &s.frame)?;
     d.set_item("up", s.up.to_vec())?;
     d.set_item("forward", s.forward.to_vec())?;
+    // A file with both arms: each arm's summary, right first (the figures above are the
+    // first's); a file with one arm has no "arms".
+    d.set_item("side", s.side.clone())?;
+    if !s.arms.is_empty() {
+        let arms = PyList::empty(py);
+        for a in &s.arms {
+            arms.append(summary_dict(py, a)?)?;
+        }
+        d.set_item("arms", arms)?;
+    }
     Ok(d)
 }
 

@@ -238,8 +238,11 @@ pub(crate) struct SetupArgs {
     /// with --side). Without --map or --preset the set is detected.
     #[arg(long, conflicts_with = "map")]
     pub(crate) preset: Option<String>,
-    #[arg(long, value_enum, default_value_t = SideArg::from(options::DEFAULT_SIDE))]
-    pub(crate) side: SideArg,
+    /// The arm to solve. Without it a recording whose markers (or --map) give both arms has
+    /// both solved into one output (topics /arm/right/..., /arm/left/...); one arm alone is
+    /// taken as the right unless its names say otherwise.
+    #[arg(long, value_enum)]
+    pub(crate) side: Option<SideArg>,
     /// Subject TOML: sex, mass_kg, height_m, segment_lengths, strength_scale, hand_load_kg, strength_profile.
     #[arg(long)]
     pub(crate) subject: Option<PathBuf>,

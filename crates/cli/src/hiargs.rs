@@ -13,7 +13,8 @@ use crate::flags::*;
 /// The set-up both convert and evaluate take, as the library's request.
 fn setup_request(a: &SetupArgs) -> SetupRequest {
     SetupRequest {
-        side: a.side.into(),
+        side: a.side.map_or(options::DEFAULT_SIDE, Into::into),
+        only_side: a.side.is_some(),
         subject: a.subject.clone(),
         strength: a.strength.clone(),
         model: a.model.clone(),

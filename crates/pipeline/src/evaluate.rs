@@ -231,11 +231,40 @@ pub struct FileEvaluation {
     pub methods: Vec<MethodResult>,
 }
 
-/// The marker channel of `input` and the first pass over it, shared by every objective's run.
+/// The marker channel of `input` and the first pass over it for `opts.setup.side`'s arm alone,
+/// shared by every objective's run.
 fn read_first_pass(input: &Path, opts: &ConvertOptions) -> Result<FirstPass, PipelineError> {
     let name = file_name(input);
     let channel = marker_channel(input, &name, opts.channel.as_deref())?;
-    first_pass(input, &name, &channel, opts)
+    let one = ConvertOptions {
+        only_side: true,
+        ..opts.clone()
+    };
+    first_pass(input, &name, &channel, &one)
+}
+
+/// [`evaluate_file`] for every arm `convert` would solve (both, where the recording maps
+/// both and `--side` was not given), each evaluated as a one-arm conversion of its side
+/// would run; a file with both arms names each in `file` ("rec.trc (left arm)").
+pub fn evaluate_arms(
+    input: &Path,
+    opts: &ConvertOptions,
+    objectives: &[Objective],
+    alpha: Option<f64>,
+) -> Result<Vec<FileEvaluation>, PipelineError> {
+    let name = file_name(input);
+    let channel = marker_channel(input, &name, opts.channel.as_deref())?;
+    let first = first_pass(input, &name, &channel, opts)?;
+    let mut out = Vec::new();
+    for arm in &first.arms {
+        let o = crate::convert::arm_options(opts, &arm.choice)?;
+        let mut e = evaluate_file(input, &o, objectives, alpha)?;
+        if let Some(s) = arm.choice.side {
+            e.file = format!("{} ({} arm)", e.file, crate::landmarks::side_name(s));
+        }
+        out.push(e);
+    }
+    Ok(out)
 }
 
 /// One objective's solve of a file.
@@ -253,13 +282,15 @@ fn solve(input: &Path, opts: &ConvertOptions, first: &FirstPass) -> Result<Solve
     let FirstPass {
         name,
         channel,
-        resolved,
         names,
-        stats,
+        arms,
         ..
     } = first;
-    let (name, resolved) = (name.as_str(), resolved.clone());
-    let prepared = prepare(stats, &opts.setup).map_err(|e| PipelineError::file(name, e))?;
+    let arm = arms
+        .first()
+        .ok_or_else(|| PipelineError::file(name, "no arm to evaluate"))?;
+    let (name, resolved) = (name.as_str(), arm.resolved.clone());
+    let prepared = prepare(&arm.stats, &opts.setup).map_err(|e| PipelineError::file(name, e))?;
     let model = &prepared.setup.model;
     let (Some(elbow), Some(wrist)) = (model.landmark("elbow"), model.landmark("wrist")) else {
         return Err(PipelineError::file(
@@ -324,8 +355,12 @@ pub fn evaluate_file(
     alpha: Option<f64>,
 ) -> Result<FileEvaluation, PipelineError> {
     let first = read_first_pass(input, opts)?;
+    let arm = first
+        .arms
+        .first()
+        .ok_or_else(|| PipelineError::file(&first.name, "no arm to evaluate"))?;
     let prepared =
-        prepare(&first.stats, &opts.setup).map_err(|e| PipelineError::file(&first.name, e))?;
+        prepare(&arm.stats, &opts.setup).map_err(|e| PipelineError::file(&first.name, e))?;
     let segments = prepared
         .lengths
         .iter()

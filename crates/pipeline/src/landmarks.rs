@@ -314,6 +314,61 @@ impl LandmarkMap {
         Ok(map)
     }
 
+    /// Parses a map that may name both arms: items whose landmark carries a `right.` or
+    /// `left.` prefix (`right.shoulder=RSHO,left.shoulder=LSHO,...`) belong to that arm, the
+    /// others (the trunk's, say `ij=CLAV`) to both. Without a prefixed item it is [`parse`]'s
+    /// one map, with no side; with them, one map per arm, right first, each checked as
+    /// [`parse`] checks a map.
+    ///
+    /// [`parse`]: LandmarkMap::parse
+    pub fn parse_arms(spec: &str) -> Result<Vec<(Option<Side>, Self)>, LandmarkError> {
+        let mut sides: [Vec<&str>; 2] = [Vec::new(), Vec::new()];
+        let mut shared: Vec<&str> = Vec::new();
+        let mut prefixed = false;
+        for raw in spec.split(',') {
+            let item = raw.trim();
+            match (item.strip_prefix("right."), item.strip_prefix("left.")) {
+                (Some(rest), _) => {
+                    sides[0].push(rest);
+                    prefixed = true;
+                }
+                (_, Some(rest)) => {
+                    sides[1].push(rest);
+                    prefixed = true;
+                }
+                _ => shared.push(item),
+            }
+        }
+        if !prefixed {
+            return Ok(vec![(None, LandmarkMap::parse(spec)?)]);
+        }
+        let mut out = Vec::new();
+        for (k, side) in [Side::Right, Side::Left].into_iter().enumerate() {
+            if sides[k].is_empty() {
+                return Err(LandmarkError::BadItem {
+                    item: spec.to_string(),
+                    problem: format!(
+                        "it names the {} arm's landmarks (`{}.`) but not the {}'s; for one arm \
+                         leave the prefix out and give --side",
+                        side_name([Side::Left, Side::Right][k]),
+                        side_name([Side::Left, Side::Right][k]),
+                        side_name(side)
+                    ),
+                });
+            }
+            let items: Vec<&str> = sides[k].iter().chain(&shared).copied().collect();
+            let map = LandmarkMap::parse(&items.join(",")).map_err(|e| match e {
+                LandmarkError::MissingRequired { landmark } => LandmarkError::BadItem {
+                    item: spec.to_string(),
+                    problem: format!("the {} arm has no `{}.{landmark}`", side_name(side), side_name(side)),
+                },
+                other => other,
+            })?;
+            out.push((Some(side), map));
+        }
+        Ok(out)
+    }
+
     /// Sets (replaces) the markers of one landmark; an empty list unmaps it.
     pub fn set(&mut self, landmark: MarkerRole, markers: Vec<String>) -> Result<(), LandmarkError> {
         let item = || format!("{landmark}={}", markers.join("+"));

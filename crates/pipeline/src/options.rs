@@ -77,6 +77,9 @@ impl ConvertOptions {
     pub fn with_setup(setup: SetupOptions) -> ConvertOptions {
         ConvertOptions {
             map: None,
+            arm_maps: Vec::new(),
+            only_side: false,
+            static_trial: None,
             preset: None,
             setup,
             channel: None,
@@ -149,8 +152,11 @@ fn invalid(message: String) -> OptionsError {
 /// Shared by convert and evaluate, so that evaluate measures what convert would write.
 #[derive(Clone, Debug)]
 pub struct SetupRequest {
-    /// The arm to solve.
+    /// The arm to solve, where one is mapped or `only_side` is set.
     pub side: Side,
+    /// Solve only `side`'s arm where both are mapped (`--side` given): else a recording whose
+    /// markers (or map) give both arms has both solved, into one output.
+    pub only_side: bool,
     /// Subject TOML; `None` is the default subject.
     pub subject: Option<PathBuf>,
     /// Strength profile TOML; `None` takes the subject file's, else the built-in one.
@@ -201,6 +207,7 @@ impl Default for SetupRequest {
     fn default() -> Self {
         SetupRequest {
             side: DEFAULT_SIDE,
+            only_side: false,
             subject: None,
             strength: None,
             model: None,
@@ -392,11 +399,26 @@ impl SetupRequest {
         let settings = self.settings()?;
         let loaded = load_subject(self.subject.as_deref(), self.strength.as_deref())?;
         let spec = self.model.as_deref().map(load_model_spec).transpose()?;
-        let map = self
+        let maps = self
             .map
             .as_deref()
-            .map(|m| LandmarkMap::parse(m).map_err(|e| invalid(format!("--map: {e}"))))
-            .transpose()?;
+            .map(|m| LandmarkMap::parse_arms(m).map_err(|e| invalid(format!("--map: {e}"))))
+            .transpose()?
+            .unwrap_or_default();
+        // A map naming both arms: `arm_maps`, the one `--side` names standing for `map` where
+        // one map is wanted (a static trial read, `--side` given).
+        let (map, arm_maps) = match maps.as_slice() {
+            [(None, m)] => (Some(m.clone()), Vec::new()),
+            [] => (None, Vec::new()),
+            arms => (
+                arms.iter()
+                    .find(|(s, _)| *s == Some(self.side))
+                    .map(|(_, m)| m.clone()),
+                arms.iter()
+                    .filter_map(|(s, m)| s.map(|s| (s, m.clone())))
+                    .collect(),
+            ),
+        };
         let preset = match (&map, &self.preset) {
             (None, Some(p)) => {
                 let (preset, side) =
@@ -470,7 +492,10 @@ impl SetupRequest {
             units_m: self.units.metres(),
             static_pose,
         });
+        opts.only_side = self.only_side;
         opts.map = map;
+        opts.arm_maps = arm_maps;
+        opts.static_trial = self.static_trial.clone();
         opts.preset = preset;
         opts.channel = self.channel.clone();
         opts.subject_source = loaded.subject_source;

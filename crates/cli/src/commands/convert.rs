@@ -44,8 +44,35 @@ pub(crate) fn print_warnings(s: &ConvertSummary) {
 
 pub(crate) fn print_summary(s: &ConvertSummary) {
     say!("{} -> {}", s.input, s.output);
+    if s.arms.is_empty() {
+        print_arm(s, "  ", true);
+    } else {
+        // A file with both arms: each arm's figures under its name, then the file's.
+        for a in &s.arms {
+            say!("  {} arm:", a.side.as_deref().unwrap_or("one"));
+            print_arm(a, "    ", false);
+        }
+        say!(
+            "  copied from the input: {} messages, {} attachments, {} metadata records",
+            s.copied_messages,
+            s.copied_attachments,
+            s.copied_metadata
+        );
+    }
+    match peak_memory_mb() {
+        Some(mb) => say!("  time taken {:.2} s, peak memory {mb:.1} MB", s.elapsed_s),
+        None => say!("  time taken {:.2} s", s.elapsed_s),
+    }
+    for w in &s.warnings {
+        say!("  warning: {w}");
+    }
+}
+
+/// One arm's figures, each line after `pad`; `copied`: the gaps line ends with what was copied
+/// from the input (a file with one arm).
+fn print_arm(s: &ConvertSummary, pad: &str, copied: bool) {
     say!(
-        "  {} frames, {:.2} s (timed by {}); hand tracking error mean {:.3} mm, max {:.3} mm",
+        "{pad}{} frames, {:.2} s (timed by {}); hand tracking error mean {:.3} mm, max {:.3} mm",
         s.frames,
         s.duration_s,
         s.clock,
@@ -53,7 +80,7 @@ pub(crate) fn print_summary(s: &ConvertSummary) {
         s.hand_error_max * 1e3
     );
     say!(
-        "  hand within {:.1} mm of its target on every frame but {} out of reach (no posture \
+        "{pad}hand within {:.1} mm of its target on every frame but {} out of reach (no posture \
          inside the joint ranges gets there){}",
         s.hand_tolerance_m * 1e3,
         s.out_of_reach_frames,
@@ -68,7 +95,7 @@ pub(crate) fn print_summary(s: &ConvertSummary) {
         }
     );
     say!(
-        "  peak dcl* {:.3} ({}) at {:.2} s; {} frames beyond capacity; {} frames faster than \
+        "{pad}peak dcl* {:.3} ({}) at {:.2} s; {} frames beyond capacity; {} frames faster than \
          the strength data's speeds",
         s.peak_dcl,
         s.peak_joint,
@@ -77,53 +104,50 @@ pub(crate) fn print_summary(s: &ConvertSummary) {
         s.outside_strength_frames
     );
     say!(
-        "  gaps: {} samples filled ({} frames), {} frames held; copied from the input: {} \
-         messages, {} attachments, {} metadata records",
+        "{pad}gaps: {} samples filled ({} frames), {} frames held{}",
         s.filled_samples,
         s.filled_frames,
         s.held_frames,
-        s.copied_messages,
-        s.copied_attachments,
-        s.copied_metadata
+        if copied {
+            format!(
+                "; copied from the input: {} messages, {} attachments, {} metadata records",
+                s.copied_messages, s.copied_attachments, s.copied_metadata
+            )
+        } else {
+            String::new()
+        }
     );
     if s.filled_from_recording_frames > 0 {
         say!(
-            "  long gaps (over --max-gap): {} frames filled from the recording; {}",
+            "{pad}long gaps (over --max-gap): {} frames filled from the recording; {}",
             s.filled_from_recording_frames,
             s.long_gaps.line()
         );
     } else if s.long_gaps != Default::default() {
-        say!("  long gaps (over --max-gap): {}", s.long_gaps.line());
+        say!("{pad}long gaps (over --max-gap): {}", s.long_gaps.line());
     }
     let lengths: Vec<String> = s.lengths.iter().map(|l| l.describe()).collect();
-    say!("  segments: {}", lengths.join(", "));
-    say!("  landmarks: {}", s.map);
-    say!("  frame: {}", s.frame);
+    say!("{pad}segments: {}", lengths.join(", "));
+    say!("{pad}landmarks: {}", s.map);
+    say!("{pad}frame: {}", s.frame);
     if let Some(st) = &s.static_trial {
-        say!("  calibrated on the static trial {st}");
+        say!("{pad}calibrated on the static trial {st}");
     }
     let ends = s.range_end_line();
     if !ends.is_empty() {
-        say!("  at a joint range's end: {ends}");
+        say!("{pad}at a joint range's end: {ends}");
     }
     let steps = s.step_line(STEP_WARN_DEG);
     if !steps.is_empty() {
         say!(
-            "  joint angles stepping by more than {STEP_WARN_DEG} deg between two frames: {steps}"
+            "{pad}joint angles stepping by more than {STEP_WARN_DEG} deg between two frames: {steps}"
         );
     }
-    say!("  task: {} (--track {})", s.task, s.track);
+    say!("{pad}task: {} (--track {})", s.task, s.track);
     say!(
-        "  marker errors (RMS/max against the measured landmarks): {}",
+        "{pad}marker errors (RMS/max against the measured landmarks): {}",
         s.marker_error_line()
     );
-    match peak_memory_mb() {
-        Some(mb) => say!("  time taken {:.2} s, peak memory {mb:.1} MB", s.elapsed_s),
-        None => say!("  time taken {:.2} s", s.elapsed_s),
-    }
-    for w in &s.warnings {
-        say!("  warning: {w}");
-    }
 }
 
 pub(crate) fn run_convert(a: ConvertArgs) -> Result<ExitCode> {

@@ -18,13 +18,14 @@ pub(crate) fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
         EvalObjective::Learned => vec![Objective::Learned],
     };
     use armcomfort_pipeline::evaluate::{
-        evaluate_file, format_markdown, format_table, mean_over_files,
+        evaluate_arms, format_markdown, format_table, mean_over_files,
     };
     let mut all = Vec::new();
     for input in &a.inputs {
-        let e = evaluate_file(input, &opts, &objectives, a.setup.alpha)
+        // Each arm convert would solve: both in a recording that maps both.
+        let e = evaluate_arms(input, &opts, &objectives, a.setup.alpha)
             .with_context(|| format!("evaluating {}", input.display()))?;
-        all.push(e);
+        all.extend(e);
     }
     let mean = if all.len() > 1 {
         mean_over_files(&all)

@@ -14,16 +14,24 @@ pub(crate) struct FirstPass {
     pub(crate) name: String,
     /// Its marker channel.
     pub(crate) channel: Arc<ChannelInfo>,
-    /// The landmark map resolved against the channel's marker names.
-    pub(crate) resolved: ResolvedMap,
     /// The channel's marker names.
     pub(crate) names: Vec<String>,
-    /// Rate, segment lengths and heading.
-    pub(crate) stats: RecordingStats,
-    /// How the summary names the map ("preset ..." or "--map ...").
-    pub(crate) map_label: String,
+    /// The arms solved (`arms.rs`), right before left; never empty.
+    pub(crate) arms: Vec<ArmPass>,
+    /// Arms mapped but not solved, a sentence each.
+    pub(crate) notes: Vec<String>,
     /// The channel's messages (for progress).
     pub(crate) messages: u64,
+}
+
+/// One arm of [`FirstPass`].
+pub(crate) struct ArmPass {
+    /// Which arm, and its map.
+    pub(crate) choice: ArmChoice,
+    /// The landmark map resolved against the channel's marker names.
+    pub(crate) resolved: ResolvedMap,
+    /// Rate, segment lengths and heading, as this arm's landmarks give them.
+    pub(crate) stats: RecordingStats,
 }
 
 /// Convert's first pass and set-up over an MCAP file held in memory: the marker channel, the
@@ -40,7 +48,9 @@ pub fn first_pass_bytes(
         opts.channel.as_deref(),
     )?;
     let first = first_pass_in(std::io::Cursor::new(data), name, &channel, opts)?;
-    prepare(&first.stats, &opts.setup).map_err(|e| PipelineError::file(name, e))
+    let arm = &first.arms[0];
+    let o = arm_options(opts, &arm.choice)?;
+    prepare(&arm.stats, &o.setup).map_err(|e| PipelineError::file(name, e))
 }
 
 pub(crate) fn first_pass(
@@ -72,24 +82,38 @@ fn first_pass_in(
         reader,
         FrameDecoder::new(name, channel, None, opts.setup.units_m)?,
     );
-    let mut resolved: Option<(ResolvedMap, String)> = None;
-    let mut stats = RecordingStats::default();
-    let mut frame = None;
+    // Per arm: its pass, and its landmarks of the frame at hand.
+    let mut arms: Vec<(ArmPass, crate::landmarks::LandmarkFrame)> = Vec::new();
+    let mut notes = Vec::new();
     while let Some(f) = frames.next_frame()? {
-        let (r, _) = match &mut resolved {
-            Some(r) => r,
-            None => resolved.insert(resolve_map(name, &channel.topic, opts, f.names)?),
-        };
-        let lf = frame.get_or_insert_with(|| r.new_frame());
-        r.compute(f.points, lf);
-        stats.add(f.time as f64 * 1e-9, lf);
+        if arms.is_empty() {
+            let (chosen, n) = resolve_arms(name, &channel.topic, opts, f.names)?;
+            notes = n;
+            arms = chosen
+                .into_iter()
+                .map(|(choice, resolved)| {
+                    let lf = resolved.new_frame();
+                    let stats = RecordingStats::default();
+                    let pass = ArmPass {
+                        choice,
+                        resolved,
+                        stats,
+                    };
+                    (pass, lf)
+                })
+                .collect();
+        }
+        for (a, lf) in arms.iter_mut() {
+            a.resolved.compute(f.points, lf);
+            a.stats.add(f.time as f64 * 1e-9, lf);
+        }
     }
-    let Some((r, label)) = resolved else {
+    if arms.is_empty() {
         return Err(PipelineError::file(
             name,
             format!("the marker channel {} has no messages", channel.topic),
         ));
-    };
+    }
     let total = frames.messages();
     let total = frames
         .reader()
@@ -99,12 +123,32 @@ fn first_pass_in(
     Ok(FirstPass {
         name: name.to_string(),
         channel: Arc::clone(channel),
-        resolved: r,
         names: frames.decoder().names().to_vec(),
-        stats,
-        map_label: label,
+        arms: arms.into_iter().map(|(a, _)| a).collect(),
+        notes,
         messages: total,
     })
+}
+
+/// The arms to solve (`arms.rs`) resolved against the first frame's marker `names`, and notes
+/// on arms mapped but not solved.
+fn resolve_arms(
+    name: &str,
+    topic: &str,
+    opts: &ConvertOptions,
+    names: &[String],
+) -> Result<(Vec<(ArmChoice, ResolvedMap)>, Vec<String>), PipelineError> {
+    let (arms, notes) =
+        choose_arms(opts, names).map_err(|e| PipelineError::file(name, format!("{topic}: {e}")))?;
+    let resolved = arms
+        .into_iter()
+        .map(|a| {
+            let r = resolve(&a.map, names)
+                .map_err(|e| PipelineError::file(name, format!("{topic}: {e}")))?;
+            Ok((a, r))
+        })
+        .collect::<Result<_, PipelineError>>()?;
+    Ok((resolved, notes))
 }
 
 /// The landmark map (given, or the preset detected from the first frame's marker `names`)

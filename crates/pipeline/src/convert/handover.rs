@@ -98,10 +98,11 @@ pub(super) enum Cmd {
         publish_time: u64,
         data: Vec<u8>,
     },
-    Frame(ArmOutput, Arc<str>),
+    /// A solved frame of arm `.0` (its index among the conversion's arms), in the frame `.2`.
+    Frame(usize, ArmOutput, Arc<str>),
     /// The measured markers of an input frame (in the first frame's marker order), for the
     /// point cloud of the frame with this log time.
     Markers(u64, Vec<Option<[f64; 3]>>),
     /// Sent last, only when the conversion succeeded: without it nothing is kept.
-    Metadata(BTreeMap<String, String>),
+    Metadata(Vec<(String, BTreeMap<String, String>)>),
 }

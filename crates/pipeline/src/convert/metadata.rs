@@ -7,7 +7,7 @@ pub(super) fn metadata(
     p: &Prepared,
     opts: &ConvertOptions,
     pipeline: &ArmPipeline,
-    s: &ConvertSummary,
+    map_label: &str,
     frames: &FrameDecoder,
 ) -> BTreeMap<String, String> {
     let m = &p.setup.model;
@@ -57,7 +57,7 @@ pub(super) fn metadata(
     meta.insert("strength_profile_file".into(), opts.profile_source.clone());
     meta.insert("strength_scale".into(), format!("{}", m.strength_scale));
     meta.insert("hand_load_kg".into(), format!("{}", m.hand_load_kg));
-    meta.insert("landmark_map".into(), s.map.clone());
+    meta.insert("landmark_map".into(), map_label.to_string());
     meta.insert("rate_hz".into(), format!("{:.6}", p.setup.rate_hz));
     let clock = frames.clock().unwrap_or(Clock::LogTime);
     meta.insert("frame_clock".into(), clock.describe().to_string());

@@ -4,254 +4,433 @@
 
 use super::*;
 
-/// The writer thread: copies input messages, writes the solved frames, and finishes the file
-/// only after the metadata arrives (otherwise the temporary file is dropped).
-/// What the writer thread needs for the viewer channels.
-pub(super) struct VizSetup {
-    pub(super) model: armcomfort_solver::Model,
-    pub(super) up: [f64; 3],
+/// What the writer thread needs to know of the arms and the viewer channels.
+pub(super) struct WriterSetup {
+    /// The arms, in the order of `Cmd::Frame`'s index.
+    pub(super) arms: Vec<ArmWriterSetup>,
+    /// The recording's marker names (for the point cloud).
     pub(super) marker_names: Vec<String>,
+    /// The viewer channels' rate (`ConvertOptions::viz_rate_hz`).
     pub(super) rate_hz: Option<f64>,
 }
 
-pub(super) fn write_output(
-    mut w: OutputWriter,
-    rx: std::sync::mpsc::Receiver<Batch>,
-    back: std::sync::mpsc::SyncSender<Batch>,
-    (joint_names, landmark_names, landmark_idx): (Vec<String>, Vec<String>, Vec<usize>),
-    viz_setup: VizSetup,
-    input: &Path,
-) -> Result<Carried, PipelineError> {
-    let mut viz: Option<VizWriter> = None;
-    let mut last_viz: Option<u64> = None;
-    let viz_period_ns = match viz_setup.rate_hz {
-        Some(hz) if hz > 0.0 => Some((1e9 / hz) as u64),
-        Some(_) => Some(0),
-        None => None,
-    };
-    let mut markers: VecDeque<(u64, Vec<Option<[f64; 3]>>)> = VecDeque::new();
-    let out_name = w.final_path().display().to_string();
-    let schema = armcomfort_schemas::schema_data(armcomfort_schemas::names::MARKER_FRAME)
-        .ok_or_else(|| PipelineError::file(&out_name, "internal: no MarkerFrame schema"))?;
-    // The ROS 2 profile is all ros2msg/CDR: the measured landmarks as armcomfort_msgs, no
-    // marker errors (no ROS type yet), and only the input's own ROS 2 channels copied.
-    let ros2 = w.profile() == armcomfort_writer::Profile::Ros2;
-    let mut cdr = armcomfort_writer::ros2::Cdr::default();
-    let measured_ch = match ros2 {
-        true => w.ros2_channel(MEASURED_TOPIC, armcomfort_writer::ros2::names::LANDMARKS)?,
-        false => w.add_channel(
-            MEASURED_TOPIC,
-            armcomfort_schemas::names::MARKER_FRAME,
-            "protobuf",
-            &schema,
-            "protobuf",
-        )?,
-    };
-    let mut measured_msg = armcomfort_schemas::MarkerFrame {
-        names: landmark_names.clone(),
-        positions: vec![0.0; 3 * landmark_names.len()],
-        occluded: vec![false; landmark_names.len()],
-        ..Default::default()
-    };
-    let mut encoded = Vec::with_capacity(256);
-    let mut channels: HashMap<u16, ChannelId> = HashMap::new();
+/// One arm for the writer thread.
+pub(super) struct ArmWriterSetup {
+    /// Its side in a file with both arms: its topics are `/arm/<side>/...`, its URDF names
+    /// `<side>_...`.
+    pub(super) side: Option<String>,
+    pub(super) joint_names: Vec<String>,
+    /// The model's shoulder, elbow, wrist and hand landmarks.
+    pub(super) landmark_idx: Vec<usize>,
+    pub(super) model: armcomfort_solver::Model,
+    pub(super) up: [f64; 3],
+}
+
+/// One arm's channels and buffers on the writer thread.
+struct ArmOut {
+    setup: ArmWriterSetup,
+    measured_ch: ChannelId,
+    measured_msg: armcomfort_schemas::MarkerFrame,
+    /// The solved landmarks of the frame being written.
+    landmarks: Vec<[f64; 3]>,
+    /// Solved frames waiting for the other arms' frames of the same time (the viewer channels
+    /// draw every arm in one message); with one arm, written at once.
+    pending: VecDeque<(ArmOutput, [[f64; 3]; 4])>,
+}
+
+/// The writer thread's state.
+struct Output<'a> {
+    w: OutputWriter,
+    input: &'a Path,
+    out_name: String,
+    ros2: bool,
+    cdr: armcomfort_writer::ros2::Cdr,
+    encoded: Vec<u8>,
+    arms: Vec<ArmOut>,
+    channels: HashMap<u16, ChannelId>,
     // Copied messages wait until the solved frames catch up, so the output stays in log-time
     // order; their number is bounded by the pipeline's delay, their bytes by `CopyQueue`.
-    let mut queue: CopyQueue<ChannelId> = CopyQueue::default();
-    let mut landmarks = vec![[0.0; 3]; landmark_names.len()];
-    let mut meta = None;
-    let mut schema_warnings: Vec<String> = Vec::new();
+    queue: CopyQueue<ChannelId>,
+    markers: VecDeque<(u64, Vec<Option<[f64; 3]>>)>,
+    marker_names: Vec<String>,
+    viz: Option<VizWriter>,
+    last_viz: Option<u64>,
+    viz_period_ns: Option<u64>,
+    meta: Option<Vec<(String, BTreeMap<String, String>)>>,
+    schema_warnings: Vec<String>,
     // Buffers finished with, returned to the reading side with the next empty batch.
-    let mut free_bytes: Vec<Vec<u8>> = Vec::new();
-    let mut free_points: Vec<Vec<Option<[f64; 3]>>> = Vec::new();
+    free_bytes: Vec<Vec<u8>>,
+    free_points: Vec<Vec<Option<[f64; 3]>>>,
+}
+
+/// The writer thread: copies input messages, writes the solved frames, and finishes the file
+/// only after the metadata arrives (otherwise the temporary file is dropped).
+pub(super) fn write_output(
+    w: OutputWriter,
+    rx: std::sync::mpsc::Receiver<Batch>,
+    back: std::sync::mpsc::SyncSender<Batch>,
+    setup: WriterSetup,
+    input: &Path,
+) -> Result<Carried, PipelineError> {
+    let mut out = Output::new(w, setup, input)?;
     for mut batch in rx {
         for cmd in batch.cmds.drain(..) {
             match cmd {
                 Cmd::Copy {
-                    channel: c,
+                    channel,
                     sequence,
                     log_time,
                     publish_time,
                     data,
-                } => {
-                    if ros2 && (c.message_encoding != "cdr" || c.schema_encoding != "ros2msg") {
-                        continue;
-                    }
-                    let id = match channels.get(&c.id) {
-                        Some(id) => *id,
-                        None => {
-                            let (schema, warning) = checked_schema(&c, input);
-                            schema_warnings.extend(warning);
-                            let id = w.copy_channel(
-                                &c.topic,
-                                &c.schema_name,
-                                &c.schema_encoding,
-                                &schema,
-                                &c.message_encoding,
-                                &c.metadata,
-                            )?;
-                            channels.insert(c.id, id);
-                            id
-                        }
-                    };
-                    if let Some(data) = queue
-                        .push(id, sequence, log_time, publish_time, data)
-                        .map_err(|e| spill_error(input, &e))?
-                        && free_bytes.len() < 4096
-                        && data.capacity() <= SPARE_MAX
-                    {
-                        free_bytes.push(data);
-                    }
-                }
-                Cmd::Frame(o, frame_id) => {
-                    while queue.front_time().is_some_and(|t| t <= o.log_time_ns) {
-                        let Some(m) = queue.pop().map_err(|e| spill_error(input, &e))? else {
-                            break;
-                        };
-                        w.copy_message(m.channel, m.sequence, m.log_time, m.publish_time, &m.data)?;
-                        if free_bytes.len() < 4096 && m.data.capacity() <= SPARE_MAX {
-                            free_bytes.push(m.data);
-                        }
-                    }
-                    if ros2 {
-                        armcomfort_writer::ros2::landmarks(
-                            &mut cdr,
-                            o.log_time_ns,
-                            &frame_id,
-                            &landmark_names,
-                            o.measured.iter().copied(),
-                        );
-                        w.write_raw(measured_ch, o.log_time_ns, cdr.bytes())?;
-                    }
-                    measured_msg.timestamp =
-                        Some(armcomfort_schemas::timestamp_from_nanos(o.log_time_ns));
-                    measured_msg.frame_id.clear();
-                    measured_msg.frame_id.push_str(&frame_id);
-                    for (k, m) in o.measured.iter().enumerate() {
-                        measured_msg.positions[3 * k..3 * k + 3]
-                            .copy_from_slice(&m.unwrap_or([0.0; 3]));
-                        measured_msg.occluded[k] = m.is_none();
-                    }
-                    if !ros2 {
-                        encoded.clear();
-                        prost::Message::encode(&measured_msg, &mut encoded)
-                            .map_err(|e| PipelineError::file(&out_name, e.to_string()))?;
-                        w.write_raw(measured_ch, o.log_time_ns, &encoded)?;
-                    }
-                    let s = &o.state;
-                    let n = s.n;
-                    for (k, &li) in landmark_idx.iter().enumerate() {
-                        landmarks[k] = s.landmarks[li].into();
-                    }
-                    w.write_arm_frame(&ArmFrame {
-                        log_time_ns: o.log_time_ns,
-                        joint_names: &joint_names,
-                        q: &s.q[..n],
-                        qd: &s.qd[..n],
-                        qdd: &s.qdd[..n],
-                        tau: &s.tau[..n],
-                        tau_max: &s.comfort.tau_max[..n],
-                        comfort: &s.comfort.cl[..n],
-                        arm_discomfort: s.comfort.dcl_star,
-                        limiting_joint: s.comfort.limiting,
-                        flags: s.flags,
-                        landmark_names: &landmark_names,
-                        landmarks: &landmarks,
-                        frame_id: &frame_id,
-                    })?;
-                    if !ros2 {
-                        w.write_marker_errors(
-                            o.log_time_ns,
-                            &landmark_names,
-                            &o.marker_errors,
-                            &o.tracked,
-                        )?;
-                    }
-                    while markers.front().is_some_and(|m| m.0 < o.log_time_ns) {
-                        if let Some((_, p)) = markers.pop_front()
-                            && free_points.len() < 256
-                        {
-                            free_points.push(p);
-                        }
-                    }
-                    let raw = markers
-                        .front()
-                        .filter(|m| m.0 == o.log_time_ns)
-                        .map(|m| m.1.as_slice())
-                        .unwrap_or(&[]);
-                    let raw_names: &[String] = if raw.is_empty() {
-                        &[]
-                    } else {
-                        &viz_setup.marker_names
-                    };
-                    let due = match viz_period_ns {
-                        None => false,
-                        Some(p) => last_viz.is_none_or(|t| o.log_time_ns >= t.saturating_add(p)),
-                    };
-                    if !due {
-                        continue;
-                    }
-                    last_viz = Some(o.log_time_ns);
-                    if viz.is_none() {
-                        // The landmarks as calibrated, so the URDF arm meets /arm/landmarks.
-                        let model = crate::calibrated::calibrated_model(
-                            &viz_setup.model,
-                            &o.state,
-                            &o.base_rotation,
-                        );
-                        let urdf = armcomfort_writer::urdf::arm_urdf(&model, &model.name);
-                        viz = Some(VizWriter::new(&mut w, &model, &urdf, &frame_id)?);
-                    }
-                    if let Some(v) = viz.as_mut() {
-                        let r = o.base_rotation;
-                        let predicted = [0, 1, 2, 3].map(|k| Some(landmarks[k]));
-                        v.write_frame(
-                            &mut w,
-                            &VizFrame {
-                                log_time_ns: o.log_time_ns,
-                                q: &s.q[..n],
-                                qd: &s.qd[..n],
-                                qdd: &s.qdd[..n],
-                                tau: &s.tau[..n],
-                                comfort: &s.comfort.cl[..n],
-                                limiting_joint: s.comfort.limiting,
-                                arm_discomfort: s.comfort.dcl_star,
-                                shoulder: landmarks[0],
-                                base_rotation: [
-                                    [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
-                                    [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
-                                    [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
-                                ],
-                                up: viz_setup.up,
-                                predicted,
-                                measured: o.measured,
-                                marker_names: raw_names,
-                                markers: raw,
-                            },
-                        )?;
-                    }
-                }
-                Cmd::Markers(t, p) => markers.push_back((t, p)),
-                Cmd::Metadata(m) => meta = Some(m),
+                } => out.copy(&channel, sequence, log_time, publish_time, data)?,
+                Cmd::Frame(k, o, frame_id) => out.frame(k, o, &frame_id)?,
+                Cmd::Markers(t, p) => out.markers.push_back((t, p)),
+                Cmd::Metadata(m) => out.meta = Some(m),
             }
         }
-        batch.spare_bytes.append(&mut free_bytes);
-        batch.spare_points.append(&mut free_points);
+        batch.spare_bytes.append(&mut out.free_bytes);
+        batch.spare_points.append(&mut out.free_points);
         // A full return queue only loses the reuse.
         let _ = back.try_send(batch);
     }
-    let Some(meta) = meta else {
-        // The conversion failed; dropping `w` removes the temporary file.
-        return Ok(Carried::default());
-    };
-    while let Some(m) = queue.pop().map_err(|e| spill_error(input, &e))? {
-        w.copy_message(m.channel, m.sequence, m.log_time, m.publish_time, &m.data)?;
+    out.finish()
+}
+
+impl<'a> Output<'a> {
+    fn new(mut w: OutputWriter, setup: WriterSetup, input: &'a Path) -> Result<Self, PipelineError> {
+        let out_name = w.final_path().display().to_string();
+        let schema = armcomfort_schemas::schema_data(armcomfort_schemas::names::MARKER_FRAME)
+            .ok_or_else(|| PipelineError::file(&out_name, "internal: no MarkerFrame schema"))?;
+        // The ROS 2 profile is all ros2msg/CDR: the measured landmarks as armcomfort_msgs, no
+        // marker errors (no ROS type yet), and only the input's own ROS 2 channels copied.
+        let ros2 = w.profile() == armcomfort_writer::Profile::Ros2;
+        let landmark_names: Vec<String> = LANDMARK_NAMES.map(String::from).to_vec();
+        let mut arms = Vec::with_capacity(setup.arms.len());
+        for a in setup.arms {
+            let topic = topics::of_arm(MEASURED_TOPIC, a.side.as_deref());
+            let measured_ch = match ros2 {
+                true => w.ros2_channel(&topic, armcomfort_writer::ros2::names::LANDMARKS)?,
+                false => w.add_channel(
+                    &topic,
+                    armcomfort_schemas::names::MARKER_FRAME,
+                    "protobuf",
+                    &schema,
+                    "protobuf",
+                )?,
+            };
+            arms.push(ArmOut {
+                setup: a,
+                measured_ch,
+                measured_msg: armcomfort_schemas::MarkerFrame {
+                    names: landmark_names.clone(),
+                    positions: vec![0.0; 3 * landmark_names.len()],
+                    occluded: vec![false; landmark_names.len()],
+                    ..Default::default()
+                },
+                landmarks: vec![[0.0; 3]; landmark_names.len()],
+                pending: VecDeque::new(),
+            });
+        }
+        Ok(Output {
+            w,
+            input,
+            out_name,
+            ros2,
+            cdr: armcomfort_writer::ros2::Cdr::default(),
+            encoded: Vec::with_capacity(256),
+            arms,
+            channels: HashMap::new(),
+            queue: CopyQueue::default(),
+            markers: VecDeque::new(),
+            marker_names: setup.marker_names,
+            viz: None,
+            last_viz: None,
+            viz_period_ns: match setup.rate_hz {
+                Some(hz) if hz > 0.0 => Some((1e9 / hz) as u64),
+                Some(_) => Some(0),
+                None => None,
+            },
+            meta: None,
+            schema_warnings: Vec::new(),
+            free_bytes: Vec::new(),
+            free_points: Vec::new(),
+        })
     }
-    let mut carried = carry_side_records(&mut w, input)?;
-    carried.warnings.splice(0..0, schema_warnings);
-    w.write_metadata("armcomfort", meta)?;
-    w.finish()?;
-    Ok(carried)
+
+    /// Keeps `data`'s buffer for the reading side when it is small and few are kept.
+    fn recycle(&mut self, data: Vec<u8>) {
+        if self.free_bytes.len() < 4096 && data.capacity() <= SPARE_MAX {
+            self.free_bytes.push(data);
+        }
+    }
+
+    /// Queues one input message for copying (its channel registered on first sight).
+    fn copy(
+        &mut self,
+        c: &ChannelInfo,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        data: Vec<u8>,
+    ) -> Result<(), PipelineError> {
+        if self.ros2 && (c.message_encoding != "cdr" || c.schema_encoding != "ros2msg") {
+            return Ok(());
+        }
+        let id = match self.channels.get(&c.id) {
+            Some(id) => *id,
+            None => {
+                let (schema, warning) = checked_schema(c, self.input);
+                self.schema_warnings.extend(warning);
+                let id = self.w.copy_channel(
+                    &c.topic,
+                    &c.schema_name,
+                    &c.schema_encoding,
+                    &schema,
+                    &c.message_encoding,
+                    &c.metadata,
+                )?;
+                self.channels.insert(c.id, id);
+                id
+            }
+        };
+        let input = self.input;
+        if let Some(data) = self
+            .queue
+            .push(id, sequence, log_time, publish_time, data)
+            .map_err(|e| spill_error(input, &e))?
+        {
+            self.recycle(data);
+        }
+        Ok(())
+    }
+
+    /// Writes the copied messages up to `t`.
+    fn copy_until(&mut self, t: u64) -> Result<(), PipelineError> {
+        let input = self.input;
+        while self.queue.front_time().is_some_and(|f| f <= t) {
+            let Some(m) = self.queue.pop().map_err(|e| spill_error(input, &e))? else {
+                break;
+            };
+            self.w
+                .copy_message(m.channel, m.sequence, m.log_time, m.publish_time, &m.data)?;
+            self.recycle(m.data);
+        }
+        Ok(())
+    }
+
+    /// One solved frame of arm `k`: its measured landmarks, its `/arm/*` messages, its marker
+    /// errors; then the viewer channels once every arm has a frame of that time.
+    fn frame(&mut self, k: usize, o: ArmOutput, frame_id: &str) -> Result<(), PipelineError> {
+        self.copy_until(o.log_time_ns)?;
+        self.measured(k, &o, frame_id)?;
+        let arm = &mut self.arms[k];
+        let side = arm.setup.side.as_deref();
+        let s = &o.state;
+        let n = s.n;
+        for (j, &li) in arm.setup.landmark_idx.iter().enumerate() {
+            arm.landmarks[j] = s.landmarks[li].into();
+        }
+        self.w.write_arm_frame_of(
+            side,
+            &ArmFrame {
+                log_time_ns: o.log_time_ns,
+                joint_names: &arm.setup.joint_names,
+                q: &s.q[..n],
+                qd: &s.qd[..n],
+                qdd: &s.qdd[..n],
+                tau: &s.tau[..n],
+                tau_max: &s.comfort.tau_max[..n],
+                comfort: &s.comfort.cl[..n],
+                arm_discomfort: s.comfort.dcl_star,
+                limiting_joint: s.comfort.limiting,
+                flags: s.flags,
+                landmark_names: &arm.measured_msg.names,
+                landmarks: &arm.landmarks,
+                frame_id,
+            },
+        )?;
+        if !self.ros2 {
+            self.w.write_marker_errors_of(
+                side,
+                o.log_time_ns,
+                &arm.measured_msg.names,
+                &o.marker_errors,
+                &o.tracked,
+            )?;
+        }
+        if self.viz_period_ns.is_none() {
+            return Ok(());
+        }
+        let predicted = [0, 1, 2, 3].map(|j| arm.landmarks[j]);
+        arm.pending.push_back((o, predicted));
+        while self.arms.iter().all(|a| !a.pending.is_empty()) {
+            self.viz_frame(frame_id)?;
+        }
+        Ok(())
+    }
+
+    /// The measured landmarks of arm `k`'s frame, on its measured-landmarks channel.
+    fn measured(&mut self, k: usize, o: &ArmOutput, frame_id: &str) -> Result<(), PipelineError> {
+        let arm = &mut self.arms[k];
+        if self.ros2 {
+            armcomfort_writer::ros2::landmarks(
+                &mut self.cdr,
+                o.log_time_ns,
+                frame_id,
+                &arm.measured_msg.names,
+                o.measured.iter().copied(),
+            );
+            self.w
+                .write_raw(arm.measured_ch, o.log_time_ns, self.cdr.bytes())?;
+        }
+        let msg = &mut arm.measured_msg;
+        msg.timestamp = Some(armcomfort_schemas::timestamp_from_nanos(o.log_time_ns));
+        msg.frame_id.clear();
+        msg.frame_id.push_str(frame_id);
+        for (j, m) in o.measured.iter().enumerate() {
+            msg.positions[3 * j..3 * j + 3].copy_from_slice(&m.unwrap_or([0.0; 3]));
+            msg.occluded[j] = m.is_none();
+        }
+        if !self.ros2 {
+            self.encoded.clear();
+            prost::Message::encode(&*msg, &mut self.encoded)
+                .map_err(|e| PipelineError::file(&self.out_name, e.to_string()))?;
+            self.w
+                .write_raw(arm.measured_ch, o.log_time_ns, &self.encoded)?;
+        }
+        Ok(())
+    }
+
+    /// The viewer channels of the oldest frame every arm has, when due at `--viz-rate`.
+    fn viz_frame(&mut self, frame_id: &str) -> Result<(), PipelineError> {
+        // At most two arms: a fixed array, so drawing a frame allocates nothing.
+        let mut popped: [Option<(ArmOutput, [[f64; 3]; 4])>; 2] = [None, None];
+        for (slot, a) in popped.iter_mut().zip(self.arms.iter_mut()) {
+            *slot = a.pending.pop_front();
+        }
+        let Some(t) = popped[0].as_ref().map(|f| f.0.log_time_ns) else {
+            return Ok(());
+        };
+        while self.markers.front().is_some_and(|m| m.0 < t) {
+            if let Some((_, p)) = self.markers.pop_front()
+                && self.free_points.len() < 256
+            {
+                self.free_points.push(p);
+            }
+        }
+        let due = match self.viz_period_ns {
+            None => false,
+            Some(p) => self.last_viz.is_none_or(|l| t >= l.saturating_add(p)),
+        };
+        if !due {
+            return Ok(());
+        }
+        self.last_viz = Some(t);
+        if self.viz.is_none() {
+            self.viz = Some(self.start_viz(&popped, frame_id)?);
+        }
+        let raw = self
+            .markers
+            .front()
+            .filter(|m| m.0 == t)
+            .map(|m| m.1.as_slice())
+            .unwrap_or(&[]);
+        let raw_names: &[String] = if raw.is_empty() { &[] } else { &self.marker_names };
+        let up = |k: usize| self.arms.get(k).map_or([0.0; 3], |a| a.setup.up);
+        let (Some(v), [Some((o, p)), second]) = (self.viz.as_mut(), &popped) else {
+            return Ok(());
+        };
+        let first = viz_frame_of(o, p, up(0), raw_names, raw);
+        match second {
+            None => v.write_frames(&mut self.w, &[first])?,
+            Some((o2, p2)) => {
+                let other = viz_frame_of(o2, p2, up(1), &[], &[]);
+                v.write_frames(&mut self.w, &[first, other])?
+            }
+        }
+        Ok(())
+    }
+
+    /// The viewer channels' writer, from each arm's first frame: the landmarks as calibrated,
+    /// so the URDF arm meets `/arm/landmarks`.
+    fn start_viz(
+        &mut self,
+        frames: &[Option<(ArmOutput, [[f64; 3]; 4])>],
+        frame_id: &str,
+    ) -> Result<VizWriter, PipelineError> {
+        let models: Vec<armcomfort_solver::Model> = frames
+            .iter()
+            .flatten()
+            .zip(&self.arms)
+            .map(|((o, _), a)| {
+                crate::calibrated::calibrated_model(&a.setup.model, &o.state, &o.base_rotation)
+            })
+            .collect();
+        let prefixes: Vec<String> = self
+            .arms
+            .iter()
+            .map(|a| a.setup.side.as_ref().map(|s| format!("{s}_")).unwrap_or_default())
+            .collect();
+        let arms: Vec<(&str, &armcomfort_solver::Model)> =
+            prefixes.iter().map(String::as_str).zip(&models).collect();
+        let robot = match models.as_slice() {
+            [m] => m.name.clone(),
+            _ => "arms".to_string(),
+        };
+        let urdf = armcomfort_writer::urdf::arms_urdf(&arms, &robot);
+        Ok(VizWriter::new_arms(&mut self.w, &arms, &urdf, frame_id)?)
+    }
+
+    /// The rest of the copied messages, the side records and the metadata; the file finished.
+    /// Without the metadata (a failed conversion) nothing is kept.
+    fn finish(mut self) -> Result<Carried, PipelineError> {
+        let Some(meta) = self.meta.take() else {
+            // The conversion failed; dropping `w` removes the temporary file.
+            return Ok(Carried::default());
+        };
+        self.copy_until(u64::MAX)?;
+        let mut carried = carry_side_records(&mut self.w, self.input)?;
+        carried.warnings.splice(0..0, std::mem::take(&mut self.schema_warnings));
+        for (name, m) in meta {
+            self.w.write_metadata(&name, m)?;
+        }
+        self.w.finish()?;
+        Ok(carried)
+    }
+}
+
+/// One arm's frame for the viewer channels.
+fn viz_frame_of<'a>(
+    o: &'a ArmOutput,
+    predicted: &[[f64; 3]; 4],
+    up: [f64; 3],
+    marker_names: &'a [String],
+    markers: &'a [Option<[f64; 3]>],
+) -> VizFrame<'a> {
+    let s = &o.state;
+    let n = s.n;
+    let r = o.base_rotation;
+    VizFrame {
+        log_time_ns: o.log_time_ns,
+        q: &s.q[..n],
+        qd: &s.qd[..n],
+        qdd: &s.qdd[..n],
+        tau: &s.tau[..n],
+        comfort: &s.comfort.cl[..n],
+        limiting_joint: s.comfort.limiting,
+        arm_discomfort: s.comfort.dcl_star,
+        shoulder: predicted[0],
+        base_rotation: [
+            [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+            [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+            [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+        ],
+        up,
+        predicted: predicted.map(Some),
+        measured: o.measured,
+        marker_names,
+        markers,
+    }
 }
 
 /// The schema data to copy a channel with, and a warning when the input's cannot decode its
@@ -344,7 +523,9 @@ fn carry_side_records(w: &mut OutputWriter, input: &Path) -> Result<Carried, Pip
         c.attachments += 1;
     }
     for m in side.metadata {
-        if m.name != "armcomfort" {
+        // An earlier conversion's own records (`armcomfort`, and `armcomfort/<side>` of a
+        // two-armed one): this conversion writes its own.
+        if m.name != "armcomfort" && !m.name.starts_with("armcomfort/") {
             w.write_metadata(&m.name, m.metadata)?;
             c.metadata += 1;
         }

@@ -5,6 +5,12 @@
 pub struct ConvertSummary {
     /// The input file as given.
     pub input: String,
+    /// The arm these figures are of in a file with both arms ("right", "left"); `None` in a
+    /// file with one.
+    pub side: Option<String>,
+    /// In a file with both arms, every arm's summary (right first; the figures above are the
+    /// first's); empty in a file with one.
+    pub arms: Vec<ConvertSummary>,
     /// The output file as given.
     pub output: String,
     /// Frames solved and written.

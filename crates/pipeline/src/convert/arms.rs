@@ -1,0 +1,155 @@
+//! Which arms a conversion solves: one (a one-arm marker set, `--side`, a one-arm `--map`), or
+//! both (a preset found for both arms, a `--map` naming both) into one output, each arm with
+//! the options a one-arm conversion of that side would run with.
+
+use crate::error::PipelineError;
+use crate::landmarks::{LandmarkMap, Side, side_name};
+use crate::presets::{Preset, choose_map};
+
+use super::ConvertOptions;
+
+/// One arm a conversion solves.
+#[derive(Clone, Debug)]
+pub(crate) struct ArmChoice {
+    /// `Some` in a file with both arms: the side its topics (`/arm/<side>/...`) and its URDF
+    /// names carry. `None`: the file's one arm, written as before.
+    pub(crate) side: Option<Side>,
+    /// Its landmark map, in the recording's labels.
+    pub(crate) map: LandmarkMap,
+    /// How the summary names the map ("preset ..." or "--map ...").
+    pub(crate) label: String,
+}
+
+/// The arms to solve for a recording with marker `names`, right before left, and what the
+/// user should know about an arm found but not solved.
+pub(crate) fn choose_arms(
+    opts: &ConvertOptions,
+    names: &[String],
+) -> Result<(Vec<ArmChoice>, Vec<String>), crate::landmarks::LandmarkError> {
+    let side = opts.setup.side;
+    let one = |map: LandmarkMap, label: String| ArmChoice {
+        side: None,
+        map,
+        label,
+    };
+    // A model file replaces one arm's model: the other arm is not solved with it.
+    let model_note = |other: Side| {
+        format!(
+            "the {} arm is mapped too but --model replaces one arm's model: convert it on its \
+             own with --side {} (and its model)",
+            side_name(other),
+            side_name(other)
+        )
+    };
+    let other = match side {
+        Side::Right => Side::Left,
+        Side::Left => Side::Right,
+    };
+    if !opts.arm_maps.is_empty() {
+        let both = !opts.only_side && opts.setup.spec.is_none();
+        if both {
+            let arms = opts
+                .arm_maps
+                .iter()
+                .map(|(s, m)| ArmChoice {
+                    side: Some(*s),
+                    map: m.clone(),
+                    label: format!("--map, {} arm ({m})", side_name(*s)),
+                })
+                .collect();
+            return Ok((arms, Vec::new()));
+        }
+        let notes = match opts.setup.spec {
+            Some(_) => vec![model_note(other)],
+            None => Vec::new(),
+        };
+        let map = opts
+            .arm_maps
+            .iter()
+            .find(|(s, _)| *s == side)
+            .map(|(_, m)| m.clone())
+            .ok_or(crate::landmarks::LandmarkError::OtherArmOnly {
+                preset: "--map".to_string(),
+                wanted: side,
+                found: opts.arm_maps.iter().map(|(s, _)| *s).collect(),
+            })?;
+        let label = format!("--map, {} arm ({map})", side_name(side));
+        return Ok((vec![one(map, label)], notes));
+    }
+    if opts.map.is_none() {
+        let d = match opts.preset {
+            Some(p) => p.find(names)?,
+            None => Preset::detect(names)?,
+        };
+        let sides: Vec<Side> = d.arms.iter().filter_map(|a| a.side).collect();
+        let two = sides.contains(&Side::Right) && sides.contains(&Side::Left);
+        if two && !opts.only_side && opts.setup.spec.is_none() {
+            let arms = d
+                .arms
+                .iter()
+                .filter_map(|a| {
+                    let s = a.side?;
+                    Some(ArmChoice {
+                        side: Some(s),
+                        map: a.map.clone(),
+                        label: format!("preset {}, {} arm ({})", d.preset, side_name(s), a.map),
+                    })
+                })
+                .collect();
+            return Ok((arms, Vec::new()));
+        }
+        let notes = match (two, &opts.setup.spec) {
+            (true, Some(_)) => vec![model_note(other)],
+            _ => Vec::new(),
+        };
+        let (map, label) = choose_map(None, opts.preset, side, names)?;
+        return Ok((vec![one(map, label)], notes));
+    }
+    let (map, label) = choose_map(opts.map.as_ref(), opts.preset, side, names)?;
+    Ok((vec![one(map, label)], Vec::new()))
+}
+
+/// The options `arm` is solved with: those of a one-arm conversion of its side (its side's
+/// default model, its map, the static trial read again for its arm).
+pub(crate) fn arm_options(
+    opts: &ConvertOptions,
+    arm: &ArmChoice,
+) -> Result<ConvertOptions, PipelineError> {
+    let Some(side) = arm.side else {
+        return Ok(opts.clone());
+    };
+    let mut o = opts.clone();
+    o.only_side = true;
+    o.map = Some(arm.map.clone());
+    o.arm_maps.clear();
+    let other = side != opts.setup.side;
+    o.setup.side = side;
+    // `setup.static_pose` holds `setup.side`'s arm of the static trial: the other arm's is read
+    // from it as a one-arm conversion of that side reads it.
+    if let (Some(path), true) = (&opts.static_trial, other) {
+        let user_map = opts
+            .arm_maps
+            .iter()
+            .find(|(s, _)| *s == side)
+            .map(|(_, m)| m);
+        let pose = crate::static_pose::read_static_for(
+            path,
+            user_map,
+            opts.preset,
+            side,
+            opts.setup.units_m,
+        )
+        .map_err(|e| {
+            PipelineError::file(
+                crate::channel::file_name(path),
+                format!(
+                    "the static trial for the {} arm: {e} (the recording has both arms: give \
+                     --side to convert one)",
+                    side_name(side)
+                ),
+            )
+        })?;
+        o.setup.static_pose = Some(std::sync::Arc::new(pose));
+    }
+    Ok(o)
+}
