@@ -16,6 +16,11 @@
 //!
 //! In the ROS 2 profile ([`Profile::Ros2`]) the `/arm/*` messages are their `armcomfort_msgs`
 //! twins in CDR, plus the plot channels `/arm/plot/*` for Rerun (see [`ros2`]).
+//!
+//! A file with both arms carries each arm's channels under its name,
+//! [`topics::of_arm`]: `/arm/left/joint_angles`, `/arm/right/plot/angle`, ... (see
+//! [`OutputWriter::write_arm_frame_of`]), each holding exactly what a one-arm file of that side
+//! holds on `/arm/joint_angles`; a file with one arm keeps the topics above.
 
 #![warn(missing_docs)]
 
@@ -290,10 +295,12 @@ pub struct OutputWriter {
     partial_path: PathBuf,
     removed_partials: Vec<(PathBuf, u64)>,
     sequences: HashMap<u16, u32>,
-    arm: Option<ArmChannels>,
+    /// Each arm's `/arm/*` channels by arm name (`None`: the one-arm topics), in order of
+    /// first use; a linear search over one or two entries, no allocation per frame.
+    arms: Vec<(Option<String>, ArmChannels)>,
     markers: Option<ChannelId>,
     markers_json: Option<ChannelId>,
-    marker_errors_channel: Option<ChannelId>,
+    marker_errors_channels: Vec<(Option<String>, ChannelId)>,
     // Reused across frames so steady-state writing does not allocate.
     buf: Vec<u8>,
     angles: JointAngles,
@@ -349,10 +356,10 @@ impl OutputWriter {
             partial_path,
             removed_partials,
             sequences: HashMap::new(),
-            arm: None,
+            arms: Vec::new(),
             markers: None,
             markers_json: None,
-            marker_errors_channel: None,
+            marker_errors_channels: Vec::new(),
             buf: Vec::new(),
             angles: JointAngles::default(),
             torques: JointTorques::default(),
@@ -482,40 +489,57 @@ impl OutputWriter {
         self.add_channel(topic, schema, "ros2msg", text.as_bytes(), "cdr")
     }
 
-    fn arm_channels(&mut self) -> Result<ArmChannels, WriteError> {
-        if let Some(arm) = self.arm {
-            return Ok(arm);
+    fn arm_channels(&mut self, arm: Option<&str>) -> Result<ArmChannels, WriteError> {
+        if let Some((_, ch)) = self.arms.iter().find(|(a, _)| a.as_deref() == arm) {
+            return Ok(*ch);
         }
-        if self.profile == Profile::Ros2 {
-            let arm = ArmChannels {
-                angles: self.ros2_channel(topics::JOINT_ANGLES, ros2::names::JOINT_ANGLES)?,
-                torques: self.ros2_channel(topics::JOINT_TORQUES, ros2::names::JOINT_TORQUES)?,
-                comfort: self.ros2_channel(topics::COMFORT, ros2::names::COMFORT)?,
-                landmarks: self.ros2_channel(topics::LANDMARKS, ros2::names::LANDMARKS)?,
+        let topic = |t: &str| topics::of_arm(t, arm);
+        let ch = if self.profile == Profile::Ros2 {
+            ArmChannels {
+                angles: self
+                    .ros2_channel(&topic(topics::JOINT_ANGLES), ros2::names::JOINT_ANGLES)?,
+                torques: self
+                    .ros2_channel(&topic(topics::JOINT_TORQUES), ros2::names::JOINT_TORQUES)?,
+                comfort: self.ros2_channel(&topic(topics::COMFORT), ros2::names::COMFORT)?,
+                landmarks: self.ros2_channel(&topic(topics::LANDMARKS), ros2::names::LANDMARKS)?,
                 plots: Some([
-                    self.ros2_channel(topics::PLOT_ANGLE, ros2::names::JOINT_STATE)?,
-                    self.ros2_channel(topics::PLOT_CAPACITY, ros2::names::JOINT_STATE)?,
-                    self.ros2_channel(topics::PLOT_COMFORT, ros2::names::JOINT_STATE)?,
-                    self.ros2_channel(topics::PLOT_DISCOMFORT, ros2::names::JOINT_STATE)?,
+                    self.ros2_channel(&topic(topics::PLOT_ANGLE), ros2::names::JOINT_STATE)?,
+                    self.ros2_channel(&topic(topics::PLOT_CAPACITY), ros2::names::JOINT_STATE)?,
+                    self.ros2_channel(&topic(topics::PLOT_COMFORT), ros2::names::JOINT_STATE)?,
+                    self.ros2_channel(&topic(topics::PLOT_DISCOMFORT), ros2::names::JOINT_STATE)?,
                 ]),
-            };
-            self.arm = Some(arm);
-            return Ok(arm);
-        }
-        let arm = ArmChannels {
-            angles: self.own_channel(topics::JOINT_ANGLES, names::JOINT_ANGLES)?,
-            torques: self.own_channel(topics::JOINT_TORQUES, names::JOINT_TORQUES)?,
-            comfort: self.own_channel(topics::COMFORT, names::COMFORT)?,
-            landmarks: self.own_channel(topics::LANDMARKS, names::MARKER_FRAME)?,
-            plots: None,
+            }
+        } else {
+            ArmChannels {
+                angles: self.own_channel(&topic(topics::JOINT_ANGLES), names::JOINT_ANGLES)?,
+                torques: self.own_channel(&topic(topics::JOINT_TORQUES), names::JOINT_TORQUES)?,
+                comfort: self.own_channel(&topic(topics::COMFORT), names::COMFORT)?,
+                landmarks: self.own_channel(&topic(topics::LANDMARKS), names::MARKER_FRAME)?,
+                plots: None,
+            }
         };
-        self.arm = Some(arm);
-        Ok(arm)
+        self.arms.push((arm.map(str::to_owned), ch));
+        Ok(ch)
     }
 
     /// Writes one message on each `/arm/*` channel (created on first use),
-    /// all stamped `frame.log_time_ns`.
+    /// all stamped `frame.log_time_ns`: [`write_arm_frame_of`](Self::write_arm_frame_of)
+    /// with no arm name.
     pub fn write_arm_frame(&mut self, frame: &ArmFrame<'_>) -> Result<(), WriteError> {
+        self.write_arm_frame_of(None, frame)
+    }
+
+    /// Writes one arm's frame in a file with several: `arm = Some("left")` writes on
+    /// [`topics::of_arm`]'s topics (`/arm/left/joint_angles`, and in the ROS 2 profile
+    /// `/arm/left/plot/angle`, ...), each arm's channels created on its first frame; `None`
+    /// writes the one-arm topics. The messages are exactly a one-arm file's (joint names as
+    /// given, unprefixed), so an arm's channel compares byte for byte with a one-arm
+    /// conversion of that side.
+    pub fn write_arm_frame_of(
+        &mut self,
+        arm: Option<&str>,
+        frame: &ArmFrame<'_>,
+    ) -> Result<(), WriteError> {
         let n = frame.joint_names.len();
         for (field, len) in [
             ("q", frame.q.len()),
@@ -540,7 +564,7 @@ impl OutputWriter {
                 actual: frame.landmarks.len(),
             });
         }
-        let ch = self.arm_channels()?;
+        let ch = self.arm_channels(arm)?;
         if self.profile == Profile::Ros2 {
             return self.write_arm_frame_cdr(&ch, frame);
         }
@@ -747,6 +771,20 @@ impl OutputWriter {
         errors: &[Option<f64>],
         tracked: &[bool],
     ) -> Result<(), WriteError> {
+        self.write_marker_errors_of(None, log_time_ns, names, errors, tracked)
+    }
+
+    /// [`write_marker_errors`](Self::write_marker_errors) of one arm in a file with several:
+    /// `Some("left")` writes on `/arm/left/marker_errors` (see
+    /// [`write_arm_frame_of`](Self::write_arm_frame_of)).
+    pub fn write_marker_errors_of(
+        &mut self,
+        arm: Option<&str>,
+        log_time_ns: u64,
+        names: &[String],
+        errors: &[Option<f64>],
+        tracked: &[bool],
+    ) -> Result<(), WriteError> {
         for (field, len) in [("errors", errors.len()), ("tracked", tracked.len())] {
             if len != names.len() {
                 return Err(WriteError::FrameShape {
@@ -756,11 +794,14 @@ impl OutputWriter {
                 });
             }
         }
-        let ch = match self.marker_errors_channel {
-            Some(ch) => ch,
+        let mut known = self.marker_errors_channels.iter();
+        let ch = match known.find(|(a, _)| a.as_deref() == arm) {
+            Some((_, ch)) => *ch,
             None => {
-                let ch = self.own_channel(topics::MARKER_ERRORS, names::MARKER_ERRORS)?;
-                self.marker_errors_channel = Some(ch);
+                let topic = topics::of_arm(topics::MARKER_ERRORS, arm);
+                let ch = self.own_channel(&topic, names::MARKER_ERRORS)?;
+                self.marker_errors_channels
+                    .push((arm.map(str::to_owned), ch));
                 ch
             }
         };

@@ -53,12 +53,17 @@ const THORAX_AXES_RGBA: [(&str, [f64; 3], &str); 3] = [
 ];
 const JOINT_RGBA: &str = "0.25 0.45 0.8 1";
 
-/// Every name in the URDF, computed once so the text and the name lists agree.
-struct Layout {
+/// Every name of one arm in the URDF, computed once so the text, the name lists and the
+/// viewer's `/tf` agree.
+pub(crate) struct ArmLayout {
+    /// The arm's name prefix (`right_`; empty for one arm).
+    pub(crate) prefix: String,
+    /// With two or more arms: the floating mount joint and the arm's base link.
+    pub(crate) mount: Option<(String, String)>,
     /// Per model joint: URDF joint name and child link name.
-    joints: Vec<(String, String)>,
+    pub(crate) joints: Vec<(String, String)>,
     /// (landmark index, joint name, link name).
-    landmarks: Vec<(usize, String, String)>,
+    pub(crate) landmarks: Vec<(usize, String, String)>,
 }
 
 fn claim(used: &mut BTreeSet<String>, base: &str) -> String {
@@ -72,25 +77,44 @@ fn claim(used: &mut BTreeSet<String>, base: &str) -> String {
     name
 }
 
-impl Layout {
-    fn new(model: &Model) -> Layout {
-        let mut links: BTreeSet<String> = [WORLD_LINK]
-            .into_iter()
-            .chain(THORAX_CHILDREN)
-            .map(str::to_owned)
-            .collect();
-        let mut joint_names: BTreeSet<String> =
-            THORAX_JOINTS.iter().map(|s| (*s).to_owned()).collect();
+/// The layouts of `arms` in one URDF: the arms mounted on floating joints when there are two
+/// or more, every name unique over the whole file.
+pub(crate) fn arm_layouts(arms: &[(&str, &Model)]) -> Vec<ArmLayout> {
+    let mut links: BTreeSet<String> = [WORLD_LINK]
+        .into_iter()
+        .chain(THORAX_CHILDREN)
+        .map(str::to_owned)
+        .collect();
+    let mut joint_names: BTreeSet<String> = THORAX_JOINTS.iter().map(|s| (*s).to_owned()).collect();
+    let mounted = arms.len() > 1;
+    arms.iter()
+        .map(|(prefix, model)| ArmLayout::new(model, prefix, mounted, &mut links, &mut joint_names))
+        .collect()
+}
+
+impl ArmLayout {
+    fn new(
+        model: &Model,
+        prefix: &str,
+        mounted: bool,
+        links: &mut BTreeSet<String>,
+        joint_names: &mut BTreeSet<String>,
+    ) -> ArmLayout {
+        let mount = mounted.then(|| {
+            let link = claim(links, &format!("{prefix}base"));
+            (claim(joint_names, &format!("{prefix}base_mount")), link)
+        });
         let joints = model
             .joints
             .iter()
             .enumerate()
             .map(|(i, j)| {
                 let link = match model.segments.iter().find(|s| s.joint == i) {
-                    Some(s) => s.name.clone(),
-                    None => format!("{}_link", j.name),
+                    Some(s) => format!("{prefix}{}", s.name),
+                    None => format!("{prefix}{}_link", j.name),
                 };
-                (claim(&mut joint_names, &j.name), claim(&mut links, &link))
+                let joint = claim(joint_names, &format!("{prefix}{}", j.name));
+                (joint, claim(links, &link))
             })
             .collect();
         let landmarks = model
@@ -99,19 +123,49 @@ impl Layout {
             .enumerate()
             .filter(|(_, l)| !is_base_shoulder(l))
             .map(|(k, l)| {
-                let link = claim(&mut links, &format!("{}_landmark", l.name));
-                let joint = claim(&mut joint_names, &format!("{}_landmark_joint", l.name));
+                let link = claim(links, &format!("{prefix}{}_landmark", l.name));
+                let joint = claim(joint_names, &format!("{prefix}{}_landmark_joint", l.name));
                 (k, joint, link)
             })
             .collect();
-        Layout { joints, landmarks }
+        ArmLayout {
+            prefix: prefix.to_owned(),
+            mount,
+            joints,
+            landmarks,
+        }
     }
 
-    fn arm_parent(&self, i: usize) -> &str {
+    /// The link of the arm's base frame: its own with a mount, else `thorax`.
+    pub(crate) fn base(&self) -> &str {
+        self.mount.as_ref().map_or(THORAX_LINK, |(_, l)| l.as_str())
+    }
+
+    /// The child link of model joint `i`.
+    pub(crate) fn link(&self, i: usize) -> &str {
+        &self.joints[i].1
+    }
+
+    /// The parent link of model joint `i`.
+    pub(crate) fn arm_parent(&self, i: usize) -> &str {
         match i.checked_sub(1) {
-            Some(p) => &self.joints[p].1,
-            None => THORAX_LINK,
+            Some(p) => self.link(p),
+            None => self.base(),
         }
+    }
+
+    /// The link a landmark on `joint` (`None`: the base) is fixed to.
+    pub(crate) fn landmark_parent(&self, joint: Option<usize>) -> &str {
+        joint.map_or(self.base(), |j| self.link(j))
+    }
+
+    /// Links in text order: the base (with a mount), the chain, the landmarks.
+    fn link_names(self) -> impl Iterator<Item = String> {
+        self.mount
+            .map(|(_, l)| l)
+            .into_iter()
+            .chain(self.joints.into_iter().map(|(_, l)| l))
+            .chain(self.landmarks.into_iter().map(|(_, _, l)| l))
     }
 }
 
@@ -122,23 +176,42 @@ fn is_base_shoulder(l: &armcomfort_solver::model::Landmark) -> bool {
 
 /// URDF joint names in chain order: the three thorax joints, then the model's joints.
 pub fn joint_names_with_thorax(model: &Model) -> Vec<String> {
-    THORAX_JOINTS
-        .iter()
-        .map(|s| (*s).to_owned())
-        .chain(Layout::new(model).joints.into_iter().map(|(j, _)| j))
-        .collect()
+    arms_joint_names(&[("", model)])
 }
 
 /// All URDF link names, root first: `world`, the thorax links, the arm's links in chain order,
 /// then the landmark links.
 pub fn link_names(model: &Model) -> Vec<String> {
-    let layout = Layout::new(model);
+    arms_link_names(&[("", model)])
+}
+
+/// The `JointState` joint names of [`arms_urdf`]`(arms)`: the three thorax joints, then each
+/// arm's model joints with its prefix (`right_shoulder_flexion`, ...), in `arms` order. The
+/// floating mounts are not among them.
+pub fn arms_joint_names(arms: &[(&str, &Model)]) -> Vec<String> {
+    THORAX_JOINTS
+        .iter()
+        .map(|s| (*s).to_owned())
+        .chain(
+            arm_layouts(arms)
+                .into_iter()
+                .flat_map(|a| a.joints.into_iter().map(|(j, _)| j)),
+        )
+        .collect()
+}
+
+/// All link names of [`arms_urdf`]`(arms)`, root first: `world`, the thorax links, then per arm
+/// its base link (with two or more arms), its chain's links and its landmark links.
+pub fn arms_link_names(arms: &[(&str, &Model)]) -> Vec<String> {
     [WORLD_LINK]
         .into_iter()
         .chain(THORAX_CHILDREN)
         .map(str::to_owned)
-        .chain(layout.joints.into_iter().map(|(_, l)| l))
-        .chain(layout.landmarks.into_iter().map(|(_, _, l)| l))
+        .chain(
+            arm_layouts(arms)
+                .into_iter()
+                .flat_map(ArmLayout::link_names),
+        )
         .collect()
 }
 
@@ -185,20 +258,53 @@ pub fn peak_strength(joint: &Joint) -> f64 {
 
 /// The URDF of `model` (see the module docs for its conventions). Deterministic.
 pub fn arm_urdf(model: &Model, robot_name: &str) -> String {
-    let layout = Layout::new(model);
+    arms_urdf(&[("", model)], robot_name)
+}
+
+/// The URDF of several arms on one thorax, each entry (name prefix, model), e.g.
+/// `[("right_", &r), ("left_", &l)]` (see the module docs). One arm with prefix `""` is
+/// [`arm_urdf`]. Deterministic.
+pub fn arms_urdf(arms: &[(&str, &Model)], robot_name: &str) -> String {
+    let layouts = arm_layouts(arms);
     let mut o = String::new();
     // Writing to a String cannot fail; `w!` drops the Ok.
     macro_rules! w {
         ($($arg:tt)*) => { let _ = writeln!(o, $($arg)*); };
     }
     w!(r#"<?xml version="1.0"?>"#);
-    w!(
-        "<!-- Generated by armcomfort from model {} (hand load {} kg). Root link world: z up, \
-         gravity -Z, origin at the shoulder. thorax_yaw/pitch/roll carry the base frame: \
-         R_world_from_thorax = Rz(yaw) Ry(pitch) Rx(roll). -->",
-        comment(&model.name),
-        num(model.hand_load_kg)
-    );
+    match arms {
+        [(_, model)] => {
+            w!(
+                "<!-- Generated by armcomfort from model {} (hand load {} kg). Root link world: z \
+             up, gravity -Z, origin at the shoulder. thorax_yaw/pitch/roll carry the base \
+             frame: R_world_from_thorax = Rz(yaw) Ry(pitch) Rx(roll). -->",
+                comment(&model.name),
+                num(model.hand_load_kg)
+            );
+        }
+        _ => {
+            let models: Vec<String> = arms
+                .iter()
+                .map(|(prefix, m)| {
+                    format!(
+                        "{} ({}, hand load {} kg)",
+                        comment(&m.name),
+                        comment(prefix),
+                        num(m.hand_load_kg)
+                    )
+                })
+                .collect();
+            w!(
+                "<!-- Generated by armcomfort from models {}. Root link world: z up, gravity \
+                 -Z, origin between the shoulders (a viewer puts it at their midpoint). \
+                 thorax_yaw/pitch/roll carry the first arm's base frame: R_world_from_thorax \
+                 = Rz(yaw) Ry(pitch) Rx(roll). Each arm hangs from the thorax by a floating \
+                 joint <prefix>base_mount to its own base link <prefix>base, origin at its \
+                 shoulder; its joints and links carry its prefix. -->",
+                models.join(", ")
+            );
+        }
+    }
     w!(r#"<robot name="{}">"#, esc(robot_name));
     w!(r#"  <link name="{WORLD_LINK}"/>"#);
 
@@ -221,7 +327,32 @@ pub fn arm_urdf(model: &Model, robot_name: &str) -> String {
         }
         parent = child;
     }
+    for ((_, model), layout) in arms.iter().zip(&layouts) {
+        arm_links(&mut o, model, layout);
+    }
+    w!("</robot>");
+    o
+}
 
+/// One arm's mount (if any), chain and landmarks.
+fn arm_links(o: &mut String, model: &Model, layout: &ArmLayout) {
+    macro_rules! w {
+        ($($arg:tt)*) => { let _ = writeln!(o, $($arg)*); };
+    }
+    let prefix = &layout.prefix;
+    if let Some((joint, link)) = &layout.mount {
+        w!(
+            "  <!-- The {} arm's base frame, origin at its shoulder: floating, as the shoulders \
+             move against each other and against the trunk. -->",
+            comment(prefix.trim_end_matches('_'))
+        );
+        w!(r#"  <joint name="{}" type="floating">"#, esc(joint));
+        w!(r#"    <parent link="{THORAX_LINK}"/>"#);
+        w!(r#"    <child link="{}"/>"#, esc(link));
+        w!(r#"    <origin xyz="0 0 0" rpy="0 0 0"/>"#);
+        w!("  </joint>");
+        w!(r#"  <link name="{}"/>"#, esc(link));
+    }
     w!(
         "  <!-- Arm joints. effort = the largest tau_max at zero velocity over the range, \
          either direction ({EFFORT_SAMPLES} intervals); velocity {} rad/s is a placeholder, \
@@ -272,10 +403,9 @@ pub fn arm_urdf(model: &Model, robot_name: &str) -> String {
                 .find(|(n, _)| *n == s.name)
                 .map_or(DEFAULT_RADIUS, |(_, r)| *r);
             let [roll, pitch, yaw] = z_onto(&s.direction);
-            w!(
-                r#"    <visual name="{}">"#,
-                esc(&format!("{}_bone", s.name))
-            );
+            // Material names are global in some parsers (urdfdom): prefixed per arm.
+            let bone = esc(&format!("{prefix}{}_bone", s.name));
+            w!(r#"    <visual name="{bone}">"#);
             w!(
                 r#"      <origin xyz="{}" rpy="{} {} {}"/>"#,
                 vec3(&(s.direction * (s.length / 2.0))),
@@ -288,10 +418,7 @@ pub fn arm_urdf(model: &Model, robot_name: &str) -> String {
                 num(radius),
                 num(s.length)
             );
-            w!(
-                r#"      <material name="{}"><color rgba="{BONE_RGBA}"/></material>"#,
-                esc(&format!("{}_bone", s.name))
-            );
+            w!(r#"      <material name="{bone}"><color rgba="{BONE_RGBA}"/></material>"#);
             w!("    </visual>");
             // The joint centre at the segment's proximal end, once per link.
             if first {
@@ -315,19 +442,16 @@ pub fn arm_urdf(model: &Model, robot_name: &str) -> String {
     w!("  <!-- Landmarks: fixed links at the model's landmark points. -->");
     for (k, joint, link) in &layout.landmarks {
         let l = &model.landmarks[*k];
-        let parent = match l.joint {
-            Some(j) => layout.joints[j].1.as_str(),
-            None => THORAX_LINK,
-        };
         w!(r#"  <joint name="{}" type="fixed">"#, esc(joint));
-        w!(r#"    <parent link="{}"/>"#, esc(parent));
+        w!(
+            r#"    <parent link="{}"/>"#,
+            esc(layout.landmark_parent(l.joint))
+        );
         w!(r#"    <child link="{}"/>"#, esc(link));
         w!(r#"    <origin xyz="{}" rpy="0 0 0"/>"#, vec3(&l.point));
         w!("  </joint>");
         w!(r#"  <link name="{}"/>"#, esc(link));
     }
-    w!("</robot>");
-    o
 }
 
 /// The thorax link with its frame drawn as three axis cylinders (see [`THORAX_AXIS_LENGTH`]).

@@ -52,7 +52,9 @@ use foxglove::messages::{
 };
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use crate::urdf::{THORAX_LINK, WORLD_LINK, link_names, thorax_angles};
+use crate::urdf::{
+    THORAX_LINK, WORLD_LINK, arm_layouts, arms_joint_names, arms_link_names, thorax_angles,
+};
 use crate::{ChannelId, OutputWriter, Profile, WriteError, ros2};
 
 /// Name of the URDF attachment.
@@ -140,16 +142,29 @@ struct Channels {
     joint_states: ChannelId,
 }
 
+/// One arm's part of the kept messages.
+struct ArmViz {
+    axes: Vec<Vector3<f64>>,
+    joint_names: Vec<String>,
+    /// Model joints driving each drawn segment (upper arm, forearm, hand).
+    segment_joints: [Range<usize>; 3],
+    /// Index in `/tf` of the `thorax -> <prefix>base` transform (two or more arms).
+    tf_mount: Option<usize>,
+    /// Index in `/tf` of the arm's first joint transform.
+    tf_joints: usize,
+    /// Index in `/arm/joint_states` of the arm's first joint.
+    js_joints: usize,
+    /// Before the scene label: `right: ` for prefix `right_`, nothing for no prefix.
+    label: String,
+}
+
 /// Writes the viewer channels of one output file; see the module docs.
 pub struct VizWriter {
     ch: Channels,
     /// `/robot_description` as CDR; written before the first frame.
     robot_description: Vec<u8>,
     described: bool,
-    axes: Vec<Vector3<f64>>,
-    joint_names: Vec<String>,
-    /// Model joints driving each drawn segment (upper arm, forearm, hand).
-    segment_joints: [Range<usize>; 3],
+    arms: Vec<ArmViz>,
     // Messages kept across frames: names are set once, values overwritten.
     tf: FrameTransforms,
     /// The landmark links' fixed transforms, written with the first frame.
@@ -167,7 +182,7 @@ pub struct VizWriter {
 impl VizWriter {
     /// Registers the viewer channels on `w`, attaches `urdf` as [`URDF_ATTACHMENT`] and
     /// prepares `/robot_description`. `urdf` should be [`crate::urdf::arm_urdf`] of `model`:
-    /// the `/tf` frame ids are [`link_names`] of `model`. `lab_frame` names the root frame of
+    /// the `/tf` frame ids are [`crate::urdf::link_names`] of `model`. `lab_frame` names the root frame of
     /// every lab-frame message and must be neither empty nor a URDF link name.
     pub fn new(
         w: &mut OutputWriter,
@@ -175,7 +190,27 @@ impl VizWriter {
         urdf: &str,
         lab_frame: &str,
     ) -> Result<VizWriter, WriteError> {
-        let links = link_names(model);
+        Self::new_arms(w, &[("", model)], urdf, lab_frame)
+    }
+
+    /// [`new`](Self::new) for several arms on one thorax, each entry (name prefix, model) as
+    /// in [`crate::urdf::arms_urdf`], which `urdf` should be: the `/tf` frame ids are
+    /// [`arms_link_names`] of `arms`, the joint states' names [`arms_joint_names`]. Frames
+    /// are then written with [`write_frames`](Self::write_frames), one per arm in this order.
+    pub fn new_arms(
+        w: &mut OutputWriter,
+        arms: &[(&str, &Model)],
+        urdf: &str,
+        lab_frame: &str,
+    ) -> Result<VizWriter, WriteError> {
+        if arms.is_empty() {
+            return Err(WriteError::FrameShape {
+                field: "arms",
+                expected: 1,
+                actual: 0,
+            });
+        }
+        let links = arms_link_names(arms);
         if lab_frame.is_empty() || links.iter().any(|l| l == lab_frame) {
             return Err(WriteError::Io {
                 context: "invalid lab frame name",
@@ -186,48 +221,50 @@ impl VizWriter {
                 ),
             });
         }
-        let n = model.dof();
-        // `link_names`: world, the three thorax links, one per joint, then the landmarks
-        // (every landmark but the base shoulder, in model order).
-        let landmarks: Vec<_> = model
-            .landmarks
-            .iter()
-            .filter(|l| !is_base_shoulder(l))
-            .collect();
-        let expected = 4 + n + landmarks.len();
-        if links.len() != expected {
-            return Err(WriteError::FrameShape {
-                field: "URDF links",
-                expected,
-                actual: links.len(),
-            });
-        }
-        let arm_link = |i: usize| links[4 + i].as_str();
+        let layouts = arm_layouts(arms);
 
-        let mut transforms = Vec::with_capacity(expected);
-        let mut push = |parent: &str, child: &str, t: Vector3<f64>| {
-            transforms.push(FrameTransform {
-                timestamp: None,
-                parent_frame_id: parent.to_owned(),
-                child_frame_id: child.to_owned(),
-                translation: Some(fg_vec(&t)),
-                rotation: Some(IDENTITY),
-            });
+        let transform = |parent: &str, child: &str, t: Vector3<f64>| FrameTransform {
+            timestamp: None,
+            parent_frame_id: parent.to_owned(),
+            child_frame_id: child.to_owned(),
+            translation: Some(fg_vec(&t)),
+            rotation: Some(IDENTITY),
         };
-        push(lab_frame, WORLD_LINK, Vector3::zeros());
+        let mut transforms = vec![transform(lab_frame, WORLD_LINK, Vector3::zeros())];
         for k in 0..3 {
-            push(&links[k], &links[k + 1], Vector3::zeros());
+            transforms.push(transform(&links[k], &links[k + 1], Vector3::zeros()));
         }
-        for (i, j) in model.joints.iter().enumerate() {
-            let parent = if i == 0 { THORAX_LINK } else { arm_link(i - 1) };
-            push(parent, arm_link(i), j.offset);
+        let mut fixed = Vec::new();
+        let mut arm_viz = Vec::with_capacity(arms.len());
+        let mut js_joints = 3;
+        for ((prefix, model), layout) in arms.iter().zip(&layouts) {
+            let tf_mount = layout.mount.as_ref().map(|(_, base)| {
+                transforms.push(transform(THORAX_LINK, base, Vector3::zeros()));
+                transforms.len() - 1
+            });
+            let tf_joints = transforms.len();
+            for (i, j) in model.joints.iter().enumerate() {
+                transforms.push(transform(layout.arm_parent(i), layout.link(i), j.offset));
+            }
+            for (k, _, link) in &layout.landmarks {
+                let l = &model.landmarks[*k];
+                fixed.push(transform(layout.landmark_parent(l.joint), link, l.point));
+            }
+            let side = prefix.trim_end_matches('_');
+            arm_viz.push(ArmViz {
+                axes: model.joints.iter().map(|j| j.axis).collect(),
+                joint_names: model.joint_names(),
+                segment_joints: segment_joints(model),
+                tf_mount,
+                tf_joints,
+                js_joints,
+                label: match side.is_empty() {
+                    true => String::new(),
+                    false => format!("{side}: "),
+                },
+            });
+            js_joints += model.dof();
         }
-        let moving = 4 + n;
-        for (k, l) in landmarks.iter().enumerate() {
-            let parent = l.joint.map_or(THORAX_LINK, arm_link);
-            push(parent, &links[4 + n + k], l.point);
-        }
-        let fixed = transforms.split_off(moving);
         let ros2 = w.profile() == Profile::Ros2;
 
         let ch = Channels {
@@ -281,11 +318,10 @@ impl VizWriter {
 
         let robot_description = cdr_string(urdf)?;
 
-        // URDF joint names: the thorax joints, then the joints' own (deduplicated) names.
-        let urdf_joints = crate::urdf::joint_names_with_thorax(model);
+        // URDF joint names: the thorax joints, then each arm's own (prefixed) names.
         let joints = JointStates {
             timestamp: None,
-            joints: urdf_joints
+            joints: arms_joint_names(arms)
                 .into_iter()
                 .map(|name| JointState {
                     name,
@@ -319,38 +355,39 @@ impl VizWriter {
 
         let scene = SceneUpdate {
             deletions: Vec::new(),
-            entities: vec![SceneEntity {
-                timestamp: None,
-                frame_id: lab_frame.to_owned(),
-                id: SCENE_ENTITY_ID.to_owned(),
-                lifetime: None,
-                frame_locked: false,
-                metadata: Vec::new(),
-                arrows: Vec::new(),
-                cubes: Vec::new(),
-                spheres: Vec::with_capacity(4),
-                cylinders: Vec::with_capacity(3),
-                lines: Vec::new(),
-                triangles: Vec::new(),
-                texts: vec![TextPrimitive {
-                    pose: None,
-                    billboard: true,
-                    font_size: TEXT_PX,
-                    scale_invariant: true,
-                    color: Some(rgba(TEXT_RGBA)),
-                    text: String::with_capacity(64),
-                }],
-                models: Vec::new(),
-            }],
+            entities: arms
+                .iter()
+                .map(|(prefix, _)| SceneEntity {
+                    timestamp: None,
+                    frame_id: lab_frame.to_owned(),
+                    id: format!("{prefix}{SCENE_ENTITY_ID}"),
+                    lifetime: None,
+                    frame_locked: false,
+                    metadata: Vec::new(),
+                    arrows: Vec::new(),
+                    cubes: Vec::new(),
+                    spheres: Vec::with_capacity(4),
+                    cylinders: Vec::with_capacity(3),
+                    lines: Vec::new(),
+                    triangles: Vec::new(),
+                    texts: vec![TextPrimitive {
+                        pose: None,
+                        billboard: true,
+                        font_size: TEXT_PX,
+                        scale_invariant: true,
+                        color: Some(rgba(TEXT_RGBA)),
+                        text: String::with_capacity(64),
+                    }],
+                    models: Vec::new(),
+                })
+                .collect(),
         };
 
         Ok(VizWriter {
             ch,
             robot_description,
             described: false,
-            axes: model.joints.iter().map(|j| j.axis).collect(),
-            joint_names: model.joint_names(),
-            segment_joints: segment_joints(model),
+            arms: arm_viz,
             tf: FrameTransforms { transforms },
             tf_static: FrameTransforms { transforms: fixed },
             cloud,
@@ -364,36 +401,57 @@ impl VizWriter {
     }
 
     /// Writes one message on each viewer channel (and `/robot_description` before the first
-    /// frame), all at `f.log_time_ns`.
+    /// frame), all at `f.log_time_ns`: [`write_frames`](Self::write_frames) of one arm.
     pub fn write_frame(
         &mut self,
         w: &mut OutputWriter,
         f: &VizFrame<'_>,
     ) -> Result<(), WriteError> {
-        let n = self.axes.len();
-        for (field, len) in [
-            ("q", f.q.len()),
-            ("qd", f.qd.len()),
-            ("qdd", f.qdd.len()),
-            ("tau", f.tau.len()),
-            ("comfort", f.comfort.len()),
-        ] {
-            if len != n {
-                return Err(WriteError::FrameShape {
-                    field,
-                    expected: n,
-                    actual: len,
-                });
-            }
-        }
-        if f.markers.len() != f.marker_names.len() {
+        self.write_frames(w, std::slice::from_ref(f))
+    }
+
+    /// Writes one message on each viewer channel for all arms at once: `frames` holds one
+    /// frame per arm in [`new_arms`](Self::new_arms) order, all at the first one's log time.
+    /// The markers and the lab up axis are the first frame's (the recording's one set).
+    pub fn write_frames(
+        &mut self,
+        w: &mut OutputWriter,
+        frames: &[VizFrame<'_>],
+    ) -> Result<(), WriteError> {
+        if frames.len() != self.arms.len() {
             return Err(WriteError::FrameShape {
-                field: "markers",
-                expected: f.marker_names.len(),
-                actual: f.markers.len(),
+                field: "frames",
+                expected: self.arms.len(),
+                actual: frames.len(),
             });
         }
-        let t = f.log_time_ns;
+        for (arm, f) in self.arms.iter().zip(frames) {
+            let n = arm.axes.len();
+            for (field, len) in [
+                ("q", f.q.len()),
+                ("qd", f.qd.len()),
+                ("qdd", f.qdd.len()),
+                ("tau", f.tau.len()),
+                ("comfort", f.comfort.len()),
+            ] {
+                if len != n {
+                    return Err(WriteError::FrameShape {
+                        field,
+                        expected: n,
+                        actual: len,
+                    });
+                }
+            }
+        }
+        let f0 = &frames[0];
+        if f0.markers.len() != f0.marker_names.len() {
+            return Err(WriteError::FrameShape {
+                field: "markers",
+                expected: f0.marker_names.len(),
+                actual: f0.markers.len(),
+            });
+        }
+        let t = f0.log_time_ns;
         let ts = Some(timestamp(t));
 
         if !self.described {
@@ -406,32 +464,53 @@ impl VizWriter {
         }
 
         // /tf
-        let up = unit_or_z(f.up);
+        let up = unit_or_z(f0.up);
         let lab_from_world = z_onto(&up);
-        let r = &f.base_rotation;
-        let lab_from_thorax = Matrix3::new(
-            r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
-        );
+        let lab_from_thorax = matrix(&f0.base_rotation);
         let world_from_thorax =
             lab_from_world.to_rotation_matrix().into_inner().transpose() * lab_from_thorax;
         let [yaw, pitch, roll] = thorax_angles(&world_from_thorax);
+        // The world origin: the shoulder, or the shoulders' midpoint.
+        let mid = match frames {
+            [f] => Vector3::from(f.shoulder),
+            _ => {
+                frames
+                    .iter()
+                    .map(|f| Vector3::from(f.shoulder))
+                    .sum::<Vector3<f64>>()
+                    / frames.len() as f64
+            }
+        };
         let tf = &mut self.tf.transforms;
         for x in tf.iter_mut() {
             x.timestamp = ts;
         }
-        tf[0].translation = Some(fg_vec(&Vector3::from(f.shoulder)));
+        tf[0].translation = Some(fg_vec(&mid));
         tf[0].rotation = Some(fg_quat(&lab_from_world));
         for (k, angle) in [yaw, pitch, roll].into_iter().enumerate() {
             tf[1 + k].rotation = Some(axis_quat(&THORAX_AXES[k], angle));
         }
-        for (i, axis) in self.axes.iter().enumerate() {
-            tf[4 + i].rotation = Some(axis_quat(axis, f.q[i]));
+        for (arm, f) in self.arms.iter().zip(frames) {
+            if let Some(m) = arm.tf_mount {
+                // The arm's base in the thorax: at R1^T (s - mid), turned by R1^T R_arm.
+                let thorax_from_lab = lab_from_thorax.transpose();
+                let offset = thorax_from_lab * (Vector3::from(f.shoulder) - mid);
+                let rot = thorax_from_lab * matrix(&f.base_rotation);
+                let rot = UnitQuaternion::from_rotation_matrix(
+                    &nalgebra::Rotation3::from_matrix_unchecked(rot),
+                );
+                tf[m].translation = Some(fg_vec(&offset));
+                tf[m].rotation = Some(fg_quat(&rot));
+            }
+            for (i, axis) in arm.axes.iter().enumerate() {
+                tf[arm.tf_joints + i].rotation = Some(axis_quat(axis, f.q[i]));
+            }
         }
         self.encode(w, self.ch.tf, t, Msg::Tf)?;
 
         // /markers/points
         let present = || {
-            f.markers
+            f0.markers
                 .iter()
                 .flatten()
                 .filter(|p| p.iter().all(|c| c.is_finite()))
@@ -453,52 +532,9 @@ impl VizWriter {
         sent?;
 
         // /arm/scene
-        let e = &mut self.scene.entities[0];
-        e.timestamp = ts;
-        e.cylinders.clear();
-        for (k, range) in self.segment_joints.iter().enumerate() {
-            let (Some(a), Some(b)) = (finite(f.predicted[k]), finite(f.predicted[k + 1])) else {
-                continue;
-            };
-            let cl = range.clone().map(|j| f.comfort[j]).fold(f64::NAN, f64::min);
-            e.cylinders
-                .push(cylinder(&a, &b, SEGMENT_DIAMETERS[k], comfort_color(cl)));
+        for ((arm, f), e) in self.arms.iter().zip(frames).zip(&mut self.scene.entities) {
+            scene_entity(e, arm, f, ts, &up);
         }
-        e.spheres.clear();
-        for (points, d, color) in [
-            (&f.predicted, PREDICTED_SPHERE_M, PREDICTED_RGBA),
-            (&f.measured, MEASURED_SPHERE_M, MEASURED_RGBA),
-        ] {
-            for p in [landmark::ELBOW, landmark::WRIST]
-                .into_iter()
-                .filter_map(|k| finite(points[k]))
-            {
-                e.spheres.push(SpherePrimitive {
-                    pose: Some(pose(&p, &UnitQuaternion::identity())),
-                    size: Some(fg_vec(&Vector3::repeat(d))),
-                    color: Some(rgba(color)),
-                });
-            }
-        }
-        // Above the hand, else the last solved landmark, else the shoulder.
-        let anchor = [landmark::HAND, landmark::WRIST, landmark::ELBOW]
-            .into_iter()
-            .find_map(|k| finite(f.predicted[k]))
-            .unwrap_or_else(|| Vector3::from(f.shoulder));
-        let text = &mut e.texts[0];
-        text.text.clear();
-        match self.joint_names.get(f.limiting_joint) {
-            Some(name) => {
-                let _ = write!(text.text, "{name}  dcl* {:.2}", f.arm_discomfort);
-            }
-            None => {
-                let _ = write!(text.text, "dcl* {:.2}", f.arm_discomfort);
-            }
-        }
-        text.pose = Some(pose(
-            &(anchor + up * TEXT_LIFT_M),
-            &UnitQuaternion::identity(),
-        ));
         if let Some(ch) = self.ch.scene {
             self.encode(w, ch, t, Msg::Scene)?;
         }
@@ -509,12 +545,14 @@ impl VizWriter {
         for (k, angle) in [yaw, pitch, roll].into_iter().enumerate() {
             js[k].position = Some(angle);
         }
-        for i in 0..n {
-            let j = &mut js[3 + i];
-            j.position = Some(f.q[i]);
-            j.velocity = Some(f.qd[i]);
-            j.acceleration = Some(f.qdd[i]);
-            j.effort = Some(f.tau[i]);
+        for (arm, f) in self.arms.iter().zip(frames) {
+            for i in 0..arm.axes.len() {
+                let j = &mut js[arm.js_joints + i];
+                j.position = Some(f.q[i]);
+                j.velocity = Some(f.qd[i]);
+                j.acceleration = Some(f.qdd[i]);
+                j.effort = Some(f.tau[i]);
+            }
         }
         self.encode(w, self.ch.joint_states, t, Msg::JointStates)
     }
@@ -597,6 +635,69 @@ impl VizWriter {
     }
 }
 
+/// One arm's comfort-coloured segments, landmark spheres and label.
+fn scene_entity(
+    e: &mut SceneEntity,
+    arm: &ArmViz,
+    f: &VizFrame<'_>,
+    ts: Option<Timestamp>,
+    up: &Vector3<f64>,
+) {
+    e.timestamp = ts;
+    e.cylinders.clear();
+    for (k, range) in arm.segment_joints.iter().enumerate() {
+        let (Some(a), Some(b)) = (finite(f.predicted[k]), finite(f.predicted[k + 1])) else {
+            continue;
+        };
+        let cl = range.clone().map(|j| f.comfort[j]).fold(f64::NAN, f64::min);
+        e.cylinders
+            .push(cylinder(&a, &b, SEGMENT_DIAMETERS[k], comfort_color(cl)));
+    }
+    e.spheres.clear();
+    for (points, d, color) in [
+        (&f.predicted, PREDICTED_SPHERE_M, PREDICTED_RGBA),
+        (&f.measured, MEASURED_SPHERE_M, MEASURED_RGBA),
+    ] {
+        for p in [landmark::ELBOW, landmark::WRIST]
+            .into_iter()
+            .filter_map(|k| finite(points[k]))
+        {
+            e.spheres.push(SpherePrimitive {
+                pose: Some(pose(&p, &UnitQuaternion::identity())),
+                size: Some(fg_vec(&Vector3::repeat(d))),
+                color: Some(rgba(color)),
+            });
+        }
+    }
+    // Above the hand, else the last solved landmark, else the shoulder.
+    let anchor = [landmark::HAND, landmark::WRIST, landmark::ELBOW]
+        .into_iter()
+        .find_map(|k| finite(f.predicted[k]))
+        .unwrap_or_else(|| Vector3::from(f.shoulder));
+    let text = &mut e.texts[0];
+    text.text.clear();
+    let side = &arm.label;
+    match arm.joint_names.get(f.limiting_joint) {
+        Some(name) => {
+            let _ = write!(text.text, "{side}{name}  dcl* {:.2}", f.arm_discomfort);
+        }
+        None => {
+            let _ = write!(text.text, "{side}dcl* {:.2}", f.arm_discomfort);
+        }
+    }
+    text.pose = Some(pose(
+        &(anchor + up * TEXT_LIFT_M),
+        &UnitQuaternion::identity(),
+    ));
+}
+
+/// A row-major rotation as a matrix.
+fn matrix(r: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::new(
+        r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
+    )
+}
+
 #[derive(Clone, Copy)]
 enum Msg {
     Tf,
@@ -648,11 +749,6 @@ fn cdr_string(s: &str) -> Result<Vec<u8>, WriteError> {
     out.extend_from_slice(s.as_bytes());
     out.push(0);
     Ok(out)
-}
-
-// The URDF's shoulder landmark is the `thorax` origin itself and gets no link (as in `urdf`).
-fn is_base_shoulder(l: &armcomfort_solver::model::Landmark) -> bool {
-    l.name == "shoulder" && l.joint.is_none() && l.point == Vector3::zeros()
 }
 
 /// The model joints driving each of the first three segments in chain order: those after the
