@@ -360,7 +360,11 @@ impl LandmarkMap {
             let map = LandmarkMap::parse(&items.join(",")).map_err(|e| match e {
                 LandmarkError::MissingRequired { landmark } => LandmarkError::BadItem {
                     item: spec.to_string(),
-                    problem: format!("the {} arm has no `{}.{landmark}`", side_name(side), side_name(side)),
+                    problem: format!(
+                        "the {} arm has no `{}.{landmark}`",
+                        side_name(side),
+                        side_name(side)
+                    ),
                 },
                 other => other,
             })?;

@@ -130,6 +130,9 @@ fn first_pass_in(
     })
 }
 
+/// Each arm's choice and resolved map, and notes on arms mapped but not solved.
+type ResolvedArms = (Vec<(ArmChoice, ResolvedMap)>, Vec<String>);
+
 /// The arms to solve (`arms.rs`) resolved against the first frame's marker `names`, and notes
 /// on arms mapped but not solved.
 fn resolve_arms(
@@ -137,7 +140,7 @@ fn resolve_arms(
     topic: &str,
     opts: &ConvertOptions,
     names: &[String],
-) -> Result<(Vec<(ArmChoice, ResolvedMap)>, Vec<String>), PipelineError> {
+) -> Result<ResolvedArms, PipelineError> {
     let (arms, notes) =
         choose_arms(opts, names).map_err(|e| PipelineError::file(name, format!("{topic}: {e}")))?;
     let resolved = arms

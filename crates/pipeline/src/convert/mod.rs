@@ -12,8 +12,8 @@ mod metadata;
 mod output;
 mod summary;
 
-pub use first_pass::first_pass_bytes;
 pub(crate) use arms::arm_options;
+pub use first_pass::first_pass_bytes;
 pub(crate) use first_pass::{FirstPass, first_pass, resolve_map};
 pub(crate) use summary::static_line;
 pub use summary::{ConvertSummary, LongGaps, MarkerErrorSummary};
@@ -31,10 +31,10 @@ use armcomfort_reader::MessageReader;
 use armcomfort_reader::mcap_input::{ChannelInfo, ReadOptions};
 use armcomfort_writer::viz::{VizFrame, VizWriter};
 use armcomfort_writer::{ArmFrame, ChannelId, OutputWriter, WriteOptions};
+use arms::{ArmChoice, choose_arms};
 use copy_queue::{CopyQueue, spill_error};
 use handover::{BATCH, Batch, Cmd, SPARE_MAX, ToWriter};
 use metadata::metadata;
-use arms::{ArmChoice, choose_arms};
 use output::{ArmWriterSetup, Carried, WriterSetup, write_output};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::Path;
@@ -181,8 +181,12 @@ fn set_up_arms(
     for a in &first.arms {
         let o = arm_options(opts, &a.choice)?;
         let prepared = prepare(&a.stats, &o.setup).map_err(|e| PipelineError::file(name, e))?;
-        let pipeline = ArmPipeline::new(a.resolved.clone(), first.names.len(), prepared.setup.clone())
-            .map_err(|e| PipelineError::file(name, e))?;
+        let pipeline = ArmPipeline::new(
+            a.resolved.clone(),
+            first.names.len(),
+            prepared.setup.clone(),
+        )
+        .map_err(|e| PipelineError::file(name, e))?;
         let run = ArmRun {
             choice: a.choice.clone(),
             opts: o,
@@ -190,9 +194,20 @@ fn set_up_arms(
             pipeline,
         };
         let tag = run.tag();
-        let static_warnings = run.prepared.setup.static_pose.iter().flat_map(|p| &p.warnings);
+        let static_warnings = run
+            .prepared
+            .setup
+            .static_pose
+            .iter()
+            .flat_map(|p| &p.warnings);
         // A static trial that was not still: its median pose calibrated the arm.
-        for w in a.resolved.warnings.iter().chain(&run.prepared.warnings).chain(static_warnings) {
+        for w in a
+            .resolved
+            .warnings
+            .iter()
+            .chain(&run.prepared.warnings)
+            .chain(static_warnings)
+        {
             warnings.push(format!("{tag}{w}"));
         }
         runs.push(run);
@@ -202,8 +217,14 @@ fn set_up_arms(
 }
 
 /// The shoulder, elbow, wrist and hand landmarks of `model`, by index.
-fn landmark_indices(model: &armcomfort_solver::Model, name: &str) -> Result<Vec<usize>, PipelineError> {
-    let idx: Vec<usize> = LANDMARK_NAMES.iter().filter_map(|n| model.landmark(n)).collect();
+fn landmark_indices(
+    model: &armcomfort_solver::Model,
+    name: &str,
+) -> Result<Vec<usize>, PipelineError> {
+    let idx: Vec<usize> = LANDMARK_NAMES
+        .iter()
+        .filter_map(|n| model.landmark(n))
+        .collect();
     if idx.len() != LANDMARK_NAMES.len() {
         return Err(PipelineError::file(
             name,
@@ -245,7 +266,10 @@ fn convert_mcap(
             .map(|a| {
                 let model = a.prepared.setup.model.clone();
                 Ok(ArmWriterSetup {
-                    side: a.choice.side.map(|s| crate::landmarks::side_name(s).to_string()),
+                    side: a
+                        .choice
+                        .side
+                        .map(|s| crate::landmarks::side_name(s).to_string()),
                     joint_names: model.joint_names(),
                     landmark_idx: landmark_indices(&model, &name)?,
                     model,
@@ -256,7 +280,17 @@ fn convert_mcap(
         marker_names: first.names.clone(),
         rate_hz: opts.viz_rate_hz,
     };
-    let solved = solve_loop(input, &name, opts, first.messages, &mut arms, &mut frames, writer, setup, progress)?;
+    let solved = solve_loop(
+        input,
+        &name,
+        opts,
+        first.messages,
+        &mut arms,
+        &mut frames,
+        writer,
+        setup,
+        progress,
+    )?;
     let mut summary = summarize(input, output, &first, &arms, &frames, &solved);
     summary.warnings.splice(0..0, warnings);
     summary.elapsed_s = started.elapsed().as_secs_f64();
@@ -285,9 +319,11 @@ fn is_own_topic(topic: &str) -> bool {
         topics::JOINT_STATES,
     ];
     SHARED.contains(&topic)
-        || [None, Some("right"), Some("left")]
-            .iter()
-            .any(|side| topics::PER_ARM.iter().any(|t| topics::of_arm(t, *side) == topic))
+        || [None, Some("right"), Some("left")].iter().any(|side| {
+            topics::PER_ARM
+                .iter()
+                .any(|t| topics::of_arm(t, *side) == topic)
+        })
 }
 
 /// The second pass: every input message copied (in a batch to the writer thread), every
@@ -319,7 +355,9 @@ fn solve_loop(
     };
     std::thread::scope(|scope| {
         let handle = scope.spawn(move || write_output(writer, rx, back_tx, setup, input));
-        let r = read_and_solve(name, opts, total, arms, frames, &mut out, &mut state, progress);
+        let r = read_and_solve(
+            name, opts, total, arms, frames, &mut out, &mut state, progress,
+        );
         if r.is_ok() {
             let meta = file_metadata(name, arms, frames.decoder());
             let _ = out.push(Cmd::Metadata(meta));
@@ -439,7 +477,14 @@ fn file_metadata(
         .iter()
         .map(|a| {
             let side = a.choice.side.map(crate::landmarks::side_name);
-            let m = metadata(name, &a.prepared, &a.opts, &a.pipeline, &a.choice.label, decoder);
+            let m = metadata(
+                name,
+                &a.prepared,
+                &a.opts,
+                &a.pipeline,
+                &a.choice.label,
+                decoder,
+            );
             (side, m)
         })
         .collect();
@@ -489,12 +534,16 @@ fn summarize(
     summary.copied_attachments = solved.carried.attachments;
     summary.copied_metadata = solved.carried.metadata;
     summary.warnings = solved.carried.warnings.clone();
-    summary.warnings.extend(frames.reader().warnings().iter().cloned());
+    summary
+        .warnings
+        .extend(frames.reader().warnings().iter().cloned());
     let decoder = frames.decoder();
     summary.skipped_duplicates = decoder.skipped_duplicates();
     let clock = decoder.clock().unwrap_or(Clock::LogTime);
     summary.clock = clock.describe().to_string();
-    summary.warnings.extend(input_warnings(name, decoder, solved, clock));
+    summary
+        .warnings
+        .extend(input_warnings(name, decoder, solved, clock));
     if per_arm.len() > 1 {
         for s in per_arm.iter_mut() {
             s.input = summary.input.clone();
@@ -507,7 +556,12 @@ fn summarize(
 }
 
 /// What the input's frames and channels needed, a sentence each.
-fn input_warnings(name: &str, decoder: &FrameDecoder, solved: &Solved, clock: Clock) -> Vec<String> {
+fn input_warnings(
+    name: &str,
+    decoder: &FrameDecoder,
+    solved: &Solved,
+    clock: Clock,
+) -> Vec<String> {
     let mut w = Vec::new();
     let unstamped = decoder.unstamped();
     if unstamped > 0 {
@@ -550,7 +604,10 @@ fn arm_summary(a: &ArmRun, stats: &RecordingStats) -> ConvertSummary {
     let joint_names = prepared.setup.model.joint_names();
     let t = &pipeline.totals;
     let mut s = ConvertSummary {
-        side: a.choice.side.map(|s| crate::landmarks::side_name(s).to_string()),
+        side: a
+            .choice
+            .side
+            .map(|s| crate::landmarks::side_name(s).to_string()),
         map: a.choice.label.clone(),
         frames: t.frames,
         hand_error_mean: if t.tracked > 0 {
@@ -608,6 +665,11 @@ fn arm_summary(a: &ArmRun, stats: &RecordingStats) -> ConvertSummary {
             (n.clone(), d, at.saturating_sub(t0) as f64 * 1e-9)
         })
         .collect();
-    s.step_marker_motion = t.step_marker_motion.iter().take(joint_names.len()).copied().collect();
+    s.step_marker_motion = t
+        .step_marker_motion
+        .iter()
+        .take(joint_names.len())
+        .copied()
+        .collect();
     s
 }

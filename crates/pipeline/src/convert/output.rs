@@ -26,6 +26,10 @@ pub(super) struct ArmWriterSetup {
     pub(super) up: [f64; 3],
 }
 
+/// A solved frame waiting for the viewer channels, with its solved shoulder, elbow, wrist and
+/// hand.
+type Drawn = (ArmOutput, [[f64; 3]; 4]);
+
 /// One arm's channels and buffers on the writer thread.
 struct ArmOut {
     setup: ArmWriterSetup,
@@ -35,7 +39,7 @@ struct ArmOut {
     landmarks: Vec<[f64; 3]>,
     /// Solved frames waiting for the other arms' frames of the same time (the viewer channels
     /// draw every arm in one message); with one arm, written at once.
-    pending: VecDeque<(ArmOutput, [[f64; 3]; 4])>,
+    pending: VecDeque<Drawn>,
 }
 
 /// The writer thread's state.
@@ -97,7 +101,11 @@ pub(super) fn write_output(
 }
 
 impl<'a> Output<'a> {
-    fn new(mut w: OutputWriter, setup: WriterSetup, input: &'a Path) -> Result<Self, PipelineError> {
+    fn new(
+        mut w: OutputWriter,
+        setup: WriterSetup,
+        input: &'a Path,
+    ) -> Result<Self, PipelineError> {
         let out_name = w.final_path().display().to_string();
         let schema = armcomfort_schemas::schema_data(armcomfort_schemas::names::MARKER_FRAME)
             .ok_or_else(|| PipelineError::file(&out_name, "internal: no MarkerFrame schema"))?;
@@ -304,7 +312,7 @@ impl<'a> Output<'a> {
     /// The viewer channels of the oldest frame every arm has, when due at `--viz-rate`.
     fn viz_frame(&mut self, frame_id: &str) -> Result<(), PipelineError> {
         // At most two arms: a fixed array, so drawing a frame allocates nothing.
-        let mut popped: [Option<(ArmOutput, [[f64; 3]; 4])>; 2] = [None, None];
+        let mut popped: [Option<Drawn>; 2] = [None, None];
         for (slot, a) in popped.iter_mut().zip(self.arms.iter_mut()) {
             *slot = a.pending.pop_front();
         }
@@ -335,7 +343,11 @@ impl<'a> Output<'a> {
             .filter(|m| m.0 == t)
             .map(|m| m.1.as_slice())
             .unwrap_or(&[]);
-        let raw_names: &[String] = if raw.is_empty() { &[] } else { &self.marker_names };
+        let raw_names: &[String] = if raw.is_empty() {
+            &[]
+        } else {
+            &self.marker_names
+        };
         let up = |k: usize| self.arms.get(k).map_or([0.0; 3], |a| a.setup.up);
         let (Some(v), [Some((o, p)), second]) = (self.viz.as_mut(), &popped) else {
             return Ok(());
@@ -355,7 +367,7 @@ impl<'a> Output<'a> {
     /// so the URDF arm meets `/arm/landmarks`.
     fn start_viz(
         &mut self,
-        frames: &[Option<(ArmOutput, [[f64; 3]; 4])>],
+        frames: &[Option<Drawn>],
         frame_id: &str,
     ) -> Result<VizWriter, PipelineError> {
         let models: Vec<armcomfort_solver::Model> = frames
@@ -369,7 +381,13 @@ impl<'a> Output<'a> {
         let prefixes: Vec<String> = self
             .arms
             .iter()
-            .map(|a| a.setup.side.as_ref().map(|s| format!("{s}_")).unwrap_or_default())
+            .map(|a| {
+                a.setup
+                    .side
+                    .as_ref()
+                    .map(|s| format!("{s}_"))
+                    .unwrap_or_default()
+            })
             .collect();
         let arms: Vec<(&str, &armcomfort_solver::Model)> =
             prefixes.iter().map(String::as_str).zip(&models).collect();
@@ -390,7 +408,9 @@ impl<'a> Output<'a> {
         };
         self.copy_until(u64::MAX)?;
         let mut carried = carry_side_records(&mut self.w, self.input)?;
-        carried.warnings.splice(0..0, std::mem::take(&mut self.schema_warnings));
+        carried
+            .warnings
+            .splice(0..0, std::mem::take(&mut self.schema_warnings));
         for (name, m) in meta {
             self.w.write_metadata(&name, m)?;
         }
