@@ -14,6 +14,20 @@
 //!   else `<joint>_link`; it has an `<inertial>` exactly when the model body has mass.
 //! - One fixed joint `<landmark>_landmark_joint` and link `<landmark>_landmark` per landmark at
 //!   its point (the shoulder is the `thorax` origin and gets none).
+//!
+//! Both arms on one thorax ([`arms_urdf`], entries (name prefix, model) such as
+//! `[("right_", &r), ("left_", &l)]`):
+//! - `world` and the thorax joints and links once; the thorax carries the first arm's base
+//!   frame, and `world`'s origin lies between the shoulders (the viewer's `/tf` puts it at
+//!   their midpoint).
+//! - Per arm a `floating` joint `<prefix>base_mount` (parent `thorax`, origin 0) to the link
+//!   `<prefix>base`, the arm's own base frame with its origin at that arm's shoulder: the two
+//!   shoulders move against each other and against the trunk, so no fixed offset is true.
+//! - Then the arm's chain as above, every joint and link name prefixed (`right_shoulder_flexion`,
+//!   `right_upper_arm`, `right_wrist_landmark`), its first joint and its base landmarks on
+//!   `<prefix>base`. [`arms_joint_names`] (the `JointState` names: the thorax joints, then each
+//!   arm's prefixed joints, no mounts) and [`arms_link_names`] list them.
+//! - One arm with prefix `""` is exactly [`arm_urdf`].
 
 use std::collections::BTreeSet;
 use std::fmt::Write as _;

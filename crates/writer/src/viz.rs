@@ -34,6 +34,20 @@
 //! Every URDF link except `world` is a child exactly once in each `/tf` message together with
 //! the `/tf_static` one, so a point `p` in the base frame lands at `shoulder + base_rotation *
 //! p` in the lab (for a proper rotation).
+//!
+//! Two or more arms ([`VizWriter::new_arms`] with [`crate::urdf::arms_urdf`]'s URDF, frames
+//! from [`VizWriter::write_frames`], one per arm):
+//! - `lab -> world`: translation = the midpoint of the arms' shoulders (`mid`), rotation as
+//!   above; `world -> ... -> thorax` from the first arm's `base_rotation` (`R1`), so `thorax`
+//!   sits at `mid` with rotation `R1` in the lab.
+//! - per arm `thorax -> <prefix>base` (its floating mount): translation `R1^T (s_arm - mid)`,
+//!   rotation `R1^T R_arm` (identity when the arms share one base rotation), so each arm's
+//!   base lands at its own shoulder with its own rotation; then the arm's joint transforms as
+//!   above, the first one's parent `<prefix>base`, and its landmark links on `/tf_static`.
+//! - `/markers/points` from the first frame (the recording's one marker set); `/arm/scene`
+//!   one entity per arm, id `<prefix>arm` (`right_arm`), its label led by the side (`right:
+//!   elbow_flexion  dcl* 0.31`); `/arm/joint_states` (and the ROS 2 `/joint_states`) the thorax
+//!   joints once, then every arm's prefixed joints ([`crate::urdf::arms_joint_names`]).
 
 use armcomfort_names::topics;
 use std::fmt::Write as _;
