@@ -127,13 +127,17 @@ fn write_one_arm(path: &Path, profile: Profile, model: &Model, frames: &[Frame],
     for f in frames {
         if new_api {
             w.write_arm_frame_of(None, &f.arm()).unwrap();
-            w.write_marker_errors_of(None, f.t, &f.landmark_names, &f.errors, &f.tracked)
-                .unwrap();
+            if profile == Profile::Protobuf {
+                w.write_marker_errors_of(None, f.t, &f.landmark_names, &f.errors, &f.tracked)
+                    .unwrap();
+            }
             viz.write_frames(&mut w, &[f.viz()]).unwrap();
         } else {
             w.write_arm_frame(&f.arm()).unwrap();
-            w.write_marker_errors(f.t, &f.landmark_names, &f.errors, &f.tracked)
-                .unwrap();
+            if profile == Profile::Protobuf {
+                w.write_marker_errors(f.t, &f.landmark_names, &f.errors, &f.tracked)
+                    .unwrap();
+            }
             viz.write_frame(&mut w, &f.viz()).unwrap();
         }
     }
@@ -150,8 +154,11 @@ fn write_two_arms(path: &Path, profile: Profile, right: &[Frame], left: &[Frame]
     for (fr, fl) in right.iter().zip(left) {
         for (side, f) in [("right", fr), ("left", fl)] {
             w.write_arm_frame_of(Some(side), &f.arm()).unwrap();
-            w.write_marker_errors_of(Some(side), f.t, &f.landmark_names, &f.errors, &f.tracked)
-                .unwrap();
+            // As convert does: marker errors are protobuf only (no ROS 2 twin).
+            if profile == Profile::Protobuf {
+                w.write_marker_errors_of(Some(side), f.t, &f.landmark_names, &f.errors, &f.tracked)
+                    .unwrap();
+            }
         }
         viz.write_frames(&mut w, &[fr.viz(), fl.viz()]).unwrap();
     }
@@ -179,7 +186,10 @@ fn one_arm_outputs_through_the_arms_api_are_the_same_bytes() {
         // Not vacuous: every channel of the file has one message per frame.
         let topics = by_topic(&old);
         assert!(topics.contains_key(topics::JOINT_ANGLES));
-        assert!(topics.contains_key(topics::MARKER_ERRORS));
+        assert_eq!(
+            topics.contains_key(topics::MARKER_ERRORS),
+            profile == Profile::Protobuf
+        );
         assert!(topics.contains_key(topics::TF));
         assert!(topics.keys().all(|t| !t.starts_with("/arm/right/")));
     }
@@ -198,9 +208,10 @@ fn each_arms_channels_carry_a_one_arm_files_messages_byte_for_byte() {
             topics::JOINT_TORQUES,
             topics::COMFORT,
             topics::LANDMARKS,
-            topics::MARKER_ERRORS,
         ];
-        if profile == Profile::Ros2 {
+        if profile == Profile::Protobuf {
+            arm_topics.push(topics::MARKER_ERRORS);
+        } else {
             arm_topics.extend([
                 topics::PLOT_ANGLE,
                 topics::PLOT_CAPACITY,
@@ -643,5 +654,83 @@ fn write_frames_wants_one_frame_per_arm() {
             VizWriter::new_arms(&mut w, &arms, "", lab).is_err(),
             "{lab}"
         );
+    }
+}
+
+/// The ROS 2 profile of a two-arm file, read by `rosbags` (a ROS 2 client library):
+/// `/joint_states` carries the thorax joints once and then both arms' prefixed joints with
+/// their own angles, rates and torques; each arm's `armcomfort_msgs` and plot channels open
+/// under its side; `/tf` mounts both bases on the thorax.
+#[test]
+fn the_ros2_joint_states_carry_both_arms_joints() {
+    let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
+    let has = std::process::Command::new(&python)
+        .args(["-c", "import rosbags"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !has {
+        assert!(
+            std::env::var("CI").map_or(true, |v| v != "true"),
+            "rosbags is required in CI (scripts/test-all installs it)"
+        );
+        eprintln!("SKIPPED: python rosbags not available (pip install rosbags)");
+        return;
+    }
+    let (r, l) = (arms_fixture::right(), arms_fixture::left());
+    let arms = [(RIGHT, &r), (LEFT, &l)];
+    let (right, left) = (right_frames(), left_frames(rot(Vector3::z(), 0.4)));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ros2.mcap");
+    write_two_arms(&path, Profile::Ros2, &right, &left);
+    let o = std::process::Command::new(&python)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/read_ros2.py"))
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let topics = &v["topics"];
+    for side in ["right", "left"] {
+        for (topic, ty) in [
+            (topics::JOINT_ANGLES, "armcomfort_msgs/msg/JointAngles"),
+            (topics::COMFORT, "armcomfort_msgs/msg/Comfort"),
+            (topics::PLOT_ANGLE, "sensor_msgs/msg/JointState"),
+            (topics::PLOT_DISCOMFORT, "sensor_msgs/msg/JointState"),
+        ] {
+            let topic = topics::of_arm(topic, Some(side));
+            assert_eq!(topics[&topic]["msgtype"], ty, "{topic}: {topics}");
+            assert_eq!(topics[&topic]["count"], FRAMES, "{topic}");
+        }
+    }
+    let num = |x: &serde_json::Value| x.as_f64().unwrap();
+    let msgs = &v["messages"];
+    let want_names = serde_json::json!(arms_joint_names(&arms));
+    for k in 0..FRAMES {
+        let js = &msgs["/joint_states"][k]["msg"];
+        assert_eq!(js["name"], want_names);
+        let arm_values = right[k]
+            .q
+            .iter()
+            .zip(&right[k].qd)
+            .zip(&right[k].tau)
+            .chain(left[k].q.iter().zip(&left[k].qd).zip(&left[k].tau));
+        for (i, ((q, qd), tau)) in arm_values.enumerate() {
+            assert!((num(&js["position"][3 + i]) - q).abs() < 1e-12, "{k} {i}");
+            assert!((num(&js["velocity"][3 + i]) - qd).abs() < 1e-12, "{k} {i}");
+            assert!((num(&js["effort"][3 + i]) - tau).abs() < 1e-12, "{k} {i}");
+        }
+        // The left arm's angles on its own plot channel, in degrees, names unprefixed.
+        let plot = &msgs["/arm/left/plot/angle"][k]["msg"];
+        assert_eq!(plot["name"], serde_json::json!(l.joint_names()));
+        assert!((num(&plot["position"][0]) - left[k].q[0].to_degrees()).abs() < 1e-9);
+        let mounts: Vec<&str> = msgs["/tf"][k]["msg"]["transforms"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|x| x["header"]["frame_id"] == "thorax")
+            .map(|x| x["child_frame_id"].as_str().unwrap())
+            .collect();
+        assert_eq!(mounts, ["right_base", "left_base"]);
     }
 }

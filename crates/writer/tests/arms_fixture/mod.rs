@@ -117,7 +117,7 @@ pub fn frame(model: &Model, k: usize, seed: f64, shoulder: [f64; 3], base: Matri
         marker_names,
         markers,
         errors: vec![Some(0.01 + 0.001 * x), None, Some(0.02), Some(f64::NAN)],
-        tracked: vec![true, false, true, k % 2 == 0],
+        tracked: vec![true, false, true, k.is_multiple_of(2)],
     }
 }
 
