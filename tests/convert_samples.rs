@@ -52,6 +52,17 @@ const TENNIS: Expect = Expect {
     step_bound: 70.0,
 };
 
+/// The serve's left arm, the one that tosses the ball, converted beside the right (Plug-in
+/// Gait names both).
+const TENNIS_LEFT: Expect = Expect {
+    markers: [&["LSHO"], &["LELB"], &["LWRA", "LWRB"], &["LFIN"]],
+    // Today: shoulder 50.6, elbow 9.1, wrist 11.2, hand 1.6 mm.
+    rms_bound: [0.06, 0.012, 0.014, 0.003],
+    // Today 91.7 deg of shoulder flexion at 7.46 s with the markers moving 58 mm into that
+    // frame (the toss arm's fastest swing at 50 Hz).
+    step_bound: 95.0,
+};
+
 /// A landmark from the raw input markers (the mean of its markers), if all are present.
 fn raw_landmark(m: &prost_reflect::DynamicMessage, markers: &[&str]) -> Option<[f64; 3]> {
     let p = points(m);
@@ -64,7 +75,33 @@ fn raw_landmark(m: &prost_reflect::DynamicMessage, markers: &[&str]) -> Option<[
     Some(sum)
 }
 
-fn check(sample_name: &str, frames: usize, expect: &Expect) {
+/// The topic of `side`'s arm (`/arm/left/comfort`), or the one arm's.
+fn arm_topic(topic: &str, side: Option<&str>) -> String {
+    match side {
+        Some(s) => topic.replacen("/arm/", &format!("/arm/{s}/"), 1),
+        None => topic.to_string(),
+    }
+}
+
+/// The summary lines of `side`'s arm (indented under its "  <side> arm:" heading), or the
+/// whole summary.
+fn arm_block(stdout: &str, side: Option<&str>) -> String {
+    let Some(s) = side else {
+        return stdout.to_string();
+    };
+    let head = format!("  {s} arm:");
+    stdout
+        .lines()
+        .skip_while(|l| *l != head)
+        .skip(1)
+        .take_while(|l| l.starts_with("    "))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Converts a sample and checks `side`'s arm of it (`None`: the file's one arm) against the
+/// input and `expect`.
+fn check(sample_name: &str, frames: usize, expect: &Expect, side: Option<&str>) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.mcap");
     let r = run(&[
@@ -79,12 +116,15 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
         "summary: {}",
         r.stdout
     );
+    let summary = &arm_block(&r.stdout, side);
+    assert!(summary.contains("hand tracking error"), "{summary}");
+    let topic = |t: &str| arm_topic(t, side);
     let input = read_mcap(&sample(sample_name));
     let f = read_mcap(&out);
 
     // The summary's steps past 5 deg are the written angles' own: each joint's largest change
     // between consecutive frames, from /arm/joint_angles.
-    let angles: Vec<_> = f.channels["/arm/joint_angles"]
+    let angles: Vec<_> = f.channels[&topic("/arm/joint_angles")]
         .decoded()
         .iter()
         .map(|m| joints(m, "angle"))
@@ -110,8 +150,7 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
             "{name} steps by {step:.2} deg between two frames"
         );
     }
-    let line = r
-        .stdout
+    let line = summary
         .lines()
         .find_map(|l| l.split_once("between two frames: ").map(|(_, v)| v))
         .unwrap_or("");
@@ -202,7 +241,7 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
         "/arm/measured_landmarks",
         "/arm/marker_errors",
     ] {
-        let c = &f.channels[topic];
+        let c = &f.channels[&arm_topic(topic, side)];
         let times: Vec<u64> = c.messages.iter().map(|m| m.log_time).collect();
         assert_eq!(
             times, in_times,
@@ -262,9 +301,9 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
     // landmark to the raw input markers, which this recomputes from /markers; every landmark
     // is tracked to within today's figures.
     let names = ["shoulder", "elbow", "wrist", "hand"];
-    let written = f.channels["/arm/landmarks"].decoded();
+    let written = f.channels[&topic("/arm/landmarks")].decoded();
     let raw = input.channels["/markers"].decoded();
-    let errors = f.channels["/arm/marker_errors"].decoded();
+    let errors = f.channels[&topic("/arm/marker_errors")].decoded();
     let mut sum = [0.0; 4];
     let mut counted = [0usize; 4];
     let mut compared = 0;
@@ -317,8 +356,8 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
     ]);
     assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
     let h = read_mcap(&out);
-    let pred = h.channels["/arm/landmarks"].decoded();
-    let meas = h.channels["/arm/measured_landmarks"].decoded();
+    let pred = h.channels[&topic("/arm/landmarks")].decoded();
+    let meas = h.channels[&topic("/arm/measured_landmarks")].decoded();
     let (mut ss, mut n) = (0.0, 0);
     for (a, b) in pred.iter().zip(&meas) {
         if let (Some(p), Some(m)) = (points(a)["hand"], points(b)["hand"]) {
@@ -339,7 +378,7 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
     // ...and the elbow and wrist are flagged as the objective's every frame after the first.
     const ELBOW_PREDICTED: u32 = 128;
     const WRIST_PREDICTED: u32 = 256;
-    for (k, m) in h.channels["/arm/comfort"]
+    for (k, m) in h.channels[&topic("/arm/comfort")]
         .decoded()
         .iter()
         .enumerate()
@@ -354,8 +393,9 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
     }
     assert_eq!(h.metadata["armcomfort"]["track"], "hand");
 
-    // The metadata record says how the file was made.
-    let meta = &f.metadata["armcomfort"];
+    // The metadata record says how the file was made (in a file with both arms, each arm's
+    // own record too).
+    let meta = &f.metadata[&side.map_or("armcomfort".to_string(), |s| format!("armcomfort/{s}"))];
     for key in [
         "tool",
         "objective",
@@ -382,12 +422,17 @@ fn check(sample_name: &str, frames: usize, expect: &Expect) {
 
 #[test]
 fn box_transfer_converts_and_every_channel_decodes_from_the_stored_schemas() {
-    check("box_transfer.mcap", 580, &BOX);
+    check("box_transfer.mcap", 580, &BOX, None);
 }
 
 #[test]
 fn tennis_serve_converts_and_every_channel_decodes_from_the_stored_schemas() {
-    check("tennis_serve.mcap", 1092, &TENNIS);
+    check("tennis_serve.mcap", 1092, &TENNIS, Some("right"));
+}
+
+#[test]
+fn the_serves_left_arm_converts_beside_its_right_and_every_channel_decodes() {
+    check("tennis_serve.mcap", 1092, &TENNIS_LEFT, Some("left"));
 }
 
 #[test]

@@ -19,10 +19,13 @@ const METHODS: [&str; 6] = [
 
 fn evaluate_json(extra: &[&str]) -> Value {
     let (b, t) = (sample("box_transfer.mcap"), sample("tennis_serve.mcap"));
+    // The samples' right arms (the serve maps its left too: tests/both_arms.rs).
     let mut args = vec![
         "evaluate",
         b.to_str().unwrap(),
         t.to_str().unwrap(),
+        "--side",
+        "right",
         "--json",
     ];
     args.extend_from_slice(extra);
@@ -193,6 +196,8 @@ fn the_books_table_is_what_evaluate_prints() {
         "evaluate",
         b.to_str().unwrap(),
         t.to_str().unwrap(),
+        "--side",
+        "right",
         "--markdown",
     ]);
     assert_eq!(r.status, 0, "{}", r.stderr);
@@ -200,7 +205,7 @@ fn the_books_table_is_what_evaluate_prints() {
         readme[i..j].trim(),
         r.stdout.trim(),
         "docs/src/evaluation/prediction.md's table is stale: paste the output of `armcomfort evaluate \
-         sample_logs/box_transfer.mcap sample_logs/tennis_serve.mcap --markdown` between the \
+         sample_logs/box_transfer.mcap sample_logs/tennis_serve.mcap --side right --markdown` between the \
          evaluate markers"
     );
 }

@@ -14,10 +14,14 @@ const HAND_PREDICTED: u32 = 512;
 const TOLERANCE_M: f64 = 1e-3 + 1e-9;
 
 /// Per frame: the hand's distance (m) from its filtered target and the frame's flags.
-fn hand_errors(out: &McapFile) -> Vec<(f64, u32)> {
-    let solved = out.channels["/arm/landmarks"].decoded();
-    let measured = out.channels["/arm/measured_landmarks"].decoded();
-    let comfort = out.channels["/arm/comfort"].decoded();
+fn hand_errors(out: &McapFile, side: Option<&str>) -> Vec<(f64, u32)> {
+    let topic = |t: &str| match side {
+        Some(s) => t.replacen("/arm/", &format!("/arm/{s}/"), 1),
+        None => t.to_string(),
+    };
+    let solved = out.channels[&topic("/arm/landmarks")].decoded();
+    let measured = out.channels[&topic("/arm/measured_landmarks")].decoded();
+    let comfort = out.channels[&topic("/arm/comfort")].decoded();
     assert_eq!(solved.len(), comfort.len());
     assert_eq!(measured.len(), comfort.len());
     solved
@@ -37,23 +41,44 @@ fn hand_errors(out: &McapFile) -> Vec<(f64, u32)> {
         .collect()
 }
 
-/// Converts `input` with `extra` arguments and checks every frame; returns (frames, flagged,
-/// largest error of an unflagged frame in m).
+/// Converts `input` with `extra` arguments and checks every frame of every arm; returns
+/// (frames, flagged, largest error of an unflagged frame in m) over the arms.
 fn check(input: &Path, dir: &Path, extra: &[&str]) -> (usize, usize, f64) {
     let out = dir.join("out.mcap");
     let r = convert_with(env!("CARGO_BIN_EXE_armcomfort"), input, &out, extra);
     assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
     let file = read_mcap(&out);
-    let meta = &file.metadata["armcomfort"];
+    // A file with both arms names them in its metadata and has a record for each.
+    let sides: Vec<Option<String>> = match file.metadata["armcomfort"].get("arms") {
+        Some(a) => a.split(',').map(|s| Some(s.to_string())).collect(),
+        None => vec![None],
+    };
+    let mut total = (0, 0, 0.0_f64);
+    for side in &sides {
+        let (n, f, w) = check_arm(&file, side.as_deref(), input, extra, &r.stdout);
+        total = (total.0 + n, total.1 + f, total.2.max(w));
+    }
+    total
+}
+
+fn check_arm(
+    file: &McapFile,
+    side: Option<&str>,
+    input: &Path,
+    extra: &[&str],
+    stdout: &str,
+) -> (usize, usize, f64) {
+    let record = side.map_or("armcomfort".to_string(), |s| format!("armcomfort/{s}"));
+    let meta = &file.metadata[&record];
     assert_eq!(
         meta["hand_off_frames"],
         "0",
         "{}: {}",
         input.display(),
-        r.stdout
+        stdout
     );
     let (mut flagged, mut worst) = (0, 0.0_f64);
-    let frames = hand_errors(&file);
+    let frames = hand_errors(file, side);
     for (i, &(e, flags)) in frames.iter().enumerate() {
         if flags & (HELD | HAND_PREDICTED) != 0 {
             continue;

@@ -96,7 +96,8 @@ fn the_serve_keeps_its_torques_within_three_times_its_neighbours_envelope() {
     // (shoulder flexion 0.77 rad in one frame at 3.8 s): measured 2.27, 6.0 before.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("serve.mcap");
-    convert(&sample("tennis_serve.mcap"), &out, &[]);
+    // Its right arm, the serving one (the left is solved too without --side).
+    convert(&sample("tennis_serve.mcap"), &out, &["--side", "right"]);
     let (r, at) = largest_excursion(&out);
     assert!(r < 3.0, "tennis serve: {r:.2} at {at}");
 }

@@ -2,6 +2,7 @@
 //! readers. One test binary with a module per area, so they link once.
 
 mod bad_input;
+mod both_arms;
 mod convert_samples;
 mod evaluation;
 mod frames;

@@ -25,6 +25,14 @@ fn convert(sample_name: &str, out: &Path, extra: &[&str]) {
     assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
 }
 
+/// The arguments that convert one arm of a sample: the serve maps both.
+fn one_arm(sample_name: &str) -> &'static [&'static str] {
+    match sample_name {
+        "tennis_serve.mcap" => &["--side", "right"],
+        _ => &[],
+    }
+}
+
 fn urdf_links(urdf: &str) -> Vec<String> {
     let robot = urdf_rs::read_from_string(urdf).expect("the URDF parses with urdf-rs");
     robot.links.iter().map(|l| l.name.clone()).collect()
@@ -35,7 +43,8 @@ fn foxglove_channels_decode_from_the_file_and_tf_frames_are_the_urdf_links() {
     let dir = tempfile::tempdir().unwrap();
     for (name, frames) in [("box_transfer.mcap", 580), ("tennis_serve.mcap", 1092)] {
         let out = dir.path().join(name);
-        convert(name, &out, &[]);
+        // One arm: the serve's right (both are solved without --side; tests/both_arms.rs).
+        convert(name, &out, one_arm(name));
         let f = read_mcap(&out);
         let urdf = String::from_utf8(f.attachments["arm.urdf"].clone()).unwrap();
         let links = urdf_links(&urdf);
@@ -290,7 +299,8 @@ fn pinocchio_reproduces_the_recorded_torques_from_the_urdf() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["box_transfer.mcap", "tennis_serve.mcap"] {
         let out = dir.path().join(name);
-        convert(name, &out, &[]);
+        // One arm: the serve's right (both are solved without --side; tests/both_arms.rs).
+        convert(name, &out, one_arm(name));
         let o = Command::new(&python)
             .arg(repo().join("tests/python/check_mcap_torques.py"))
             .arg(&out)
@@ -376,7 +386,8 @@ fn the_urdf_landmark_links_sit_on_the_written_landmarks() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["box_transfer.mcap", "tennis_serve.mcap"] {
         let out = dir.path().join(name);
-        convert(name, &out, &[]);
+        // One arm: the serve's right (both are solved without --side; tests/both_arms.rs).
+        convert(name, &out, one_arm(name));
         let f = read_mcap(&out);
         let mut tf = BTreeMap::new();
         transforms(&f.channels["/tf_static"].decoded()[0], &mut tf);
@@ -403,6 +414,104 @@ fn the_urdf_landmark_links_sit_on_the_written_landmarks() {
             "{name}: a landmark link {worst} m from /arm/landmarks"
         );
     }
+}
+
+#[test]
+fn both_arms_hang_on_one_urdf_and_each_arms_landmark_links_sit_on_its_written_landmarks() {
+    let dir = tempfile::tempdir().unwrap();
+    let trial = repo().join("tests/data/ue_adl/both_arms/ADL001CL1_both.trc");
+    let out = dir.path().join("both.mcap");
+    let r = convert_with(env!("CARGO_BIN_EXE_armcomfort"), &trial, &out, &[]);
+    assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
+    let f = read_mcap(&out);
+    let urdf = String::from_utf8(f.attachments["arm.urdf"].clone()).unwrap();
+    let robot = urdf_rs::read_from_string(&urdf).expect("the URDF parses with urdf-rs");
+    let links: BTreeSet<String> = robot.links.iter().map(|l| l.name.clone()).collect();
+    for l in [
+        "world",
+        "thorax",
+        "right_base",
+        "left_base",
+        "right_hand_landmark",
+        "left_hand_landmark",
+    ] {
+        assert!(links.contains(l), "{l}: {links:?}");
+    }
+    // Every link is named once by /tf and /tf_static together, every frame.
+    let mut tf = BTreeMap::new();
+    transforms(&f.channels["/tf_static"].decoded()[0], &mut tf);
+    let fixed: BTreeSet<String> = tf.keys().cloned().collect();
+    let frames = f.channels["/tf"].decoded();
+    let mut worst = 0.0_f64;
+    let lms: Vec<_> = ["right", "left"]
+        .iter()
+        .map(|s| f.channels[&format!("/arm/{s}/landmarks")].decoded())
+        .collect();
+    for (k, m) in frames.iter().enumerate() {
+        let mut here = BTreeMap::new();
+        transforms(m, &mut here);
+        let mut named: BTreeSet<String> = here.keys().cloned().collect();
+        named.extend(fixed.iter().cloned());
+        named.insert("world".to_string());
+        assert_eq!(
+            named, links,
+            "frame {k}: /tf and /tf_static name the URDF links"
+        );
+        transforms(m, &mut tf);
+        // Each arm's landmark links, composed up to the lab, on that arm's written landmarks.
+        for (side, l) in ["right", "left"].iter().zip(&lms) {
+            for (lm, p) in points(&l[k]) {
+                let (Some(p), false) = (p, lm == "shoulder") else {
+                    continue;
+                };
+                let o = origin(&tf, &format!("{side}_{lm}_landmark"));
+                let d = (0..3).map(|i| (o[i] - p[i]).powi(2)).sum::<f64>().sqrt();
+                worst = worst.max(d);
+            }
+            // The shoulder is the arm's base link.
+            if let Some(p) = points(&l[k])["shoulder"] {
+                let o = origin(&tf, &format!("{side}_base"));
+                worst = worst.max((0..3).map(|i| (o[i] - p[i]).powi(2)).sum::<f64>().sqrt());
+            }
+        }
+    }
+    assert!(
+        worst < 1e-6,
+        "a landmark link {worst} m from its arm's /arm/<side>/landmarks"
+    );
+    // One scene with an entity per arm; joint states with both arms' joints.
+    let scene = f.channels["/arm/scene"].decoded();
+    let prost_reflect::Value::List(entities) = &*field(&scene[0], "entities") else {
+        panic!("entities");
+    };
+    let ids: Vec<String> = entities
+        .iter()
+        .map(|e| {
+            field(e.as_message().unwrap(), "id")
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(ids, ["right_arm", "left_arm"]);
+    let js = f.channels["/arm/joint_states"].decoded();
+    let prost_reflect::Value::List(joints) = &*field(&js[0], "joints") else {
+        panic!("joints");
+    };
+    let names: Vec<String> = joints
+        .iter()
+        .map(|j| {
+            field(j.as_message().unwrap(), "name")
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(names.len(), 3 + 16);
+    assert!(
+        names.contains(&"left_elbow_flexion".to_string()),
+        "{names:?}"
+    );
 }
 
 /// Rerun's entity for each plotted quantity (its importer names a JointState's arrays

@@ -245,8 +245,29 @@ fn read_first_pass(input: &Path, opts: &ConvertOptions) -> Result<FirstPass, Pip
 
 /// [`evaluate_file`] for every arm `convert` would solve (both, where the recording maps
 /// both and `--side` was not given), each evaluated as a one-arm conversion of its side
-/// would run; a file with both arms names each in `file` ("rec.trc (left arm)").
+/// would run; a file with both arms names each in `file` ("rec.trc (left arm)"). A C3D or
+/// TRC recording is imported first, as `convert` imports it.
 pub fn evaluate_arms(
+    input: &Path,
+    opts: &ConvertOptions,
+    objectives: &[Objective],
+    alpha: Option<f64>,
+) -> Result<Vec<FileEvaluation>, PipelineError> {
+    let name = file_name(input);
+    if crate::convert::is_marker_file(input) {
+        // Under the input's own file name, so the evaluation and its messages name it.
+        let dir = tempfile::tempdir().map_err(|e| {
+            PipelineError::file(&name, format!("cannot make a temporary folder: {e}"))
+        })?;
+        let imported = dir.path().join(&name);
+        crate::import::import_file(input, &imported, &crate::import::ImportOptions::default())?;
+        return evaluate_arms_in(&imported, opts, objectives, alpha);
+    }
+    evaluate_arms_in(input, opts, objectives, alpha)
+}
+
+/// [`evaluate_arms`] of an MCAP recording (whatever its file name's extension).
+fn evaluate_arms_in(
     input: &Path,
     opts: &ConvertOptions,
     objectives: &[Objective],

@@ -146,7 +146,7 @@ pub fn convert(
 }
 
 /// Whether `path` names a C3D or TRC file (by its extension), which `convert` imports first.
-fn is_marker_file(path: &Path) -> bool {
+pub(crate) fn is_marker_file(path: &Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("c3d") || e.eq_ignore_ascii_case("trc"))
