@@ -526,7 +526,7 @@ fn inspect_lists_channels_marker_gaps_and_the_landmark_mapping() {
             .any(|l| l.trim_start().starts_with("wrist") && l.contains("STYLr + STYLu")),
         "{out}"
     );
-    // Plug-in Gait on both arms: the right one is convert's unless --side left.
+    // Plug-in Gait on both arms: convert solves both into one file unless --side names one.
     let r = run(&["inspect", sample("tennis_serve.mcap").to_str().unwrap()]);
     assert_eq!(r.status, 0, "{}", r.stderr);
     assert!(
@@ -534,7 +534,7 @@ fn inspect_lists_channels_marker_gaps_and_the_landmark_mapping() {
             "marker set: plug-in-gait (Vicon Plug-in Gait upper body (Plug-in Gait Reference \
              Guide)), right and left arms\n  right arm: all 11 of its markers\n  left arm: all \
              11 of its markers\nlandmarks convert would use (preset plug-in-gait, right arm; \
-             --side left for the left arm):\n  shoulder   = RSHO\n"
+             both arms into one file, --side for one):\n  shoulder   = RSHO\n"
         ),
         "{}",
         r.stdout

@@ -58,12 +58,19 @@ fn inspect_and_convert_find_both_arms_of_a_two_armed_trial() {
     assert!(out.contains("  left arm: all 12 of its markers\n"), "{out}");
     assert!(
         out.contains(
-            "landmarks convert would use (preset ue-adl-protocol, right arm; --side left for \
-             the left arm):\n  shoulder   = RGTH\n"
+            "landmarks convert would use (preset ue-adl-protocol, left arm; both arms into \
+             one file, --side for one):\n  shoulder   = LGTH\n"
         ),
         "{out}"
     );
-    // Today one arm a conversion: --side's, named in the summary with the other found too.
+    assert!(
+        out.contains(
+            "landmarks convert would use (preset ue-adl-protocol, right arm; both arms into \
+             one file, --side for one):\n  shoulder   = RGTH\n"
+        ),
+        "{out}"
+    );
+    // One arm of it with --side, named in the summary with the other found too.
     let out = dir.path().join("left.mcap");
     let r = convert_with(BIN, &mcap, &out, &["--side", "left", "--no-viz"]);
     assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);

@@ -197,14 +197,30 @@ fn model_command_exports_the_urdf_with_the_subjects_numbers() {
 
 #[test]
 fn the_foxglove_layout_plots_fields_that_exist() {
-    let layout: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(repo().join("foxglove/armcomfort_layout.json")).unwrap(),
-    )
-    .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o.mcap");
     convert("box_transfer.mcap", &out, &[]);
-    let f = read_mcap(&out);
+    assert_eq!(layout_paths("armcomfort_layout.json", &read_mcap(&out)), 5);
+}
+
+#[test]
+fn the_two_arm_foxglove_layout_plots_each_arms_fields() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.mcap");
+    convert("tennis_serve.mcap", &out, &[]);
+    assert_eq!(
+        layout_paths("armcomfort_layout_both_arms.json", &read_mcap(&out)),
+        10
+    );
+}
+
+/// Checks that every plotted path of `foxglove/<layout>` resolves to a finite number in `f`
+/// and every topic it shows exists; returns the number of paths.
+fn layout_paths(layout: &str, f: &McapFile) -> usize {
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(repo().join("foxglove").join(layout)).unwrap(),
+    )
+    .unwrap();
     let mut paths = 0;
     for (id, cfg) in layout["configById"].as_object().unwrap() {
         for p in cfg["paths"].as_array().into_iter().flatten() {
@@ -228,7 +244,7 @@ fn the_foxglove_layout_plots_fields_that_exist() {
             }
         }
     }
-    assert_eq!(paths, 5);
+    paths
 }
 
 #[test]

@@ -133,55 +133,77 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
                 100.0 * st.missing_fraction(i)
             );
         }
-        let (m, label) = match map {
-            Some(m) => (Ok(m.clone()), "--map".to_string()),
-            None => match Preset::detect(&st.names) {
-                Ok(d) => {
-                    describe_detection(&mut out, &d);
-                    let arm = d.default_arm();
-                    let mut label = format!("preset {}", d.preset);
-                    if let Some(s) = arm.side {
-                        label.push_str(&format!(", {} arm", side_name(s)));
-                    }
-                    for other in d
-                        .arms
-                        .iter()
-                        .filter_map(|a| a.side)
-                        .filter(|s| Some(*s) != arm.side)
-                    {
-                        let o = side_name(other);
-                        label.push_str(&format!("; --side {o} for the {o} arm"));
-                    }
-                    (Ok(arm.map.clone()), label)
-                }
-                Err(e) => (Err(e), String::new()),
-            },
+        // The map of each arm convert would solve: both where the set was found for both.
+        let arms: Result<Vec<(crate::landmarks::LandmarkMap, String)>, _> = match map {
+            Some(m) => Ok(vec![(m.clone(), "--map".to_string())]),
+            None => Preset::detect(&st.names).map(|d| {
+                describe_detection(&mut out, &d);
+                let sides: Vec<_> = d.arms.iter().filter_map(|a| a.side).collect();
+                let both = sides.len() > 1;
+                let chosen: Vec<_> = if both {
+                    d.arms.iter().collect()
+                } else {
+                    vec![d.default_arm()]
+                };
+                chosen
+                    .into_iter()
+                    .map(|arm| {
+                        let mut label = format!("preset {}", d.preset);
+                        if let Some(s) = arm.side {
+                            label.push_str(&format!(", {} arm", side_name(s)));
+                        }
+                        if both {
+                            label.push_str("; both arms into one file, --side for one");
+                        }
+                        (arm.map.clone(), label)
+                    })
+                    .collect()
+            }),
         };
-        match m.and_then(|m| resolve(&m, &st.names).map(|r| (m, r))) {
-            Ok((m, r)) => {
-                let _ = writeln!(out, "landmarks convert would use ({label}):");
-                for l in MarkerRole::ALL {
-                    let mk = m.markers(l);
-                    if mk.is_empty() {
-                        continue;
-                    }
-                    let state = if r.indices(l).is_some() {
-                        ""
-                    } else {
-                        "  (left out: not in the recording)"
-                    };
-                    let _ = writeln!(out, "  {:<10} = {}{state}", l.name(), mk.join(" + "));
-                }
-                for w in &r.warnings {
-                    let _ = writeln!(out, "  note: {w}");
-                }
-            }
+        let arms = match arms {
+            Ok(a) => a,
             Err(e) => {
                 let _ = writeln!(out, "landmarks: {e}");
+                continue;
             }
+        };
+        for (m, label) in arms {
+            describe_map(&mut out, &m, &label, &st.names);
         }
     }
     Ok(out)
+}
+
+/// The landmarks of map `m` as convert would use them on `names`, under `label`.
+fn describe_map(
+    out: &mut String,
+    m: &crate::landmarks::LandmarkMap,
+    label: &str,
+    names: &[String],
+) {
+    match resolve(m, names) {
+        Ok(r) => {
+            let _ = writeln!(out, "landmarks convert would use ({label}):");
+            for l in MarkerRole::ALL {
+                let mk = m.markers(l);
+                if mk.is_empty() {
+                    continue;
+                }
+                let state = if r.indices(l).is_some() {
+                    ""
+                } else {
+                    "  (left out: not in the recording)"
+                };
+                let _ = writeln!(out, "  {:<10} = {}{state}", l.name(), mk.join(" + "));
+            }
+            for w in &r.warnings {
+                let _ = writeln!(out, "  note: {w}");
+            }
+        }
+        Err(e) => {
+            let _ = writeln!(out, "landmarks: {e}");
+        }
+    }
 }
 
 /// Which preset matched, for which arm(s), and which of its markers each arm lacks.
