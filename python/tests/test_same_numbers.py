@@ -30,7 +30,8 @@ def assert_same(a: ac.Result, b: ac.Result, tol: float = 1e-12, skip=()) -> None
 
 CASES = [
     pytest.param(BOX_C3D, [], id="box-transfer-c3d"),
-    pytest.param(TENNIS_C3D, [], id="tennis-serve-c3d"),
+    # The serve's right arm (convert solves its left too without --side; solve one arm).
+    pytest.param(TENNIS_C3D, ["--side", "right"], id="tennis-serve-c3d"),
     pytest.param(ADL_TRC, ["--map", ADL_MAP], id="ue-adl-trc"),
 ]
 
@@ -42,7 +43,7 @@ def test_solve_gives_the_values_of_the_commands_converted_mcap(tmp_path: Path, r
     out = tmp_path / "converted.mcap"
     run_ok("import", recording, "-o", markers_mcap)
     run_ok("convert", markers_mcap, "-o", out, "--quiet", *flags)
-    options = {"map": ADL_MAP} if flags else {}
+    options = {"map": ADL_MAP} if "--map" in flags else {}
     solved = ac.solve(ac.read_markers(recording), **options)
     written = ac.load(out)
     assert_same(solved, written)
