@@ -20,6 +20,16 @@ pub(crate) struct ArmChoice {
     pub(crate) label: String,
 }
 
+/// Why the `other` arm, mapped too, is not solved: a model file replaces one arm's model.
+fn model_note(other: Side) -> String {
+    format!(
+        "the {} arm is mapped too but --model replaces one arm's model: convert it on its own \
+         with --side {} (and its model)",
+        side_name(other),
+        side_name(other)
+    )
+}
+
 /// The arms to solve for a recording with marker `names`, right before left, and what the
 /// user should know about an arm found but not solved.
 pub(crate) fn choose_arms(
@@ -32,49 +42,12 @@ pub(crate) fn choose_arms(
         map,
         label,
     };
-    // A model file replaces one arm's model: the other arm is not solved with it.
-    let model_note = |other: Side| {
-        format!(
-            "the {} arm is mapped too but --model replaces one arm's model: convert it on its \
-             own with --side {} (and its model)",
-            side_name(other),
-            side_name(other)
-        )
-    };
     let other = match side {
         Side::Right => Side::Left,
         Side::Left => Side::Right,
     };
     if !opts.arm_maps.is_empty() {
-        let both = !opts.only_side && opts.setup.spec.is_none();
-        if both {
-            let arms = opts
-                .arm_maps
-                .iter()
-                .map(|(s, m)| ArmChoice {
-                    side: Some(*s),
-                    map: m.clone(),
-                    label: format!("--map, {} arm ({m})", side_name(*s)),
-                })
-                .collect();
-            return Ok((arms, Vec::new()));
-        }
-        let notes = match opts.setup.spec {
-            Some(_) => vec![model_note(other)],
-            None => Vec::new(),
-        };
-        let map = opts
-            .arm_maps
-            .iter()
-            .find(|(s, _)| *s == side)
-            .map(|(_, m)| m.clone())
-            .ok_or(crate::landmarks::LandmarkError::OtherArmOnly {
-                preset: "--map".to_string(),
-                wanted: side,
-                found: opts.arm_maps.iter().map(|(s, _)| *s).collect(),
-            })?;
-        let label = format!("--map, {} arm ({map})", side_name(side));
-        return Ok((vec![one(map, label)], notes));
+        return arms_of_maps(opts, other);
     }
     if opts.map.is_none() {
         let d = match opts.preset {
@@ -107,6 +80,48 @@ pub(crate) fn choose_arms(
     }
     let (map, label) = choose_map(opts.map.as_ref(), opts.preset, side, names)?;
     Ok((vec![one(map, label)], Vec::new()))
+}
+
+/// The arms of a `--map` naming both (`ConvertOptions::arm_maps`): both, or `--side`'s.
+fn arms_of_maps(
+    opts: &ConvertOptions,
+    other: Side,
+) -> Result<(Vec<ArmChoice>, Vec<String>), crate::landmarks::LandmarkError> {
+    let side = opts.setup.side;
+    let both = !opts.only_side && opts.setup.spec.is_none();
+    if both {
+        let arms = opts
+            .arm_maps
+            .iter()
+            .map(|(s, m)| ArmChoice {
+                side: Some(*s),
+                map: m.clone(),
+                label: format!("--map, {} arm ({m})", side_name(*s)),
+            })
+            .collect();
+        return Ok((arms, Vec::new()));
+    }
+    let notes = match opts.setup.spec {
+        Some(_) => vec![model_note(other)],
+        None => Vec::new(),
+    };
+    let map = opts
+        .arm_maps
+        .iter()
+        .find(|(s, _)| *s == side)
+        .map(|(_, m)| m.clone())
+        .ok_or(crate::landmarks::LandmarkError::OtherArmOnly {
+            preset: "--map".to_string(),
+            wanted: side,
+            found: opts.arm_maps.iter().map(|(s, _)| *s).collect(),
+        })?;
+    let label = format!("--map, {} arm ({map})", side_name(side));
+    let one = ArmChoice {
+        side: None,
+        map,
+        label,
+    };
+    Ok((vec![one], notes))
 }
 
 /// The options `arm` is solved with: those of a one-arm conversion of its side (its side's

@@ -10,9 +10,23 @@ pub(super) fn metadata(
     map_label: &str,
     frames: &FrameDecoder,
 ) -> BTreeMap<String, String> {
+    let mut meta = BTreeMap::new();
+    made_with(&mut meta, input, p, opts, pipeline);
+    processing(&mut meta, p, map_label, frames);
+    totals(&mut meta, p, pipeline);
+    meta
+}
+
+/// The tool, the solver's settings, the model, the subject and the strength profile.
+fn made_with(
+    meta: &mut BTreeMap<String, String>,
+    input: &str,
+    p: &Prepared,
+    opts: &ConvertOptions,
+    pipeline: &ArmPipeline,
+) {
     let m = &p.setup.model;
     let json = |v: serde_json::Value| v.to_string();
-    let mut meta = BTreeMap::new();
     meta.insert(
         "tool".into(),
         format!("armcomfort {}", env!("CARGO_PKG_VERSION")),
@@ -57,6 +71,15 @@ pub(super) fn metadata(
     meta.insert("strength_profile_file".into(), opts.profile_source.clone());
     meta.insert("strength_scale".into(), format!("{}", m.strength_scale));
     meta.insert("hand_load_kg".into(), format!("{}", m.hand_load_kg));
+}
+
+/// The landmark map, the rate and clock, the filter and gap fills, the frame and the base.
+fn processing(
+    meta: &mut BTreeMap<String, String>,
+    p: &Prepared,
+    map_label: &str,
+    frames: &FrameDecoder,
+) {
     meta.insert("landmark_map".into(), map_label.to_string());
     meta.insert("rate_hz".into(), format!("{:.6}", p.setup.rate_hz));
     let clock = frames.clock().unwrap_or(Clock::LogTime);
@@ -86,6 +109,13 @@ pub(super) fn metadata(
         "dynamics".into(),
         "fixed base at the shoulder; gravity rotated into the base frame".into(),
     );
+}
+
+/// What the solve found over the file: the first fit, joints at a range end, flagged frames,
+/// the tracking errors.
+fn totals(meta: &mut BTreeMap<String, String>, p: &Prepared, pipeline: &ArmPipeline) {
+    let m = &p.setup.model;
+    let json = |v: serde_json::Value| v.to_string();
     meta.insert(
         "initial_fit_rms_m".into(),
         format!("{:.6}", pipeline.solver().initial_fit_rms()),
@@ -141,5 +171,43 @@ pub(super) fn metadata(
                 .collect(),
         )),
     );
-    meta
+}
+
+/// The metadata records: `armcomfort` (the first arm's, with `arms` naming both in a file with
+/// two), and in a file with two arms one `armcomfort/<side>` record per arm.
+pub(super) fn file_metadata(
+    name: &str,
+    arms: &[ArmRun],
+    decoder: &FrameDecoder,
+) -> Vec<(String, BTreeMap<String, String>)> {
+    let per_arm: Vec<(Option<&'static str>, BTreeMap<String, String>)> = arms
+        .iter()
+        .map(|a| {
+            let side = a.choice.side.map(crate::landmarks::side_name);
+            let m = metadata(
+                name,
+                &a.prepared,
+                &a.opts,
+                &a.pipeline,
+                &a.choice.label,
+                decoder,
+            );
+            (side, m)
+        })
+        .collect();
+    let sides: Vec<&str> = per_arm.iter().filter_map(|(s, _)| *s).collect();
+    let mut out = Vec::new();
+    if let Some((_, m)) = per_arm.first() {
+        let mut m = m.clone();
+        if !sides.is_empty() {
+            m.insert("arms".into(), sides.join(","));
+        }
+        out.push(("armcomfort".to_string(), m));
+    }
+    for (side, m) in per_arm {
+        if let Some(s) = side {
+            out.push((format!("armcomfort/{s}"), m));
+        }
+    }
+    out
 }

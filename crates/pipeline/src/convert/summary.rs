@@ -1,5 +1,7 @@
 //! What a conversion did, for the final summary: [`ConvertSummary`] and its lines.
 
+use super::*;
+
 /// What a conversion did, for the final summary.
 #[derive(Clone, Debug, Default)]
 pub struct ConvertSummary {
@@ -284,6 +286,175 @@ pub(super) fn marker_error_summary(
             filled_from_recording_frames: t.from_recording[k],
         })
         .collect()
+}
+
+/// The file's summary: the first arm's figures at the top, every arm's in `arms` when there
+/// are two, and what the conversion did to the file.
+pub(super) fn summarize(
+    input: &Path,
+    output: &Path,
+    first: &FirstPass,
+    arms: &[ArmRun],
+    frames: &MarkerFrames,
+    solved: &Solved,
+) -> ConvertSummary {
+    let name = &first.name;
+    let mut per_arm: Vec<ConvertSummary> = arms
+        .iter()
+        .zip(&first.arms)
+        .map(|(a, p)| arm_summary(a, &p.stats))
+        .collect();
+    for (s, a) in per_arm.iter_mut().zip(&first.arms) {
+        s.duration_s = match (a.stats.first_time, a.stats.last_time_s) {
+            (Some(x), Some(y)) => y - x,
+            _ => 0.0,
+        };
+    }
+    let mut summary = per_arm.first().cloned().unwrap_or_default();
+    summary.input = input.display().to_string();
+    summary.output = output.display().to_string();
+    summary.copied_messages = solved.copied_messages;
+    summary.copied_attachments = solved.carried.attachments;
+    summary.copied_metadata = solved.carried.metadata;
+    summary.warnings = solved.carried.warnings.clone();
+    summary
+        .warnings
+        .extend(frames.reader().warnings().iter().cloned());
+    let decoder = frames.decoder();
+    summary.skipped_duplicates = decoder.skipped_duplicates();
+    let clock = decoder.clock().unwrap_or(Clock::LogTime);
+    summary.clock = clock.describe().to_string();
+    summary
+        .warnings
+        .extend(input_warnings(name, decoder, solved, clock));
+    if per_arm.len() > 1 {
+        for s in per_arm.iter_mut() {
+            s.input = summary.input.clone();
+            s.output = summary.output.clone();
+            s.clock = summary.clock.clone();
+        }
+        summary.arms = per_arm;
+    }
+    summary
+}
+
+/// What the input's frames and channels needed, a sentence each.
+fn input_warnings(
+    name: &str,
+    decoder: &FrameDecoder,
+    solved: &Solved,
+    clock: Clock,
+) -> Vec<String> {
+    let mut w = Vec::new();
+    let unstamped = decoder.unstamped();
+    if unstamped > 0 {
+        w.push(format!(
+            "{name}: {unstamped} marker frames had no time stamp where the others had one \
+             (timed by {}); they were skipped and filled as gaps",
+            clock.describe()
+        ));
+    }
+    if solved.own_topics_skipped {
+        w.push(format!(
+            "{name}: already had armcomfort output channels; they were replaced, not copied"
+        ));
+    }
+    if solved.joint_states_skipped {
+        w.push(format!(
+            "{name}: its /joint_states was not copied: the ros2 profile writes the arm's own \
+             there (convert with --profile protobuf to keep it)"
+        ));
+    }
+    let zeros = decoder.zeros();
+    if zeros > 0 {
+        w.push(format!(
+            "{name}: {zeros} marker samples sat exactly at (0, 0, 0) without an occluded flag; \
+             they were taken as occluded (the usual exporter convention for a lost marker)"
+        ));
+    }
+    if decoder.skipped_duplicates() > 0 {
+        w.push(format!(
+            "{name}: {} marker frames repeated an earlier time stamp and were skipped",
+            decoder.skipped_duplicates()
+        ));
+    }
+    w
+}
+
+/// One arm's figures for the summary.
+fn arm_summary(a: &ArmRun, stats: &RecordingStats) -> ConvertSummary {
+    let (pipeline, prepared) = (&a.pipeline, &a.prepared);
+    let joint_names = prepared.setup.model.joint_names();
+    let t = &pipeline.totals;
+    let mut s = ConvertSummary {
+        side: a
+            .choice
+            .side
+            .map(|s| crate::landmarks::side_name(s).to_string()),
+        map: a.choice.label.clone(),
+        frames: t.frames,
+        hand_error_mean: if t.tracked > 0 {
+            t.hand_error_sum / t.tracked as f64
+        } else {
+            0.0
+        },
+        hand_error_max: t.hand_error_max,
+        peak_dcl: t.peak_dcl,
+        peak_joint: joint_names.get(t.peak_joint).cloned().unwrap_or_default(),
+        peak_time_s: (t.peak_time_ns as f64 * 1e-9) - stats.first_time.unwrap_or(0.0),
+        filled_samples: pipeline.filled_samples().iter().map(|(_, n)| n).sum(),
+        filled_frames: t.filled_frames,
+        filled_from_recording_frames: t.from_recording_frames,
+        held_frames: t.held,
+        beyond_capacity_frames: t.beyond_capacity,
+        outside_strength_frames: t.outside_strength,
+        out_of_reach_frames: t.out_of_reach,
+        hand_off_frames: t.hand_off,
+        hand_tolerance_m: pipeline.solver().hand_tolerance(),
+        lengths: prepared.lengths.clone(),
+        frame: frame_line(prepared),
+        up: prepared.up,
+        forward: prepared.forward,
+        task: pipeline.task().to_string(),
+        track: prepared.setup.settings.track.as_str().to_string(),
+        static_trial: static_line(prepared, pipeline.solver()),
+        ..ConvertSummary::default()
+    };
+    let fills = pipeline.fills_from_recording();
+    s.long_gaps = LongGaps {
+        filled: fills.map(|f| f.gaps),
+        too_long: fills.map(|f| f.too_long),
+        unfillable: fills.map(|f| f.unfillable),
+        partly_seen: fills.map(|f| f.partly_seen),
+    };
+    let names = LANDMARK_NAMES.map(String::from);
+    s.marker_errors = marker_error_summary(&names, t);
+    s.joint_limits = joint_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| (n.clone(), t.at_lower[j], t.at_upper[j]))
+        .collect();
+    s.limiting_frames = joint_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| (n.clone(), t.limiting[j]))
+        .collect();
+    let t0 = t.first_log_time_ns;
+    s.largest_steps = joint_names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| {
+            let (d, at) = t.largest_step[j];
+            (n.clone(), d, at.saturating_sub(t0) as f64 * 1e-9)
+        })
+        .collect();
+    s.step_marker_motion = t
+        .step_marker_motion
+        .iter()
+        .take(joint_names.len())
+        .copied()
+        .collect();
+    s
 }
 
 #[cfg(test)]
