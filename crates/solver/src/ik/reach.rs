@@ -1,0 +1,213 @@
+//! A hand left off its target at the end of a frame (beyond SPEC section 6): held within
+//! `hand_tolerance` by raising its weight, searched for by the closed form over the swivel
+//! (`swivel.rs`) when lost, or flagged `OUT_OF_REACH`.
+
+use super::targets::Targets;
+use super::{Errors, Solver};
+use crate::kinematics::hand_rotation;
+use armcomfort_names::flags;
+use nalgebra::{Matrix3, Vector3};
+
+/// Hand error (m) of a tracked frame past which `check_reach` searches the closed form for a
+/// posture that holds the hand (a wrong branch leaves it centimetres off).
+const LOST_HAND_M: f64 = 0.005;
+
+/// Largest factor `hold_hand` puts on the hand's weight: the hand's share of a two-point
+/// compromise falls as its square, so 30 brings a 0.9 m mismatch within 1 mm.
+const MAX_HAND_BOOST: f64 = 30.0;
+
+impl Solver {
+    /// A frame that ends with the hand further than `hand_tolerance` from `target` (base
+    /// frame, from the chain's origin): either no posture inside the ranges reaches the target
+    /// (beyond the arm's length, or no closed-form posture over the swivel and the hand's
+    /// direction is inside the ranges: `swivel.rs`), flagged `OUT_OF_REACH`, or the local
+    /// updates lost it, and the in-range closed-form posture found is refined (tracking
+    /// `tracking` when given, else the hand task) and kept if the hand ends nearer. While
+    /// tracking, local refinement comes first and the search only past `LOST_HAND_M`.
+    pub(super) fn check_reach(
+        &mut self,
+        target: &Vector3<f64>,
+        orient: Option<Matrix3<f64>>,
+        tracking: Option<&Targets>,
+        track: Errors,
+    ) -> Errors {
+        let tol = self.hand_tolerance();
+        if track.position <= tol {
+            return track;
+        }
+        let out = Errors {
+            flags: track.flags | flags::OUT_OF_REACH,
+            ..track
+        };
+        if target.norm() > self.reach() {
+            return out;
+        }
+        // Tracking by the weights alone (no tolerance) lets the hand compromise: nothing lost.
+        let weights_alone = tracking.is_some() && self.settings.hand_tolerance <= 0.0;
+        let Some(ik) = self.swivel.filter(|_| !weights_alone) else {
+            return track;
+        };
+        // More local refinement first: a hand the frame's steps left just outside the tolerance
+        // is held without a jump (no refit, no derivative break).
+        let track = match tracking {
+            Some(t) => {
+                let b = self.boosted(t);
+                let e = self.refine_tracking(&b, orient, 10);
+                let e = self.hold_hand(t, orient, e);
+                let e = Errors {
+                    flags: track.flags | e.flags,
+                    sigma_min: track.sigma_min.min(e.sigma_min),
+                    ..e
+                };
+                if e.position <= tol {
+                    return e;
+                }
+                e
+            }
+            None => track,
+        };
+        // Markers that fit no rigid arm (a synthetic recording, a wrong map) keep the hand off
+        // however it is solved: after a search that found nothing better, the next ones wait
+        // 2, 4, ... 1024 frames (the count restarts after a search that helps). A hand lost to
+        // a wrong branch is found by the first search.
+        if tracking.is_some() && self.reach_skip > 0 {
+            self.reach_skip -= 1;
+            return track;
+        }
+        // A tracked hand a few mm off is the markers' compromise, not a wrong branch: searching
+        // there would only trade continuity (a refit) for the last millimetres.
+        if tracking.is_some() && track.position < LOST_HAND_M {
+            return track;
+        }
+        self.ensure_fk();
+        let had = hand_rotation(&self.model, &self.data);
+        let rotations = [orient.unwrap_or(had), had];
+        let local = self.points[self.model.hand];
+        let Some(q) = ik.reachable(target, &rotations, &local, &self.q, &self.limits) else {
+            return out;
+        };
+        // The closed-form posture as it is (the hand on its target) and refined (which may
+        // trade some of the hand's position for the other targets); the best of those and the
+        // stuck one: the hand within the tolerance first, then the rest of the fit.
+        let score = |e: &Errors| {
+            if e.position > tol {
+                1.0 + e.position
+            } else if tracking.is_some() {
+                e.cost.min(0.5)
+            } else {
+                (e.orientation / 10.0).min(0.5)
+            }
+        };
+        let (stuck_q, stuck_boost) = (self.q, self.hand_boost);
+        self.q = q;
+        // The unrefined posture ignores the elbow and wrist: a candidate of the hand task only.
+        let exact = tracking
+            .is_none()
+            .then(|| self.error_now(target, orient.as_ref()));
+        let refined = match tracking {
+            Some(t) => {
+                let b = self.boosted(t);
+                let e = self.refine_tracking(&b, orient, 20);
+                self.hold_hand(t, orient, e)
+            }
+            None => self.refine(target, orient, 30),
+        };
+        let best = match exact {
+            Some(x) if score(&x) < score(&refined) => {
+                self.q = q;
+                x
+            }
+            _ => refined,
+        };
+        if score(&best) >= score(&track) {
+            (self.q, self.hand_boost) = (stuck_q, stuck_boost);
+            if tracking.is_some() {
+                self.reach_misses = (self.reach_misses + 1).min(10);
+                self.reach_skip = 1 << self.reach_misses;
+            }
+            return track;
+        }
+        self.reach_misses = 0;
+        if track.flags & flags::REFITTED == 0 {
+            // The posture jumped: derivatives must not straddle the jump.
+            self.segment += 1;
+        }
+        Errors {
+            flags: track.flags | best.flags | flags::REFITTED,
+            sigma_min: track.sigma_min.min(best.sigma_min),
+            ..best
+        }
+    }
+
+    /// `t` with the hand's weight times `hand_boost`.
+    pub(super) fn boosted(&self, t: &Targets) -> Targets {
+        let mut b = *t;
+        if let Some(k) = (0..t.len).find(|&k| t.landmark[k] == self.model.hand) {
+            b.weight[k] *= self.hand_boost;
+        }
+        b
+    }
+
+    /// Brings the hand within `hand_tolerance` of its target where the fit `e` (of `t`'s
+    /// weights times `hand_boost`) left it further: the boost grows by the square root of how
+    /// far over it is (in a two-point compromise the error falls as the weight ratio squared)
+    /// and the fit is refined, a few times. Where the hand is well inside, the boost decays
+    /// (by at most a fifth a frame) toward 1. The boost thus follows the markers' mismatch
+    /// continuously, and the posture does not jump at the tolerance. The returned cost is the
+    /// unboosted weights' (the refit trigger compares it with its running mean).
+    pub(super) fn hold_hand(
+        &mut self,
+        t: &Targets,
+        orient: Option<Matrix3<f64>>,
+        e: Errors,
+    ) -> Errors {
+        let tol = self.settings.hand_tolerance;
+        let k = (0..t.len).find(|&k| t.landmark[k] == self.model.hand);
+        let Some(k) = k.filter(|&k| tol > 0.0 && t.weight[k] > 0.0) else {
+            self.hand_boost = 1.0;
+            return e;
+        };
+        // Aim below the tolerance: the compromise is only roughly quadratic.
+        let aim = 0.7 * tol;
+        let mut held = self.boosted(t);
+        let mut now = e;
+        for _ in 0..4 {
+            if now.position <= tol || self.hand_boost >= MAX_HAND_BOOST {
+                break;
+            }
+            // Capped: where no weight gets the hand there (a joint at its range end), a boost
+            // grown frame after frame would only drag the floating base away.
+            self.hand_boost = (self.hand_boost * (now.position / aim).sqrt()).min(MAX_HAND_BOOST);
+            held.weight[k] = t.weight[k] * self.hand_boost;
+            let r = self.refine_tracking(&held, orient, 3);
+            now = Errors {
+                sigma_min: now.sigma_min.min(r.sigma_min),
+                flags: now.flags | r.flags,
+                ..r
+            };
+        }
+        if now.position < aim {
+            let decay = (now.position / aim).sqrt().max(0.8);
+            self.hand_boost = (self.hand_boost * decay).max(1.0);
+        }
+        let cost = if held.weight[k] == t.weight[k] {
+            now.cost
+        } else {
+            self.error_tracking(t, orient.as_ref()).cost
+        };
+        Errors { cost, ..now }
+    }
+
+    fn reach(&self) -> f64 {
+        let l = &self.model.landmarks[self.model.hand];
+        let local = self.points[self.model.hand];
+        let seg_sum: f64 = self
+            .model
+            .segments
+            .iter()
+            .filter(|s| Some(s.joint) != l.joint)
+            .map(|s| s.length)
+            .sum();
+        seg_sum + local.norm()
+    }
+}

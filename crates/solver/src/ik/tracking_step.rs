@@ -1,0 +1,366 @@
+//! One frame of marker tracking (`Track::All`, `tracking.rs`; SPEC section 6 with the landmarks
+//! as the task): the weighted step with the objective's descent in what the landmarks leave
+//! free, Gauss-Newton refinements, joint ranges as an active set, and the errors of a posture.
+
+use super::targets::Targets;
+use super::{Errors, Solver};
+use crate::dls::smallest_eigenvalue;
+use crate::kinematics::{angular_jacobian, hand_rotation, point_jacobian, point_position};
+use crate::model::{MAX_DOF, MAX_LANDMARKS};
+use crate::spatial::rotation_log;
+use crate::tracking::{NormalEquations, Track};
+use armcomfort_names::flags;
+use nalgebra::{Matrix3, Vector3};
+
+/// Weighted RMS landmark error (m) above which a tracked frame is refitted (skin-marker
+/// noise and segment-length spread keep it at a few mm on the UE_ADL trials).
+pub const TRACK_RECOVER_RMS: f64 = 0.02;
+
+/// Joint step (rad, or base step in m) below which the tracking refinements stop: 1e-5 rad
+/// moves a landmark 0.6 mm from the shoulder by less than 10 um.
+const TRACK_STEP_TOLERANCE: f64 = 1e-5;
+
+impl Solver {
+    /// One frame of marker tracking (`tracking.rs`): the weighted step with the objective's
+    /// descent in what the landmarks leave free, refinements, and a refit when far off.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn track_frame(
+        &mut self,
+        targets: &Targets,
+        orient: Option<Matrix3<f64>>,
+        hand: Option<Vector3<f64>>,
+        dt: f64,
+        g_base: &Vector3<f64>,
+        head: Option<Vector3<f64>>,
+        resumed: bool,
+    ) -> Errors {
+        let boosted = self.boosted(targets);
+        if resumed {
+            // After a gap the posture catches up with the markers freely.
+            self.frame_start = None;
+            self.segment += 1;
+            let e = self.refine_tracking(&boosted, orient, 50);
+            return self.hold_hand(targets, orient, e);
+        }
+        self.frame_start = Some(self.q);
+        let qd0 = self.null_step(dt, g_base, head, hand.as_ref(), orient.as_ref());
+        let before = self.q;
+        let (s, f, _) = self.update_tracking(&boosted, orient, Some(&qd0));
+        let mut track = self.refine_tracking(&boosted, orient, self.settings.tracking_iterations);
+        track.sigma_min = track.sigma_min.min(s);
+        track.flags |= f;
+        // A refit only where the fit got worse than usual: markers that never fit one rigid
+        // arm (a synthetic recording, a bad map) would otherwise refit every frame.
+        let usual = self.tracking_cost.unwrap_or(0.0);
+        if track.cost > TRACK_RECOVER_RMS && track.cost > 2.0 * usual {
+            track = self.recover_tracking(&boosted, orient, &before, track);
+            if track.flags & flags::REFITTED != 0 {
+                self.segment += 1;
+            }
+        }
+        track = self.hold_hand(targets, orient, track);
+        self.tracking_cost = Some(
+            self.tracking_cost
+                .map_or(track.cost, |c| 0.9 * c + 0.1 * track.cost),
+        );
+        track
+    }
+
+    /// Gauss-Newton refinements of the tracking least squares; stop when the step vanishes.
+    pub(super) fn refine_tracking(
+        &mut self,
+        t: &Targets,
+        orient: Option<Matrix3<f64>>,
+        iterations: usize,
+    ) -> Errors {
+        if iterations == 0 {
+            return self.error_tracking(t, orient.as_ref());
+        }
+        // Only the last update's errors are returned, so only they are computed (those before
+        // the first update, or between updates, would be replaced).
+        let (mut sigma_min, mut flags) = (f64::INFINITY, 0);
+        for _ in 0..iterations {
+            let (s, f, step) = self.update_tracking(t, orient, None);
+            sigma_min = sigma_min.min(s);
+            flags |= f;
+            if step < TRACK_STEP_TOLERANCE {
+                break;
+            }
+        }
+        Errors {
+            sigma_min,
+            flags,
+            ..self.error_tracking(t, orient.as_ref())
+        }
+    }
+
+    /// Errors of the tracked landmarks at the current posture.
+    pub(super) fn error_tracking(&mut self, t: &Targets, orient: Option<&Matrix3<f64>>) -> Errors {
+        self.ensure_fk();
+        let (mut sum, mut wsum, mut hand) = (0.0, 0.0, 0.0);
+        if t.floats() {
+            // The shoulder marker is the base frame's origin.
+            let w2 = t.shoulder * t.shoulder;
+            sum += w2 * (self.base_offset + self.shoulder_point()).norm_squared();
+            wsum += w2;
+        }
+        for k in 0..t.len {
+            let l = t.landmark[k];
+            let p = self.base_offset
+                + point_position(&self.data, self.model.landmarks[l].joint, &self.points[l]);
+            let e2 = (t.position[k] - p).norm_squared();
+            let w2 = t.weight[k] * t.weight[k];
+            sum += w2 * e2;
+            wsum += w2;
+            if l == self.model.hand {
+                hand = e2.sqrt();
+            }
+        }
+        for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
+            if let Some(d) = d
+                && let Some((twist, _)) = self.axis_twist_error(k, axis.joint, d)
+            {
+                let wa2 = self.axis_weights[k].powi(2);
+                sum += wa2 * twist * twist;
+                wsum += wa2;
+            }
+        }
+        let orientation = orient.map_or(0.0, |rt| {
+            rotation_log(&(rt * hand_rotation(&self.model, &self.data).transpose())).norm()
+        });
+        Errors {
+            position: hand,
+            orientation,
+            sigma_min: f64::INFINITY,
+            flags: 0,
+            cost: if wsum > 0.0 { (sum / wsum).sqrt() } else { 0.0 },
+        }
+    }
+
+    /// One update of the weighted tracking task with the null-space step `null` (times dt).
+    /// Returns (sigma_min of the most distal tracked point, flags, largest |dq|).
+    ///
+    /// Correction 6 (joint ranges) as an active set on one linearisation: a joint the step
+    /// would carry past a range end is clamped there and the others re-solved; a joint the
+    /// last update held at a range end starts held, and is released where its multiplier says
+    /// the step would bring it back inside.
+    fn update_tracking(
+        &mut self,
+        t: &Targets,
+        orient: Option<Matrix3<f64>>,
+        null: Option<&[f64; MAX_DOF]>,
+    ) -> (f64, u32, f64) {
+        let n = self.model.dof();
+        let s = self.settings;
+        let mut flags = 0;
+        let mut sigma = f64::INFINITY;
+        let hand_joint = self.model.landmarks[self.model.hand].joint;
+        let free_base = t.floats();
+        self.ensure_fk();
+        let mut ne = NormalEquations::new(n);
+        let mut cols = [Vector3::zeros(); MAX_DOF];
+        if free_base {
+            let e = -(self.base_offset + self.shoulder_point());
+            ne.add(None, true, &e, t.shoulder);
+        }
+        for k in 0..t.len {
+            let l = t.landmark[k];
+            let joint = self.model.landmarks[l].joint;
+            let p = point_position(&self.data, joint, &self.points[l]);
+            let mut e = t.position[k] - self.base_offset - p;
+            let norm = e.norm();
+            if norm > s.max_task_step {
+                e *= s.max_task_step / norm;
+            }
+            if k + 1 < t.len {
+                ne.add_point(&self.data, joint, &p, free_base, &e, t.weight[k]);
+                continue;
+            }
+            // The most distal point's columns are needed whole, for its sigma_min.
+            point_jacobian(&self.data, joint, &p, &mut cols);
+            // J J^T's six distinct entries, each summed over the columns in order as the
+            // outer products' sum does (the same bits).
+            let mut g = [0.0; 6];
+            for c in cols.iter().take(n) {
+                let t = [
+                    c.x * c.x,
+                    c.y * c.y,
+                    c.z * c.z,
+                    c.x * c.y,
+                    c.x * c.z,
+                    c.y * c.z,
+                ];
+                for (gk, tk) in g.iter_mut().zip(t) {
+                    *gk += tk;
+                }
+            }
+            let [g00, g11, g22, g01, g02, g12] = g;
+            let g = Matrix3::new(g00, g01, g02, g01, g11, g12, g02, g12, g22);
+            sigma = smallest_eigenvalue(&g).max(0.0).sqrt();
+            let last = joint.map_or(0, |j| j + 1);
+            ne.add_leading(&cols, last, free_base, &e, t.weight[k]);
+        }
+        if let Some(rt) = orient
+            && t.orientation > 0.0
+        {
+            let cur = hand_rotation(&self.model, &self.data);
+            let mut e = rotation_log(&(rt * cur.transpose()));
+            let angle = e.norm();
+            if angle > s.max_orientation_step {
+                e *= s.max_orientation_step / angle;
+            }
+            ne.add_rotation(&self.data, hand_joint, &e, t.orientation);
+        }
+        for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
+            let Some(d) = d else { continue };
+            let Some((twist, a)) = self.axis_twist_error(k, axis.joint, d) else {
+                continue;
+            };
+            // One row: the twist about the segment's axis a, d(twist)/dq_c = a . omega_c,
+            // written as a 3-row block along a.
+            angular_jacobian(&self.data, axis.joint, &mut cols);
+            for c in cols.iter_mut().take(n) {
+                *c = a * a.dot(c);
+            }
+            // Capped as the hand's orientation error is: one linearisation of a twist holds for
+            // a small turn only (uncapped, `--weights elbow_axis=0.3` with a static trial threw
+            // the shipped corpus trials' arms 0.5 m off their markers).
+            let twist = twist.clamp(-s.max_orientation_step, s.max_orientation_step);
+            ne.add(Some(&cols), false, &(a * twist), self.axis_weights[k]);
+        }
+        if let Some(j) = self.wrist_twist
+            && s.weights.wrist_twist > 0.0
+        {
+            // A coordinate task: one row, q_j + dq_j toward 0.
+            ne.add_coordinate(j, -self.q[j], s.weights.wrist_twist);
+        }
+        // The recorded arm's (`Track::All`); the learned elbow's prediction stays as fitted.
+        if let Some(q0) = self
+            .frame_start
+            .filter(|_| s.weights.continuity > 0.0 && s.track == Track::All)
+        {
+            // A coordinate task per forearm and wrist joint toward the frame's start: a viscous
+            // term, so a frame changes one by a step only when the markers ask for more than it
+            // costs. Not the shoulder's and elbow's: what the markers leave free there (the
+            // swivel) stays the objective's to fill.
+            for j in self.distal_from..n {
+                ne.add_coordinate(j, q0[j] - self.q[j], s.weights.continuity);
+            }
+        }
+        if sigma < s.singular_threshold {
+            flags |= flags::NEAR_SINGULAR;
+        }
+        let clamps = |j: usize| s.tracking_limits || j < self.distal_from;
+        let mut fixed = [None; MAX_DOF];
+        let mut warm = [false; MAX_DOF];
+        for j in 0..n {
+            let (lo, hi) = self.limits[j];
+            if self.held_at_limit[j] && clamps(j) && (self.q[j] <= lo || self.q[j] >= hi) {
+                fixed[j] = Some(0.0);
+                warm[j] = true;
+            }
+        }
+        let mut step = None;
+        for _ in 0..=2 * n {
+            let Some((dq, db)) = ne.solve(s.tracking_damping, null, &fixed, free_base) else {
+                break;
+            };
+            step = Some((dq, db));
+            let mut changed = false;
+            for j in 0..n {
+                if !warm[j] {
+                    continue;
+                }
+                let g = ne.slope(j, &dq, &db, s.tracking_damping, null);
+                let at_upper = self.q[j] >= self.limits[j].1;
+                if (at_upper && g > 0.0) || (!at_upper && g < 0.0) {
+                    fixed[j] = None;
+                    warm[j] = false;
+                    changed = true;
+                }
+            }
+            if changed {
+                continue;
+            }
+            for j in 0..n {
+                if fixed[j].is_some() || !clamps(j) {
+                    continue;
+                }
+                let qn = self.q[j] + dq[j];
+                let (lo, hi) = self.limits[j];
+                if qn < lo || qn > hi {
+                    fixed[j] = Some(qn.clamp(lo, hi) - self.q[j]);
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        let Some((mut dq, mut db)) = step else {
+            return (sigma, flags, 0.0);
+        };
+        let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
+        if big > s.max_step {
+            let k = s.max_step / big;
+            dq[..n].iter_mut().for_each(|d| *d *= k);
+            db *= k;
+        }
+        if db.norm() > s.max_task_step {
+            db *= s.max_task_step / db.norm();
+        }
+        let mut largest = db.amax();
+        for j in 0..n {
+            let mut qn = self.q[j] + dq[j];
+            if clamps(j) {
+                qn = qn.clamp(self.limits[j].0, self.limits[j].1);
+            }
+            largest = largest.max((qn - self.q[j]).abs());
+            self.q[j] = qn;
+            self.held_at_limit[j] = fixed[j].is_some();
+        }
+        if fixed[..n].iter().any(Option::is_some) {
+            flags |= flags::AT_JOINT_LIMIT;
+        }
+        self.base_offset += db;
+        if !s.tracking_limits {
+            let model = &self.model;
+            if (self.distal_from..n)
+                .any(|j| self.q[j] < model.joints[j].lower || self.q[j] > model.joints[j].upper)
+            {
+                flags |= flags::AT_JOINT_LIMIT;
+            }
+        }
+        (sigma, flags, largest)
+    }
+
+    /// How far (rad) the model must turn about the carrying segment's axis (base frame, unit;
+    /// returned too) to bring axis `k` onto the measured direction `d`: the twist alone, since
+    /// a measured axis is never quite square to the segment the landmark points give.
+    /// `None` where the axis or `d` lies along the segment.
+    fn axis_twist_error(
+        &self,
+        k: usize,
+        joint: Option<usize>,
+        d: &Vector3<f64>,
+    ) -> Option<(f64, Vector3<f64>)> {
+        let (sj, dir) = self.axis_twist[k]?;
+        let a = self.data.rot[sj] * dir;
+        let v = joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]) * self.axis_vectors[k];
+        let vp = v - a * a.dot(&v);
+        let dp = d - a * a.dot(d);
+        if vp.norm() < 1e-6 || dp.norm() < 1e-6 {
+            return None;
+        }
+        Some((a.dot(&vp.cross(&dp)).atan2(vp.dot(&dp)), a))
+    }
+
+    /// The shoulder landmark's point in the base frame (its calibrated point; the origin when
+    /// the model has no shoulder landmark).
+    fn shoulder_point(&self) -> Vector3<f64> {
+        self.model
+            .landmark("shoulder")
+            .filter(|l| *l < MAX_LANDMARKS && self.model.landmarks[*l].joint.is_none())
+            .map_or_else(Vector3::zeros, |l| self.points[l])
+    }
+}
