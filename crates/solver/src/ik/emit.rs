@@ -5,11 +5,12 @@
 use super::Solver;
 use super::angle_filter::channels;
 use crate::comfort::{ComfortLevels, comfort};
-use crate::kinematics::{forward_kinematics, point_position};
-use crate::model::{MAX_DOF, MAX_LANDMARKS};
+use crate::kinematics::{Data, forward_kinematics, point_position};
+use crate::model::{MAX_DOF, MAX_LANDMARKS, Model};
 use crate::rnea::rnea;
 use armcomfort_names::flags;
 use nalgebra::{Matrix3, Vector3};
+use std::collections::VecDeque;
 
 /// The whole state of one frame.
 #[derive(Clone, Copy, Debug)]
@@ -142,69 +143,17 @@ impl Solver {
 
     /// Finishes frame `index`: zero-lag rates, inverse dynamics (SPEC section 4, `rnea`) and
     /// comfort (section 5, eqs. 1, 2, 7) at its angles.
-    fn finalize(&mut self, index: usize) -> Option<FrameState> {
+    pub(super) fn finalize(&mut self, index: usize) -> Option<FrameState> {
         let pos = self.buf.iter().position(|s| s.index == index)?;
+        let n = self.model.dof();
+        let (qd, qdd) = frame_rates(&self.buf, pos, n);
         // By reference: a `Solved` is some 500 bytes, and copying the frame and its four
         // neighbours cost a tracking step about 2 % of its time.
-        let buf = &self.buf;
-        let c = &buf[pos];
-        let get = |k: isize| -> Option<&Solved> {
-            let p = pos as isize + k;
-            if p < 0 {
-                return None;
-            }
-            let s = buf.get(p as usize)?;
-            (!s.held && !c.held && s.segment == c.segment).then_some(s)
-        };
-        let n = self.model.dof();
-        let mut qd = [0.0; MAX_DOF];
-        let mut qdd = [0.0; MAX_DOF];
-        let stencil = match (get(-2), get(-1), get(1), get(2)) {
-            (_, Some(p1), Some(n1), _) => Some(([p1, c, n1], c.time)),
-            (_, None, Some(n1), Some(n2)) => Some(([c, n1, n2], c.time)),
-            (Some(p2), Some(p1), None, _) => Some(([p2, p1, c], c.time)),
-            _ => None,
-        };
-        // The angles the rates are taken from: low-passed when filtered.
-        fn qs(s: &Solved) -> &[f64; MAX_DOF] {
-            s.qf.as_ref().unwrap_or(&s.q)
-        }
-        let cq = qs(c);
-        if let Some((pts, t)) = stencil {
-            let [a, b, d] = [qs(pts[0]), qs(pts[1]), qs(pts[2])];
-            for i in 0..n {
-                let (d1, d2) = lagrange3(
-                    [pts[0].time, pts[1].time, pts[2].time],
-                    [a[i], b[i], d[i]],
-                    t,
-                );
-                qd[i] = d1;
-                qdd[i] = d2;
-            }
-        } else if let Some(o) = get(1).or(get(-1)) {
-            let oq = qs(o);
-            for i in 0..n {
-                qd[i] = (oq[i] - cq[i]) / (o.time - c.time);
-            }
-        }
+        let c = &self.buf[pos];
         let rot_t = c.base_rotation.transpose();
         let g_base = rot_t * self.gravity;
-        let k = &self.kin[c.index % self.kin.len()];
-        if k.index == c.index && same_bits(&k.q, &c.q) {
-            let d = &mut self.out_data;
-            d.q[..n].copy_from_slice(&k.q[..n]);
-            d.rot[..n].copy_from_slice(&k.rot[..n]);
-            d.origin[..n].copy_from_slice(&k.origin[..n]);
-            d.axis[..n].copy_from_slice(&k.axis[..n]);
-        } else {
-            forward_kinematics(&self.model, &mut self.out_data, &c.q[..n]);
-        }
-        let mut landmarks = [Vector3::zeros(); MAX_LANDMARKS];
-        for (l, lm) in self.model.landmarks.iter().enumerate().take(MAX_LANDMARKS) {
-            landmarks[l] = c.base_position
-                + c.base_rotation
-                    * (c.base_offset + point_position(&self.out_data, lm.joint, &self.points[l]));
-        }
+        restore_kinematics(&self.model, &self.kin, &mut self.out_data, c);
+        let landmarks = self.world_landmarks(c);
         // The dynamics at the written angles with the filtered rates: one consistent triple
         // (q, qd, qdd) per frame, which an independent RNEA reproduces from the file.
         let mut tau = [0.0; MAX_DOF];
@@ -241,6 +190,81 @@ impl Solver {
             orientation_target: c.orientation_target,
         })
     }
+
+    /// Solved frame `c`'s landmarks in the world frame, from the finishing workspace.
+    #[inline]
+    fn world_landmarks(&self, c: &Solved) -> [Vector3<f64>; MAX_LANDMARKS] {
+        let mut landmarks = [Vector3::zeros(); MAX_LANDMARKS];
+        for (l, lm) in self.model.landmarks.iter().enumerate().take(MAX_LANDMARKS) {
+            landmarks[l] = c.base_position
+                + c.base_rotation
+                    * (c.base_offset + point_position(&self.out_data, lm.joint, &self.points[l]));
+        }
+        landmarks
+    }
+}
+
+/// The finishing workspace `out` at solved frame `c`'s angles: its kinematics copied from
+/// the ring `kin` when it still holds them, else computed.
+#[inline]
+fn restore_kinematics(model: &Model, kin: &[Kinematics], out: &mut Data, c: &Solved) {
+    let n = model.dof();
+    let k = &kin[c.index % kin.len()];
+    if k.index == c.index && same_bits(&k.q, &c.q) {
+        out.q[..n].copy_from_slice(&k.q[..n]);
+        out.rot[..n].copy_from_slice(&k.rot[..n]);
+        out.origin[..n].copy_from_slice(&k.origin[..n]);
+        out.axis[..n].copy_from_slice(&k.axis[..n]);
+    } else {
+        forward_kinematics(model, out, &c.q[..n]);
+    }
+}
+
+/// Zero-lag rates (rad/s, rad/s^2) of the solved frame at `buf[pos]`: the parabola through it
+/// and its neighbours in the same derivative segment (central where both are there, one-sided
+/// at a segment's ends), a first difference with one neighbour, zero with none.
+#[inline]
+fn frame_rates(buf: &VecDeque<Solved>, pos: usize, n: usize) -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
+    let c = &buf[pos];
+    let get = |k: isize| -> Option<&Solved> {
+        let p = pos as isize + k;
+        if p < 0 {
+            return None;
+        }
+        let s = buf.get(p as usize)?;
+        (!s.held && !c.held && s.segment == c.segment).then_some(s)
+    };
+    let mut qd = [0.0; MAX_DOF];
+    let mut qdd = [0.0; MAX_DOF];
+    let stencil = match (get(-2), get(-1), get(1), get(2)) {
+        (_, Some(p1), Some(n1), _) => Some(([p1, c, n1], c.time)),
+        (_, None, Some(n1), Some(n2)) => Some(([c, n1, n2], c.time)),
+        (Some(p2), Some(p1), None, _) => Some(([p2, p1, c], c.time)),
+        _ => None,
+    };
+    // The angles the rates are taken from: low-passed when filtered.
+    fn qs(s: &Solved) -> &[f64; MAX_DOF] {
+        s.qf.as_ref().unwrap_or(&s.q)
+    }
+    let cq = qs(c);
+    if let Some((pts, t)) = stencil {
+        let [a, b, d] = [qs(pts[0]), qs(pts[1]), qs(pts[2])];
+        for i in 0..n {
+            let (d1, d2) = lagrange3(
+                [pts[0].time, pts[1].time, pts[2].time],
+                [a[i], b[i], d[i]],
+                t,
+            );
+            qd[i] = d1;
+            qdd[i] = d2;
+        }
+    } else if let Some(o) = get(1).or(get(-1)) {
+        let oq = qs(o);
+        for i in 0..n {
+            qd[i] = (oq[i] - cq[i]) / (o.time - c.time);
+        }
+    }
+    (qd, qdd)
 }
 
 /// Whether two postures are the same to the bit (`==` would equate -0 and 0).

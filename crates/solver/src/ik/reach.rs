@@ -5,6 +5,8 @@
 use super::targets::Targets;
 use super::{Errors, Solver};
 use crate::kinematics::hand_rotation;
+use crate::model::MAX_DOF;
+use crate::swivel::SwivelIk;
 use armcomfort_names::flags;
 use nalgebra::{Matrix3, Vector3};
 
@@ -39,7 +41,7 @@ impl Solver {
             flags: track.flags | flags::OUT_OF_REACH,
             ..track
         };
-        if target.norm() > self.reach() {
+        if target.norm() > self.hand_point_reach() {
             return out;
         }
         // Tracking by the weights alone (no tolerance) lets the hand compromise: nothing lost.
@@ -79,27 +81,62 @@ impl Solver {
         if tracking.is_some() && track.position < LOST_HAND_M {
             return track;
         }
+        self.search_closed_form(&ik, target, orient, tracking, track)
+            .unwrap_or(out)
+    }
+
+    /// The closed form's in-range posture for the hand at `target`, kept (flagged `REFITTED`)
+    /// where it scores better than the stuck frame `track`; `None` when the closed form has
+    /// no posture inside the ranges there.
+    fn search_closed_form(
+        &mut self,
+        ik: &SwivelIk,
+        target: &Vector3<f64>,
+        orient: Option<Matrix3<f64>>,
+        tracking: Option<&Targets>,
+        track: Errors,
+    ) -> Option<Errors> {
+        let tol = self.hand_tolerance();
         self.ensure_fk();
         let had = hand_rotation(&self.model, &self.data);
         let rotations = [orient.unwrap_or(had), had];
         let local = self.points[self.model.hand];
-        let Some(q) = ik.reachable(target, &rotations, &local, &self.q, &self.limits) else {
-            return out;
-        };
-        // The closed-form posture as it is (the hand on its target) and refined (which may
-        // trade some of the hand's position for the other targets); the best of those and the
-        // stuck one: the hand within the tolerance first, then the rest of the fit.
-        let score = |e: &Errors| {
-            if e.position > tol {
-                1.0 + e.position
-            } else if tracking.is_some() {
-                e.cost.min(0.5)
-            } else {
-                (e.orientation / 10.0).min(0.5)
-            }
-        };
+        let q = ik.reachable(target, &rotations, &local, &self.q, &self.limits)?;
+        let score = |e: &Errors| reach_score(e, tol, tracking.is_some());
         let (stuck_q, stuck_boost) = (self.q, self.hand_boost);
-        self.q = q;
+        let best = self.closed_form_candidate(&q, target, orient, tracking, score);
+        if score(&best) >= score(&track) {
+            (self.q, self.hand_boost) = (stuck_q, stuck_boost);
+            if tracking.is_some() {
+                self.reach_misses = (self.reach_misses + 1).min(10);
+                self.reach_skip = 1 << self.reach_misses;
+            }
+            return Some(track);
+        }
+        self.reach_misses = 0;
+        if track.flags & flags::REFITTED == 0 {
+            // The posture jumped: derivatives must not straddle the jump.
+            self.segment += 1;
+        }
+        Some(Errors {
+            flags: track.flags | best.flags | flags::REFITTED,
+            sigma_min: track.sigma_min.min(best.sigma_min),
+            ..best
+        })
+    }
+
+    /// The closed-form posture `q` as it is (the hand on its target) and refined (which may
+    /// trade some of the hand's position for the other targets), whichever `score`s lower,
+    /// left as the current posture.
+    fn closed_form_candidate(
+        &mut self,
+        q: &[f64; MAX_DOF],
+        target: &Vector3<f64>,
+        orient: Option<Matrix3<f64>>,
+        tracking: Option<&Targets>,
+        score: impl Fn(&Errors) -> f64,
+    ) -> Errors {
+        self.q = *q;
         // The unrefined posture ignores the elbow and wrist: a candidate of the hand task only.
         let exact = tracking
             .is_none()
@@ -112,30 +149,12 @@ impl Solver {
             }
             None => self.refine(target, orient, 30),
         };
-        let best = match exact {
+        match exact {
             Some(x) if score(&x) < score(&refined) => {
-                self.q = q;
+                self.q = *q;
                 x
             }
             _ => refined,
-        };
-        if score(&best) >= score(&track) {
-            (self.q, self.hand_boost) = (stuck_q, stuck_boost);
-            if tracking.is_some() {
-                self.reach_misses = (self.reach_misses + 1).min(10);
-                self.reach_skip = 1 << self.reach_misses;
-            }
-            return track;
-        }
-        self.reach_misses = 0;
-        if track.flags & flags::REFITTED == 0 {
-            // The posture jumped: derivatives must not straddle the jump.
-            self.segment += 1;
-        }
-        Errors {
-            flags: track.flags | best.flags | flags::REFITTED,
-            sigma_min: track.sigma_min.min(best.sigma_min),
-            ..best
         }
     }
 
@@ -198,7 +217,11 @@ impl Solver {
         Errors { cost, ..now }
     }
 
-    fn reach(&self) -> f64 {
+    /// The farthest (m) the calibrated hand point can be from the chain's origin: every
+    /// segment but the one in the hand's frame, then the hand point's own distance in that
+    /// frame (not `Model::reach`, which sums the model's segments, nor `SwivelIk::reach`,
+    /// shoulder to wrist). A target beyond it is out of reach in any posture.
+    fn hand_point_reach(&self) -> f64 {
         let l = &self.model.landmarks[self.model.hand];
         let local = self.points[self.model.hand];
         let seg_sum: f64 = self
@@ -209,5 +232,17 @@ impl Solver {
             .map(|s| s.length)
             .sum();
         seg_sum + local.norm()
+    }
+}
+
+/// How good a candidate of `check_reach` is (lower is better): the hand within `tol` first,
+/// then the rest of the fit (the tracking cost, or the hand task's orientation error).
+fn reach_score(e: &Errors, tol: f64, tracking: bool) -> f64 {
+    if e.position > tol {
+        1.0 + e.position
+    } else if tracking {
+        e.cost.min(0.5)
+    } else {
+        (e.orientation / 10.0).min(0.5)
     }
 }

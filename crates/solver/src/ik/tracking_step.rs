@@ -137,32 +137,73 @@ impl Solver {
         }
     }
 
-    /// One update of the weighted tracking task with the null-space step `null` (times dt).
-    /// Returns (sigma_min of the most distal tracked point, flags, largest |dq|).
-    ///
-    /// Correction 6 (joint ranges) as an active set on one linearisation: a joint the step
-    /// would carry past a range end is clamped there and the others re-solved; a joint the
-    /// last update held at a range end starts held, and is released where its multiplier says
-    /// the step would bring it back inside.
+    /// One update of the weighted tracking task with the null-space step `null` (times dt):
+    /// the normal equations of this linearisation (`tracking_equations`), the active-set
+    /// step (`active_set_step`), the step applied (`apply_tracking_step`). Returns
+    /// (sigma_min of the most distal tracked point, flags, largest |dq|).
     fn update_tracking(
         &mut self,
         t: &Targets,
         orient: Option<Matrix3<f64>>,
         null: Option<&[f64; MAX_DOF]>,
     ) -> (f64, u32, f64) {
-        let n = self.model.dof();
-        let s = self.settings;
-        let mut flags = 0;
-        let mut sigma = f64::INFINITY;
-        let hand_joint = self.model.landmarks[self.model.hand].joint;
         let free_base = t.floats();
         self.ensure_fk();
-        let mut ne = NormalEquations::new(n);
-        let mut cols = [Vector3::zeros(); MAX_DOF];
+        let mut ne = NormalEquations::new(self.model.dof());
+        let sigma = self.tracking_equations(t, orient, free_base, &mut ne);
+        let mut flags = 0;
+        if sigma < self.settings.singular_threshold {
+            flags |= flags::NEAR_SINGULAR;
+        }
+        let (step, fixed) = self.active_set_step(&ne, null, free_base);
+        let Some((dq, db)) = step else {
+            return (sigma, flags, 0.0);
+        };
+        let (f, largest) = self.apply_tracking_step(dq, db, &fixed);
+        (sigma, flags | f, largest)
+    }
+
+    /// The normal equations of one linearisation of the tracking task at the current posture:
+    /// the floating base's shoulder marker, the landmarks, the hand's orientation, the
+    /// measured axes and the coordinate tasks. Returns sigma_min of the most distal point.
+    #[inline]
+    fn tracking_equations(
+        &self,
+        t: &Targets,
+        orient: Option<Matrix3<f64>>,
+        free_base: bool,
+        ne: &mut NormalEquations,
+    ) -> f64 {
+        let s = self.settings;
         if free_base {
             let e = -(self.base_offset + self.shoulder_point());
             ne.add(None, true, &e, t.shoulder);
         }
+        let sigma = self.add_landmarks(t, free_base, ne);
+        if let Some(rt) = orient
+            && t.orientation > 0.0
+        {
+            let cur = hand_rotation(&self.model, &self.data);
+            let mut e = rotation_log(&(rt * cur.transpose()));
+            let angle = e.norm();
+            if angle > s.max_orientation_step {
+                e *= s.max_orientation_step / angle;
+            }
+            let hand_joint = self.model.landmarks[self.model.hand].joint;
+            ne.add_rotation(&self.data, hand_joint, &e, t.orientation);
+        }
+        self.add_axes(t, ne);
+        self.add_coordinates(ne);
+        sigma
+    }
+
+    /// The tracked landmarks' rows, each error capped at `max_task_step`; returns sigma_min
+    /// of the most distal one (infinity without landmarks).
+    #[inline]
+    fn add_landmarks(&self, t: &Targets, free_base: bool, ne: &mut NormalEquations) -> f64 {
+        let s = self.settings;
+        let mut sigma = f64::INFINITY;
+        let mut cols = [Vector3::zeros(); MAX_DOF];
         for k in 0..t.len {
             let l = t.landmark[k];
             let joint = self.model.landmarks[l].joint;
@@ -178,39 +219,19 @@ impl Solver {
             }
             // The most distal point's columns are needed whole, for its sigma_min.
             point_jacobian(&self.data, joint, &p, &mut cols);
-            // J J^T's six distinct entries, each summed over the columns in order as the
-            // outer products' sum does (the same bits).
-            let mut g = [0.0; 6];
-            for c in cols.iter().take(n) {
-                let t = [
-                    c.x * c.x,
-                    c.y * c.y,
-                    c.z * c.z,
-                    c.x * c.y,
-                    c.x * c.z,
-                    c.y * c.z,
-                ];
-                for (gk, tk) in g.iter_mut().zip(t) {
-                    *gk += tk;
-                }
-            }
-            let [g00, g11, g22, g01, g02, g12] = g;
-            let g = Matrix3::new(g00, g01, g02, g01, g11, g12, g02, g12, g22);
-            sigma = smallest_eigenvalue(&g).max(0.0).sqrt();
+            sigma = smallest_singular_value(&cols, self.model.dof());
             let last = joint.map_or(0, |j| j + 1);
             ne.add_leading(&cols, last, free_base, &e, t.weight[k]);
         }
-        if let Some(rt) = orient
-            && t.orientation > 0.0
-        {
-            let cur = hand_rotation(&self.model, &self.data);
-            let mut e = rotation_log(&(rt * cur.transpose()));
-            let angle = e.norm();
-            if angle > s.max_orientation_step {
-                e *= s.max_orientation_step / angle;
-            }
-            ne.add_rotation(&self.data, hand_joint, &e, t.orientation);
-        }
+        sigma
+    }
+
+    /// The measured axes' rows: the twist about each carrying segment's axis.
+    #[inline]
+    fn add_axes(&self, t: &Targets, ne: &mut NormalEquations) {
+        let n = self.model.dof();
+        let max_turn = self.settings.max_orientation_step;
+        let mut cols = [Vector3::zeros(); MAX_DOF];
         for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
             let Some(d) = d else { continue };
             let Some((twist, a)) = self.axis_twist_error(k, axis.joint, d) else {
@@ -225,9 +246,17 @@ impl Solver {
             // Capped as the hand's orientation error is: one linearisation of a twist holds for
             // a small turn only (uncapped, `--weights elbow_axis=0.3` with a static trial threw
             // the shipped corpus trials' arms 0.5 m off their markers).
-            let twist = twist.clamp(-s.max_orientation_step, s.max_orientation_step);
+            let twist = twist.clamp(-max_turn, max_turn);
             ne.add(Some(&cols), false, &(a * twist), self.axis_weights[k]);
         }
+    }
+
+    /// The coordinate tasks: the wrist's twist toward neutral and the forearm's and wrist's
+    /// continuity with the frame's start.
+    #[inline]
+    fn add_coordinates(&self, ne: &mut NormalEquations) {
+        let n = self.model.dof();
+        let s = self.settings;
         if let Some(j) = self.wrist_twist
             && s.weights.wrist_twist > 0.0
         {
@@ -247,22 +276,44 @@ impl Solver {
                 ne.add_coordinate(j, q0[j] - self.q[j], s.weights.continuity);
             }
         }
-        if sigma < s.singular_threshold {
-            flags |= flags::NEAR_SINGULAR;
-        }
-        let clamps = |j: usize| s.tracking_limits || j < self.distal_from;
+    }
+
+    /// Whether joint `j` is held inside its range while tracking (`Settings::tracking_limits`).
+    #[inline]
+    fn clamps(&self, j: usize) -> bool {
+        self.settings.tracking_limits || j < self.distal_from
+    }
+
+    /// Correction 6 (joint ranges) as an active set on one linearisation: a joint the step
+    /// would carry past a range end is clamped there and the others re-solved; a joint the
+    /// last update held at a range end starts held, and is released where its multiplier says
+    /// the step would bring it back inside. Returns the last step solved, and which joints it
+    /// fixed (and to what step).
+    #[inline]
+    #[allow(clippy::type_complexity)]
+    fn active_set_step(
+        &self,
+        ne: &NormalEquations,
+        null: Option<&[f64; MAX_DOF]>,
+        free_base: bool,
+    ) -> (
+        Option<([f64; MAX_DOF], Vector3<f64>)>,
+        [Option<f64>; MAX_DOF],
+    ) {
+        let n = self.model.dof();
+        let lambda = self.settings.tracking_damping;
         let mut fixed = [None; MAX_DOF];
         let mut warm = [false; MAX_DOF];
         for j in 0..n {
             let (lo, hi) = self.limits[j];
-            if self.held_at_limit[j] && clamps(j) && (self.q[j] <= lo || self.q[j] >= hi) {
+            if self.held_at_limit[j] && self.clamps(j) && (self.q[j] <= lo || self.q[j] >= hi) {
                 fixed[j] = Some(0.0);
                 warm[j] = true;
             }
         }
         let mut step = None;
         for _ in 0..=2 * n {
-            let Some((dq, db)) = ne.solve(s.tracking_damping, null, &fixed, free_base) else {
+            let Some((dq, db)) = ne.solve(lambda, null, &fixed, free_base) else {
                 break;
             };
             step = Some((dq, db));
@@ -271,7 +322,7 @@ impl Solver {
                 if !warm[j] {
                     continue;
                 }
-                let g = ne.slope(j, &dq, &db, s.tracking_damping, null);
+                let g = ne.slope(j, &dq, &db, lambda, null);
                 let at_upper = self.q[j] >= self.limits[j].1;
                 if (at_upper && g > 0.0) || (!at_upper && g < 0.0) {
                     fixed[j] = None;
@@ -283,7 +334,7 @@ impl Solver {
                 continue;
             }
             for j in 0..n {
-                if fixed[j].is_some() || !clamps(j) {
+                if fixed[j].is_some() || !self.clamps(j) {
                     continue;
                 }
                 let qn = self.q[j] + dq[j];
@@ -297,9 +348,21 @@ impl Solver {
                 break;
             }
         }
-        let Some((mut dq, mut db)) = step else {
-            return (sigma, flags, 0.0);
-        };
+        (step, fixed)
+    }
+
+    /// Applies the joints' step `dq` and the base's `db`, capped, the clamped joints inside
+    /// their ranges; returns (flags, largest |dq|).
+    #[inline]
+    fn apply_tracking_step(
+        &mut self,
+        mut dq: [f64; MAX_DOF],
+        mut db: Vector3<f64>,
+        fixed: &[Option<f64>; MAX_DOF],
+    ) -> (u32, f64) {
+        let n = self.model.dof();
+        let s = self.settings;
+        let mut flags = 0;
         let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
         if big > s.max_step {
             let k = s.max_step / big;
@@ -312,7 +375,7 @@ impl Solver {
         let mut largest = db.amax();
         for j in 0..n {
             let mut qn = self.q[j] + dq[j];
-            if clamps(j) {
+            if self.clamps(j) {
                 qn = qn.clamp(self.limits[j].0, self.limits[j].1);
             }
             largest = largest.max((qn - self.q[j]).abs());
@@ -331,7 +394,7 @@ impl Solver {
                 flags |= flags::AT_JOINT_LIMIT;
             }
         }
-        (sigma, flags, largest)
+        (flags, largest)
     }
 
     /// How far (rad) the model must turn about the carrying segment's axis (base frame, unit;
@@ -363,4 +426,28 @@ impl Solver {
             .filter(|l| *l < MAX_LANDMARKS && self.model.landmarks[*l].joint.is_none())
             .map_or_else(Vector3::zeros, |l| self.points[l])
     }
+}
+
+/// sigma_min of the 3-row Jacobian `cols` (its first `n` columns): from `J J^T`'s six
+/// distinct entries, each summed over the columns in order as the outer products' sum does
+/// (the same bits).
+#[inline]
+fn smallest_singular_value(cols: &[Vector3<f64>; MAX_DOF], n: usize) -> f64 {
+    let mut g = [0.0; 6];
+    for c in cols.iter().take(n) {
+        let t = [
+            c.x * c.x,
+            c.y * c.y,
+            c.z * c.z,
+            c.x * c.y,
+            c.x * c.z,
+            c.y * c.z,
+        ];
+        for (gk, tk) in g.iter_mut().zip(t) {
+            *gk += tk;
+        }
+    }
+    let [g00, g11, g22, g01, g02, g12] = g;
+    let g = Matrix3::new(g00, g01, g02, g01, g11, g12, g02, g12, g22);
+    smallest_eigenvalue(&g).max(0.0).sqrt()
 }
