@@ -192,7 +192,7 @@ impl Solver {
     }
 
     /// Solved frame `c`'s landmarks in the world frame, from the finishing workspace.
-    #[inline]
+    #[inline(always)]
     fn world_landmarks(&self, c: &Solved) -> [Vector3<f64>; MAX_LANDMARKS] {
         let mut landmarks = [Vector3::zeros(); MAX_LANDMARKS];
         for (l, lm) in self.model.landmarks.iter().enumerate().take(MAX_LANDMARKS) {
@@ -206,7 +206,7 @@ impl Solver {
 
 /// The finishing workspace `out` at solved frame `c`'s angles: its kinematics copied from
 /// the ring `kin` when it still holds them, else computed.
-#[inline]
+#[inline(always)]
 fn restore_kinematics(model: &Model, kin: &[Kinematics], out: &mut Data, c: &Solved) {
     let n = model.dof();
     let k = &kin[c.index % kin.len()];
@@ -223,7 +223,7 @@ fn restore_kinematics(model: &Model, kin: &[Kinematics], out: &mut Data, c: &Sol
 /// Zero-lag rates (rad/s, rad/s^2) of the solved frame at `buf[pos]`: the parabola through it
 /// and its neighbours in the same derivative segment (central where both are there, one-sided
 /// at a segment's ends), a first difference with one neighbour, zero with none.
-#[inline]
+#[inline(always)]
 fn frame_rates(buf: &VecDeque<Solved>, pos: usize, n: usize) -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
     let c = &buf[pos];
     let get = |k: isize| -> Option<&Solved> {

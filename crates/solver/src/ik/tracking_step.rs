@@ -155,7 +155,8 @@ impl Solver {
         if sigma < self.settings.singular_threshold {
             flags |= flags::NEAR_SINGULAR;
         }
-        let (step, fixed) = self.active_set_step(&ne, null, free_base);
+        let mut fixed = [None; MAX_DOF];
+        let step = self.active_set_step(&ne, null, free_base, &mut fixed);
         let Some((dq, db)) = step else {
             return (sigma, flags, 0.0);
         };
@@ -166,7 +167,7 @@ impl Solver {
     /// The normal equations of one linearisation of the tracking task at the current posture:
     /// the floating base's shoulder marker, the landmarks, the hand's orientation, the
     /// measured axes and the coordinate tasks. Returns sigma_min of the most distal point.
-    #[inline]
+    #[inline(always)]
     fn tracking_equations(
         &self,
         t: &Targets,
@@ -174,12 +175,14 @@ impl Solver {
         free_base: bool,
         ne: &mut NormalEquations,
     ) -> f64 {
-        let s = self.settings;
+        let s = &self.settings;
         if free_base {
             let e = -(self.base_offset + self.shoulder_point());
             ne.add(None, true, &e, t.shoulder);
         }
-        let sigma = self.add_landmarks(t, free_base, ne);
+        // One scratch for the Jacobian columns of the landmark and the axes' rows.
+        let mut cols = [Vector3::zeros(); MAX_DOF];
+        let sigma = self.add_landmarks(t, free_base, &mut cols, ne);
         if let Some(rt) = orient
             && t.orientation > 0.0
         {
@@ -192,18 +195,23 @@ impl Solver {
             let hand_joint = self.model.landmarks[self.model.hand].joint;
             ne.add_rotation(&self.data, hand_joint, &e, t.orientation);
         }
-        self.add_axes(t, ne);
+        self.add_axes(t, &mut cols, ne);
         self.add_coordinates(ne);
         sigma
     }
 
     /// The tracked landmarks' rows, each error capped at `max_task_step`; returns sigma_min
     /// of the most distal one (infinity without landmarks).
-    #[inline]
-    fn add_landmarks(&self, t: &Targets, free_base: bool, ne: &mut NormalEquations) -> f64 {
-        let s = self.settings;
+    #[inline(always)]
+    fn add_landmarks(
+        &self,
+        t: &Targets,
+        free_base: bool,
+        cols: &mut [Vector3<f64>; MAX_DOF],
+        ne: &mut NormalEquations,
+    ) -> f64 {
+        let s = &self.settings;
         let mut sigma = f64::INFINITY;
-        let mut cols = [Vector3::zeros(); MAX_DOF];
         for k in 0..t.len {
             let l = t.landmark[k];
             let joint = self.model.landmarks[l].joint;
@@ -218,20 +226,19 @@ impl Solver {
                 continue;
             }
             // The most distal point's columns are needed whole, for its sigma_min.
-            point_jacobian(&self.data, joint, &p, &mut cols);
-            sigma = smallest_singular_value(&cols, self.model.dof());
+            point_jacobian(&self.data, joint, &p, cols);
+            sigma = smallest_singular_value(cols, self.model.dof());
             let last = joint.map_or(0, |j| j + 1);
-            ne.add_leading(&cols, last, free_base, &e, t.weight[k]);
+            ne.add_leading(cols, last, free_base, &e, t.weight[k]);
         }
         sigma
     }
 
     /// The measured axes' rows: the twist about each carrying segment's axis.
-    #[inline]
-    fn add_axes(&self, t: &Targets, ne: &mut NormalEquations) {
+    #[inline(always)]
+    fn add_axes(&self, t: &Targets, cols: &mut [Vector3<f64>; MAX_DOF], ne: &mut NormalEquations) {
         let n = self.model.dof();
         let max_turn = self.settings.max_orientation_step;
-        let mut cols = [Vector3::zeros(); MAX_DOF];
         for (k, (axis, d)) in self.model.axes.iter().zip(&t.axis).enumerate() {
             let Some(d) = d else { continue };
             let Some((twist, a)) = self.axis_twist_error(k, axis.joint, d) else {
@@ -239,7 +246,7 @@ impl Solver {
             };
             // One row: the twist about the segment's axis a, d(twist)/dq_c = a . omega_c,
             // written as a 3-row block along a.
-            angular_jacobian(&self.data, axis.joint, &mut cols);
+            angular_jacobian(&self.data, axis.joint, cols);
             for c in cols.iter_mut().take(n) {
                 *c = a * a.dot(c);
             }
@@ -247,16 +254,16 @@ impl Solver {
             // a small turn only (uncapped, `--weights elbow_axis=0.3` with a static trial threw
             // the shipped corpus trials' arms 0.5 m off their markers).
             let twist = twist.clamp(-max_turn, max_turn);
-            ne.add(Some(&cols), false, &(a * twist), self.axis_weights[k]);
+            ne.add(Some(cols), false, &(a * twist), self.axis_weights[k]);
         }
     }
 
     /// The coordinate tasks: the wrist's twist toward neutral and the forearm's and wrist's
     /// continuity with the frame's start.
-    #[inline]
+    #[inline(always)]
     fn add_coordinates(&self, ne: &mut NormalEquations) {
         let n = self.model.dof();
-        let s = self.settings;
+        let s = &self.settings;
         if let Some(j) = self.wrist_twist
             && s.weights.wrist_twist > 0.0
         {
@@ -279,7 +286,7 @@ impl Solver {
     }
 
     /// Whether joint `j` is held inside its range while tracking (`Settings::tracking_limits`).
-    #[inline]
+    #[inline(always)]
     fn clamps(&self, j: usize) -> bool {
         self.settings.tracking_limits || j < self.distal_from
     }
@@ -287,22 +294,18 @@ impl Solver {
     /// Correction 6 (joint ranges) as an active set on one linearisation: a joint the step
     /// would carry past a range end is clamped there and the others re-solved; a joint the
     /// last update held at a range end starts held, and is released where its multiplier says
-    /// the step would bring it back inside. Returns the last step solved, and which joints it
-    /// fixed (and to what step).
-    #[inline]
-    #[allow(clippy::type_complexity)]
+    /// the step would bring it back inside. Returns the last step solved; `fixed` (all free
+    /// on entry) says which joints it fixed, and to what step.
+    #[inline(always)]
     fn active_set_step(
         &self,
         ne: &NormalEquations,
         null: Option<&[f64; MAX_DOF]>,
         free_base: bool,
-    ) -> (
-        Option<([f64; MAX_DOF], Vector3<f64>)>,
-        [Option<f64>; MAX_DOF],
-    ) {
+        fixed: &mut [Option<f64>; MAX_DOF],
+    ) -> Option<([f64; MAX_DOF], Vector3<f64>)> {
         let n = self.model.dof();
         let lambda = self.settings.tracking_damping;
-        let mut fixed = [None; MAX_DOF];
         let mut warm = [false; MAX_DOF];
         for j in 0..n {
             let (lo, hi) = self.limits[j];
@@ -313,7 +316,7 @@ impl Solver {
         }
         let mut step = None;
         for _ in 0..=2 * n {
-            let Some((dq, db)) = ne.solve(lambda, null, &fixed, free_base) else {
+            let Some((dq, db)) = ne.solve(lambda, null, fixed, free_base) else {
                 break;
             };
             step = Some((dq, db));
@@ -348,12 +351,12 @@ impl Solver {
                 break;
             }
         }
-        (step, fixed)
+        step
     }
 
     /// Applies the joints' step `dq` and the base's `db`, capped, the clamped joints inside
     /// their ranges; returns (flags, largest |dq|).
-    #[inline]
+    #[inline(always)]
     fn apply_tracking_step(
         &mut self,
         mut dq: [f64; MAX_DOF],
@@ -361,7 +364,7 @@ impl Solver {
         fixed: &[Option<f64>; MAX_DOF],
     ) -> (u32, f64) {
         let n = self.model.dof();
-        let s = self.settings;
+        let s = &self.settings;
         let mut flags = 0;
         let big = dq[..n].iter().fold(0.0_f64, |m, d| m.max(d.abs()));
         if big > s.max_step {
