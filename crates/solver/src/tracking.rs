@@ -435,27 +435,54 @@ impl NormalEquations {
             const _: () = assert!(MAX_DOF == 12);
             sized!(1 2 3 4 5 6 7 8 9 10 11 12);
         }
-        let mut x = [0.0; MAX_DOF];
-        // The free joints (ascending) and the held ones (ascending).
-        let mut idx = [0usize; MAX_DOF];
-        let mut held = [0usize; MAX_DOF];
-        let (mut m, mut h) = (0, 0);
-        for i in 0..n {
-            match fixed[i] {
-                Some(v) => {
-                    x[i] = v;
-                    held[h] = i;
-                    h += 1;
-                }
-                None => {
-                    idx[m] = i;
-                    m += 1;
-                }
-            }
+        self.solve_held(l2, z, fixed, free_base)
+    }
+
+    /// `solve` with some joints held (`fixed`), the free ones solved for what the held steps
+    /// leave; `l2` is lambda^2.
+    fn solve_held(
+        &self,
+        l2: f64,
+        z: Option<&[f64; MAX_DOF]>,
+        fixed: &[Option<f64>; MAX_DOF],
+        free_base: bool,
+    ) -> Option<([f64; MAX_DOF], Vector3<f64>)> {
+        let n = self.n.min(MAX_DOF);
+        let p = Partition::of(fixed, n);
+        let (inv_d, rb) = self.base_pivots(&p, l2, free_base);
+        let mut a = [[0.0; MAX_DOF]; MAX_DOF];
+        let mut r = [0.0; MAX_DOF];
+        let mut g = [[0.0; 3]; MAX_DOF];
+        self.held_system(
+            &p,
+            l2,
+            z,
+            (&inv_d, &rb),
+            free_base,
+            (&mut a, &mut r, &mut g),
+        );
+        let m = p.m;
+        cholesky_solve(&mut a, &mut r, m)?;
+        let mut dq = [0.0; MAX_DOF];
+        dq[..n].copy_from_slice(&p.x[..n]);
+        for q in 0..m {
+            dq[p.idx[q]] = r[q];
         }
-        // The base's block of `M` is diagonal (`add` fills only its diagonal: the base's columns
-        // are unit vectors), so the base is eliminated exactly (its Schur complement) and only
-        // the free joints are factored: 8 unknowns, not 11, whichever joints are held.
+        let db = if free_base {
+            base_step(&rb, &g[..m], &r[..m], &inv_d)
+        } else {
+            Vector3::zeros()
+        };
+        Some((dq, db))
+    }
+
+    /// The base's block of `M` is diagonal (`add` fills only its diagonal: the base's columns
+    /// are unit vectors), so the base is eliminated exactly (its Schur complement) and only
+    /// the free joints are factored: 8 unknowns, not 11, whichever joints are held. Returns
+    /// the base's inverse pivots and its right-hand side less the held steps (zeros without
+    /// a free base).
+    #[inline(always)]
+    fn base_pivots(&self, p: &Partition, l2: f64, free_base: bool) -> ([f64; 3], [f64; 3]) {
         let mut inv_d = [0.0; 3];
         let mut rb = [0.0; 3];
         if free_base {
@@ -463,12 +490,34 @@ impl NormalEquations {
                 let c = MAX_DOF + k;
                 inv_d[k] = 1.0 / (self.u[c][c] + l2);
                 let mut v = self.b[c];
-                for &j in &held[..h] {
-                    v -= self.u[j][c] * x[j];
+                for &j in &p.held[..p.h] {
+                    v -= self.u[j][c] * p.x[j];
                 }
                 rb[k] = v;
             }
         }
+        (inv_d, rb)
+    }
+
+    /// The free joints' system (lower triangle of `a`, right-hand side `r`), with the held
+    /// steps and the base moved to the right-hand side; `g` gets the free joints' coupling to
+    /// the base.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn held_system(
+        &self,
+        p: &Partition,
+        l2: f64,
+        z: Option<&[f64; MAX_DOF]>,
+        (inv_d, rb): (&[f64; 3], &[f64; 3]),
+        free_base: bool,
+        (a, r, g): (
+            &mut [[f64; MAX_DOF]; MAX_DOF],
+            &mut [f64; MAX_DOF],
+            &mut [[f64; 3]; MAX_DOF],
+        ),
+    ) {
+        let (idx, m) = (&p.idx, p.m);
         // The joints' coupling to the base, scaled by the base's inverse pivots.
         let coupling = |i: usize| -> ([f64; 3], [f64; 3]) {
             let g = [
@@ -478,55 +527,39 @@ impl NormalEquations {
             ];
             (g, [g[0] * inv_d[0], g[1] * inv_d[1], g[2] * inv_d[2]])
         };
-        // The free joints' system, with the held steps and the base moved to the right-hand side.
-        let mut a = [[0.0; MAX_DOF]; MAX_DOF];
-        let mut r = [0.0; MAX_DOF];
-        let mut g = [[0.0; 3]; MAX_DOF];
         let mut gs = [[0.0; 3]; MAX_DOF];
         if free_base {
-            for p in 0..m {
-                (g[p], gs[p]) = coupling(idx[p]);
+            for q in 0..m {
+                (g[q], gs[q]) = coupling(idx[q]);
             }
         }
-        for p in 0..m {
-            let i = idx[p];
+        for q in 0..m {
+            let i = idx[q];
             let mut rhs = self.b[i];
             if let Some(z) = z {
                 rhs += l2 * z[i];
             }
-            for &j in &held[..h] {
-                rhs -= self.at(i, j) * x[j];
+            for &j in &p.held[..p.h] {
+                rhs -= self.at(i, j) * p.x[j];
             }
             if free_base {
-                rhs -= gs[p][0] * rb[0] + gs[p][1] * rb[1] + gs[p][2] * rb[2];
+                rhs -= gs[q][0] * rb[0] + gs[q][1] * rb[1] + gs[q][2] * rb[2];
             }
-            r[p] = rhs;
+            r[q] = rhs;
             // idx ascends, so j <= i here: the upper triangle's (j, i).
-            let row = &mut a[p];
+            let row = &mut a[q];
             if free_base {
-                let c = gs[p];
-                for q in 0..=p {
-                    row[q] = self.u[idx[q]][i] - (c[0] * g[q][0] + c[1] * g[q][1] + c[2] * g[q][2]);
+                let c = gs[q];
+                for k in 0..=q {
+                    row[k] = self.u[idx[k]][i] - (c[0] * g[k][0] + c[1] * g[k][1] + c[2] * g[k][2]);
                 }
             } else {
-                for q in 0..=p {
-                    row[q] = self.u[idx[q]][i];
+                for k in 0..=q {
+                    row[k] = self.u[idx[k]][i];
                 }
             }
-            row[p] += l2;
+            row[q] += l2;
         }
-        cholesky_solve(&mut a, &mut r, m)?;
-        let mut dq = [0.0; MAX_DOF];
-        dq[..n].copy_from_slice(&x[..n]);
-        for p in 0..m {
-            dq[idx[p]] = r[p];
-        }
-        let db = if free_base {
-            base_step(&rb, &g[..m], &r[..m], &inv_d)
-        } else {
-            Vector3::zeros()
-        };
-        Some((dq, db))
     }
 
     /// `solve` with every one of the `N` joints free: the same arithmetic in the same order
@@ -795,6 +828,45 @@ fn backward_row<const I: usize, const M: usize>(
         r[i] = v * inv[i];
     }
     true
+}
+
+/// The joints a `solve` holds and the free ones, each ascending, with the held ones' steps.
+struct Partition {
+    /// The held joints' steps (0 elsewhere).
+    x: [f64; MAX_DOF],
+    /// The free joints, `m` of them.
+    idx: [usize; MAX_DOF],
+    m: usize,
+    /// The held joints, `h` of them.
+    held: [usize; MAX_DOF],
+    h: usize,
+}
+
+impl Partition {
+    #[inline(always)]
+    fn of(fixed: &[Option<f64>; MAX_DOF], n: usize) -> Partition {
+        let mut p = Partition {
+            x: [0.0; MAX_DOF],
+            idx: [0; MAX_DOF],
+            m: 0,
+            held: [0; MAX_DOF],
+            h: 0,
+        };
+        for i in 0..n {
+            match fixed[i] {
+                Some(v) => {
+                    p.x[i] = v;
+                    p.held[p.h] = i;
+                    p.h += 1;
+                }
+                None => {
+                    p.idx[p.m] = i;
+                    p.m += 1;
+                }
+            }
+        }
+        p
+    }
 }
 
 /// The base's step from the joints' (`r`): the base rows' right-hand side `rb` less the
