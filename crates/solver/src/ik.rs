@@ -27,7 +27,7 @@ use crate::learned::{ElbowRegression, FirstFrame, LearnedGoal, Normalisation};
 use crate::model::{MAX_AXES, MAX_DOF, Model};
 use crate::objective::Objective;
 use crate::swivel::SwivelIk;
-use crate::tracking::Track;
+use crate::tracking::{Track, TrackWeights};
 use armcomfort_names::flags;
 use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
@@ -171,43 +171,14 @@ impl Solver {
             points[i] = l.point;
         }
         let gravity = Vector3::from(settings.gravity);
-        let mut limits = [(0.0, 0.0); MAX_DOF];
-        for (l, j) in limits.iter_mut().zip(&model.joints) {
-            let m = LIMIT_MARGIN.min(0.25 * (j.upper - j.lower));
-            *l = (j.lower + m, j.upper - m);
-        }
-        let mut axis_vectors = [Vector3::zeros(); MAX_AXES];
-        for (v, a) in axis_vectors.iter_mut().zip(&model.axes) {
-            *v = a.vector.normalize();
-        }
-        let mut axis_weights = [0.0; MAX_AXES];
-        for (w, a) in axis_weights.iter_mut().zip(&model.axes) {
-            *w = settings.weights.axis(&a.name);
-        }
-        // The segment carrying an axis: the last one whose frame is at or before the axis's.
-        let mut axis_twist = [None; MAX_AXES];
-        for (t, a) in axis_twist.iter_mut().zip(&model.axes) {
-            *t = a.joint.and_then(|j| {
-                model
-                    .segments
-                    .iter()
-                    .filter(|s| s.joint <= j)
-                    .max_by_key(|s| s.joint)
-                    .map(|s| (s.joint, s.direction.normalize()))
-            });
-        }
+        let limits = margined_limits(&model);
+        let (axis_vectors, axis_weights, axis_twist) = measured_axes(&model, &settings);
         let out_data = data.clone();
         let distal_from = model
             .landmark("elbow")
             .and_then(|l| model.landmarks[l].joint)
             .map_or(0, |j| j + 1);
-        let w = settings.weights;
-        let tracked = [
-            (model.landmark("elbow"), w.elbow, flags::ELBOW_PREDICTED),
-            (model.landmark("wrist"), w.wrist, flags::WRIST_PREDICTED),
-            (Some(model.hand), w.hand, flags::HAND_PREDICTED),
-        ]
-        .map(|(l, w, bit)| l.filter(|l| *l < MAX_LANDMARKS).map(|l| (l, w, bit)));
+        let tracked = tracked_landmarks(&model, &settings.weights);
         let predicted_all = tracked.iter().flatten().fold(0, |b, t| b | t.2);
         Solver {
             limits,
@@ -462,4 +433,53 @@ impl Solver {
             self.fk_q = Some(self.q);
         }
     }
+}
+
+/// The model's joint ranges less `LIMIT_MARGIN` (a quarter of a range at most).
+fn margined_limits(model: &Model) -> [(f64, f64); MAX_DOF] {
+    let mut limits = [(0.0, 0.0); MAX_DOF];
+    for (l, j) in limits.iter_mut().zip(&model.joints) {
+        let m = LIMIT_MARGIN.min(0.25 * (j.upper - j.lower));
+        *l = (j.lower + m, j.upper - m);
+    }
+    limits
+}
+
+/// Per model axis: its unit direction in its frame, its tracking weight, and the segment it
+/// twists about (the last one whose frame is at or before the axis's).
+#[allow(clippy::type_complexity)]
+fn measured_axes(
+    model: &Model,
+    settings: &Settings,
+) -> (
+    [Vector3<f64>; MAX_AXES],
+    [f64; MAX_AXES],
+    [Option<(usize, Vector3<f64>)>; MAX_AXES],
+) {
+    let mut axis_vectors = [Vector3::zeros(); MAX_AXES];
+    let mut axis_weights = [0.0; MAX_AXES];
+    let mut axis_twist = [None; MAX_AXES];
+    for (k, a) in model.axes.iter().enumerate().take(MAX_AXES) {
+        axis_vectors[k] = a.vector.normalize();
+        axis_weights[k] = settings.weights.axis(&a.name);
+        axis_twist[k] = a.joint.and_then(|j| {
+            model
+                .segments
+                .iter()
+                .filter(|s| s.joint <= j)
+                .max_by_key(|s| s.joint)
+                .map(|s| (s.joint, s.direction.normalize()))
+        });
+    }
+    (axis_vectors, axis_weights, axis_twist)
+}
+
+/// Elbow, wrist and hand: model landmark index, tracking weight, `*_PREDICTED` bit.
+fn tracked_landmarks(model: &Model, w: &TrackWeights) -> [Option<(usize, f64, u32)>; TRACKED] {
+    [
+        (model.landmark("elbow"), w.elbow, flags::ELBOW_PREDICTED),
+        (model.landmark("wrist"), w.wrist, flags::WRIST_PREDICTED),
+        (Some(model.hand), w.hand, flags::HAND_PREDICTED),
+    ]
+    .map(|(l, w, bit)| l.filter(|l| *l < MAX_LANDMARKS).map(|l| (l, w, bit)))
 }

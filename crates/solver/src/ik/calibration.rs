@@ -15,7 +15,7 @@
 
 use super::{FrameInput, Solver, Track, check_input};
 use crate::error::SolveError;
-use crate::fit::{FitDirection, FitOptions, FitTarget, fit_posture};
+use crate::fit::{FitDirection, FitOptions, FitResult, FitTarget, fit_posture};
 use crate::kinematics::{forward_kinematics, hand_rotation};
 use crate::model::{MAX_AXES, MAX_DOF, MAX_LANDMARKS};
 use nalgebra::{Matrix3, Vector3};
@@ -218,7 +218,31 @@ impl Solver {
         source: Source,
     ) {
         let (targets, directions) = self.fit_targets(input, hand_base, rot_t, false);
-        let mut fitted = targets.clone();
+        let fit = self.calibration_fit(&targets, &directions, source);
+        self.initial_fit_rms = fit.rms;
+        self.set_posture(fit.q);
+        if self.settings.calibrate_offsets {
+            self.place_points(&targets, source);
+            self.place_axes(&directions);
+        }
+        // The tracked hand frame is the markers' own, not the model's: it only calibrates the
+        // offset below and must not pull the posture toward it.
+        if let Some(r) = input.hand_orientation.map(|r| rot_t * r) {
+            // The fixed rotation between the model's hand frame and the tracked one.
+            self.orientation_offset = Some(hand_rotation(&self.model, &self.data).transpose() * r);
+        }
+    }
+
+    /// The posture the calibration fits to `targets` and `directions`: the wrist held at
+    /// neutral in a static pose (or, with `neutral_wrist_start`, at the first frame), and in
+    /// the paper's mode the first frame's deviation range widened by its fitted angle.
+    fn calibration_fit(
+        &mut self,
+        targets: &[FitTarget],
+        directions: &[FitDirection],
+        source: Source,
+    ) -> FitResult {
+        let mut fitted = targets.to_vec();
         let model = &self.model;
         let measured = |name: &str| {
             model
@@ -237,9 +261,6 @@ impl Solver {
             // pull the pose toward the model's hand point before its offset is known.
             fitted.retain(|t| t.landmark != model.hand);
         }
-        // The tracked hand frame is the markers' own, not the model's: it only calibrates the
-        // offset below and must not pull the posture toward it.
-        let orientation = input.hand_orientation.map(|r| rot_t * r);
         let mut opts = FitOptions::default();
         let neutral = |name: &str| match source {
             Source::Static => NEUTRAL_IN_STATIC.contains(&name),
@@ -260,74 +281,74 @@ impl Solver {
         // clamped, both turn the posture every later frame starts from. Measured on the
         // UE_ADL reaches (docs/src/evaluation/prediction.md, "Against an independent peer").
         let predicting = source == Source::FirstFrame && self.settings.track == Track::Hand;
-        let fit = if predicting {
-            let mut free = model.clone();
-            for j in &mut free.joints {
-                if RANGE_FROM_FIRST_FRAME.contains(&j.name.as_str()) {
-                    (j.lower, j.upper) = (-std::f64::consts::PI, std::f64::consts::PI);
-                }
-            }
-            fit_posture(&free, &fitted, &[], None, &opts)
-        } else {
-            fit_posture(model, &fitted, &directions, None, &opts)
-        };
-        if predicting {
-            // The range widened by the first frame's angle, toward its side: that much of it
-            // may be the marker's offset, not the wrist.
-            for (i, j) in model.joints.iter().enumerate().take(MAX_DOF) {
-                if RANGE_FROM_FIRST_FRAME.contains(&j.name.as_str()) {
-                    let (lo, hi) = self.limits[i];
-                    self.limits[i] = (lo.min(lo + fit.q[i]), hi.max(hi + fit.q[i]));
-                }
+        if !predicting {
+            return fit_posture(model, &fitted, directions, None, &opts);
+        }
+        let mut free = model.clone();
+        for j in &mut free.joints {
+            if RANGE_FROM_FIRST_FRAME.contains(&j.name.as_str()) {
+                (j.lower, j.upper) = (-std::f64::consts::PI, std::f64::consts::PI);
             }
         }
-        self.initial_fit_rms = fit.rms;
-        self.set_posture(fit.q);
+        let fit = fit_posture(&free, &fitted, &[], None, &opts);
+        // The range widened by the first frame's angle, toward its side: that much of it
+        // may be the marker's offset, not the wrist.
+        for (i, j) in model.joints.iter().enumerate().take(MAX_DOF) {
+            if RANGE_FROM_FIRST_FRAME.contains(&j.name.as_str()) {
+                let (lo, hi) = self.limits[i];
+                self.limits[i] = (lo.min(lo + fit.q[i]), hi.max(hi + fit.q[i]));
+            }
+        }
+        fit
+    }
+
+    /// The measured landmarks' points in their joint frames at the fitted posture (under
+    /// `Track::All` the hand's only).
+    fn place_points(&mut self, targets: &[FitTarget], source: Source) {
         let model = &self.model;
-        if self.settings.calibrate_offsets {
-            for t in &targets {
-                let lm = &model.landmarks[t.landmark];
-                if t.landmark >= MAX_LANDMARKS {
-                    continue;
-                }
-                // Tracking keeps the elbow and wrist markers as the joint centres' proxies (the
-                // segment lengths are their median distances): an offset fixed at one frame
-                // carries that frame's skin-marker error into every other (UE_ADL corpus,
-                // subjects 1-6: elbow RMS 6.9 mm calibrated against 5.2 mm).
-                if self.settings.track == Track::All && t.landmark != model.hand {
-                    continue;
-                }
-                let mut local = match lm.joint {
-                    Some(j) => self.data.rot[j].transpose() * (t.position - self.data.origin[j]),
-                    None => t.position,
-                };
-                if source == Source::Static && t.landmark == model.hand && lm.joint.is_some() {
-                    // The static says in which direction from the wrist the hand marker sits
-                    // on the hand (its neutral posture); how far, the model's hand length,
-                    // which is the recording's own (`setup.rs`, the static's differs by up to
-                    // 17 mm on the UE_ADL corpus).
-                    let length = lm.point.norm();
-                    if local.norm() > 1e-6 && length > 0.0 {
-                        local = local.normalize() * length;
-                    }
-                }
-                self.points[t.landmark] = local;
+        for t in targets {
+            let lm = &model.landmarks[t.landmark];
+            if t.landmark >= MAX_LANDMARKS {
+                continue;
             }
-            for d in &directions {
-                if let Some(k) = model
-                    .axes
-                    .iter()
-                    .position(|a| a.joint == d.joint && a.vector == d.vector)
-                    && k < MAX_AXES
-                {
-                    let rot = d.joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]);
-                    self.axis_vectors[k] = rot.transpose() * d.direction;
+            // Tracking keeps the elbow and wrist markers as the joint centres' proxies (the
+            // segment lengths are their median distances): an offset fixed at one frame
+            // carries that frame's skin-marker error into every other (UE_ADL corpus,
+            // subjects 1-6: elbow RMS 6.9 mm calibrated against 5.2 mm).
+            if self.settings.track == Track::All && t.landmark != model.hand {
+                continue;
+            }
+            let mut local = match lm.joint {
+                Some(j) => self.data.rot[j].transpose() * (t.position - self.data.origin[j]),
+                None => t.position,
+            };
+            if source == Source::Static && t.landmark == model.hand && lm.joint.is_some() {
+                // The static says in which direction from the wrist the hand marker sits
+                // on the hand (its neutral posture); how far, the model's hand length,
+                // which is the recording's own (`setup.rs`, the static's differs by up to
+                // 17 mm on the UE_ADL corpus).
+                let length = lm.point.norm();
+                if local.norm() > 1e-6 && length > 0.0 {
+                    local = local.normalize() * length;
                 }
             }
+            self.points[t.landmark] = local;
         }
-        if let Some(r) = orientation {
-            // The fixed rotation between the model's hand frame and the tracked one.
-            self.orientation_offset = Some(hand_rotation(model, &self.data).transpose() * r);
+    }
+
+    /// The measured axes' directions in their joint frames at the fitted posture.
+    fn place_axes(&mut self, directions: &[FitDirection]) {
+        let model = &self.model;
+        for d in directions {
+            if let Some(k) = model
+                .axes
+                .iter()
+                .position(|a| a.joint == d.joint && a.vector == d.vector)
+                && k < MAX_AXES
+            {
+                let rot = d.joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]);
+                self.axis_vectors[k] = rot.transpose() * d.direction;
+            }
         }
     }
 }
