@@ -225,7 +225,8 @@ fn closed_form_seeds(
     [solve(&limits), solve(&open)]
 }
 
-/// Fits q to `targets`, `directions` (and the hand orientation) in the base frame.
+/// Fits q to `targets`, `directions` (and the hand orientation) in the base frame: damped
+/// Gauss-Newton (`descend`) from each of `fit_seeds`, the lowest cost kept.
 pub fn fit_posture(
     model: &Model,
     targets: &[FitTarget],
@@ -238,7 +239,58 @@ pub fn fit_posture(
     let targets = &targets[..targets.len().min(MAX_LANDMARKS)];
     let directions = &directions[..directions.len().min(MAX_AXES)];
     let neutral = opts.reference.unwrap_or_else(|| neutral_posture(model));
-    // At most 2 + 4 * 2 seeds and 2 of the closed form.
+    let (seeds, n_seeds) = fit_seeds(model, &mut data, targets, orientation, opts, &neutral);
+    // Rows and columns past the ones in use stay zero and add nothing.
+    let mut bufs = Buffers {
+        r: Residual::zeros(),
+        r_try: Residual::zeros(),
+        jac: Jacobian::zeros(),
+        jac_try: Jacobian::zeros(),
+    };
+    let mut eval = |q: &[f64], r: &mut Residual, jac: &mut Jacobian| {
+        residual(
+            model,
+            &mut data,
+            q,
+            targets,
+            directions,
+            orientation,
+            &neutral,
+            opts,
+            r,
+            Some(jac),
+        );
+        r.norm_squared()
+    };
+    let mut best: Option<(f64, [f64; MAX_DOF])> = None;
+    for &seed in &seeds[..n_seeds] {
+        let (cost, q) = descend(model, opts, seed, &mut eval, &mut bufs);
+        if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+            best = Some((cost, q));
+        }
+    }
+    let (_, q) = best.unwrap_or((0.0, neutral));
+    // Report the landmark residual alone (without the regularization rows).
+    forward_kinematics(model, &mut data, &q[..n]);
+    FitResult {
+        q,
+        rms: landmark_rms(model, &data, targets),
+    }
+}
+
+/// The fit's starting postures: the reference (or neutral), the neutral posture with the held
+/// joints at the reference's, the closed form's, and where it has none, the reference with
+/// one joint perturbed at a time. At most 12 (2 + 4 * 2, and 2 of the closed form).
+fn fit_seeds(
+    model: &Model,
+    data: &mut Data,
+    targets: &[FitTarget],
+    orientation: Option<&Matrix3<f64>>,
+    opts: &FitOptions,
+    neutral: &[f64; MAX_DOF],
+) -> ([[f64; MAX_DOF]; 12], usize) {
+    let n = model.dof();
+    let neutral = *neutral;
     let mut seeds = [[0.0; MAX_DOF]; 12];
     let mut n_seeds = 0;
     let mut add = |s: [f64; MAX_DOF]| {
@@ -253,7 +305,7 @@ pub fn fit_posture(
         }
         add(s);
     }
-    let closed = closed_form_seeds(model, &mut data, targets, orientation, &neutral);
+    let closed = closed_form_seeds(model, data, targets, orientation, &neutral);
     for mut seed in closed.into_iter().flatten() {
         // Held joints keep the reference's value, whatever the closed form gave them.
         for i in (0..n).filter(|i| opts.hold[*i]) {
@@ -279,96 +331,89 @@ pub fn fit_posture(
             }
         }
     }
-    // Rows and columns past the ones in use stay zero and add nothing.
-    let mut r = Residual::zeros();
-    let mut r_try = Residual::zeros();
-    let mut jac = Jacobian::zeros();
-    let mut jac_try = Jacobian::zeros();
-    let mut eval = |q: &[f64], r: &mut Residual, jac: &mut Jacobian| {
-        residual(
-            model,
-            &mut data,
-            q,
-            targets,
-            directions,
-            orientation,
-            &neutral,
-            opts,
-            r,
-            Some(jac),
-        );
-        r.norm_squared()
-    };
-    let mut best: Option<(f64, [f64; MAX_DOF])> = None;
-    for &seed in &seeds[..n_seeds] {
-        let mut q = seed;
-        let mut mu = 1e-3;
-        let mut cost = eval(&q[..n], &mut r, &mut jac);
-        for _ in 0..opts.iterations {
-            let mut g = jac.tr_mul(&r);
-            let mut h = jac.tr_mul(&jac);
-            for i in 0..n {
-                h[(i, i)] += mu * (1.0 + h[(i, i)]);
-            }
-            for i in n..MAX_DOF {
-                h[(i, i)] = 1.0;
-            }
-            for i in (0..n).filter(|i| opts.hold[*i]) {
-                for j in 0..n {
-                    h[(i, j)] = 0.0;
-                    h[(j, i)] = 0.0;
-                }
-                h[(i, i)] = 1.0;
-                g[i] = 0.0;
-            }
-            let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else {
-                mu *= 10.0;
-                continue;
-            };
-            let mut q_try = q;
-            for i in 0..n {
-                q_try[i] = (q[i] + step[i]).clamp(model.joints[i].lower, model.joints[i].upper);
-            }
-            // The trial's Jacobian comes with its residual, so an accepted step needs no
-            // second evaluation.
-            let c_try = eval(&q_try[..n], &mut r_try, &mut jac_try);
-            if c_try < cost {
-                let gain = cost - c_try;
-                q = q_try;
-                cost = c_try;
-                std::mem::swap(&mut r, &mut r_try);
-                std::mem::swap(&mut jac, &mut jac_try);
-                mu = (mu * 0.3).max(1e-9);
-                if gain < 1e-14 {
-                    break;
-                }
-            } else {
-                mu *= 10.0;
-                if mu > 1e8 {
-                    break;
-                }
-            }
+    (seeds, n_seeds)
+}
+
+/// The residuals and Jacobians of the current posture and of a trial step (swapped when the
+/// step is taken, so an accepted step needs no second evaluation).
+struct Buffers {
+    r: Residual,
+    r_try: Residual,
+    jac: Jacobian,
+    jac_try: Jacobian,
+}
+
+/// Levenberg-Marquardt from `seed` within the joints' ranges, the held joints fixed; `eval`
+/// fills a posture's residual and Jacobian and returns its cost. Returns (cost, posture).
+fn descend(
+    model: &Model,
+    opts: &FitOptions,
+    seed: [f64; MAX_DOF],
+    eval: &mut impl FnMut(&[f64], &mut Residual, &mut Jacobian) -> f64,
+    b: &mut Buffers,
+) -> (f64, [f64; MAX_DOF]) {
+    let n = model.dof();
+    let mut q = seed;
+    let mut mu = 1e-3;
+    let mut cost = eval(&q[..n], &mut b.r, &mut b.jac);
+    for _ in 0..opts.iterations {
+        let mut g = b.jac.tr_mul(&b.r);
+        let mut h = b.jac.tr_mul(&b.jac);
+        for i in 0..n {
+            h[(i, i)] += mu * (1.0 + h[(i, i)]);
         }
-        if best.as_ref().is_none_or(|(c, _)| cost < *c) {
-            best = Some((cost, q));
+        for i in n..MAX_DOF {
+            h[(i, i)] = 1.0;
+        }
+        for i in (0..n).filter(|i| opts.hold[*i]) {
+            for j in 0..n {
+                h[(i, j)] = 0.0;
+                h[(j, i)] = 0.0;
+            }
+            h[(i, i)] = 1.0;
+            g[i] = 0.0;
+        }
+        let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else {
+            mu *= 10.0;
+            continue;
+        };
+        let mut q_try = q;
+        for i in 0..n {
+            q_try[i] = (q[i] + step[i]).clamp(model.joints[i].lower, model.joints[i].upper);
+        }
+        let c_try = eval(&q_try[..n], &mut b.r_try, &mut b.jac_try);
+        if c_try < cost {
+            let gain = cost - c_try;
+            q = q_try;
+            cost = c_try;
+            std::mem::swap(&mut b.r, &mut b.r_try);
+            std::mem::swap(&mut b.jac, &mut b.jac_try);
+            mu = (mu * 0.3).max(1e-9);
+            if gain < 1e-14 {
+                break;
+            }
+        } else {
+            mu *= 10.0;
+            if mu > 1e8 {
+                break;
+            }
         }
     }
-    let (_, q) = best.unwrap_or((0.0, neutral));
-    // Report the landmark residual alone (without the regularization rows).
-    forward_kinematics(model, &mut data, &q[..n]);
+    (cost, q)
+}
+
+/// Weighted RMS (m) of the landmark targets' errors at the posture in `data`.
+fn landmark_rms(model: &Model, data: &Data, targets: &[FitTarget]) -> f64 {
     let wsum: f64 = targets.iter().map(|t| t.weight * t.weight).sum();
     let ss: f64 = targets
         .iter()
         .map(|t| {
             let lm = &model.landmarks[t.landmark];
-            (point_position(&data, lm.joint, &t.local.unwrap_or(lm.point)) - t.position)
+            (point_position(data, lm.joint, &t.local.unwrap_or(lm.point)) - t.position)
                 .norm_squared()
                 * t.weight
                 * t.weight
         })
         .sum();
-    FitResult {
-        q,
-        rms: if wsum > 0.0 { (ss / wsum).sqrt() } else { 0.0 },
-    }
+    if wsum > 0.0 { (ss / wsum).sqrt() } else { 0.0 }
 }

@@ -280,19 +280,8 @@ impl SwivelIk {
                         else {
                             continue;
                         };
-                        let mut q = *prev;
                         let raw = [sh.0, sh.1, q2, q3, wr.0, wr.1, q6, prev[7]];
-                        let mut outside = 0.0;
-                        let mut dist = 0.0;
-                        for (i, v) in raw.iter().enumerate() {
-                            // The 2 pi turn of the angle nearest the previous one.
-                            let t = std::f64::consts::TAU;
-                            let v = v + t * ((prev[i] - v) / t).round();
-                            let (lo, hi) = limits[i];
-                            outside += (lo - v).max(0.0) + (v - hi).max(0.0);
-                            dist += (v - prev[i]).powi(2);
-                            q[i] = v;
-                        }
+                        let (q, outside, dist) = nearest_turns(&raw, prev, limits);
                         let score =
                             1e3 * outside + elbow_cost.map_or(dist, |c| 10.0 * c + 1e-3 * dist);
                         if best.as_ref().is_none_or(|(b, _, _)| score < *b) {
@@ -304,6 +293,29 @@ impl SwivelIk {
         }
         best.map(|(_, outside, q)| SwivelPosture { q, outside })
     }
+}
+
+/// `raw` (the closed form's eight angles) each turned by the 2 pi nearest `prev`'s, in `prev`
+/// (its later joints kept); with how far (rad, summed) they leave `limits` and their squared
+/// distance from `prev`.
+fn nearest_turns(
+    raw: &[f64; 8],
+    prev: &[f64; MAX_DOF],
+    limits: &[(f64, f64); MAX_DOF],
+) -> ([f64; MAX_DOF], f64, f64) {
+    let mut q = *prev;
+    let mut outside = 0.0;
+    let mut dist = 0.0;
+    for (i, v) in raw.iter().enumerate() {
+        // The 2 pi turn of the angle nearest the previous one.
+        let t = std::f64::consts::TAU;
+        let v = v + t * ((prev[i] - v) / t).round();
+        let (lo, hi) = limits[i];
+        outside += (lo - v).max(0.0) + (v - hi).max(0.0);
+        dist += (v - prev[i]).powi(2);
+        q[i] = v;
+    }
+    (q, outside, dist)
 }
 
 impl SwivelIk {
