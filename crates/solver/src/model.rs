@@ -4,7 +4,7 @@
 use crate::error::ModelError;
 use crate::spatial::skew;
 use crate::strength::{Direction, JointStrength, StrengthCurve, StrengthProfile};
-use crate::subject::{DeLeva, Subject, deleva_inertial, deleva_length};
+use crate::subject::{DeLeva, SegmentInertial, Subject, deleva_inertial, deleva_length};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -351,7 +351,9 @@ impl Model {
         self.segments.iter().map(|s| s.length).sum()
     }
 
-    /// Resolves `spec` for `subject` with strength from `profile`, validating everything.
+    /// Resolves `spec` for `subject` with strength from `profile`, validating everything:
+    /// the joints' names, then the segments, joints, landmarks and axes in turn, then one
+    /// inertial per joint.
     pub fn build(
         spec: &ModelSpec,
         subject: &Subject,
@@ -362,336 +364,14 @@ impl Model {
         subject.validate("subject")?;
         profile.validate(&format!("strength profile {}", profile.name))?;
         let table = DeLeva::embedded()?;
-        let n = spec.joints.len();
-        if n == 0 || n > MAX_DOF {
-            return Err(ModelError::invalid(
-                what,
-                "joints",
-                format!("has {n} joints; 1 to {MAX_DOF} are supported"),
-            ));
-        }
-        for (i, j) in spec.joints.iter().enumerate() {
-            if j.name.is_empty() || spec.joints[..i].iter().any(|o| o.name == j.name) {
-                return Err(ModelError::invalid(
-                    what,
-                    format!("joints[{i}].name"),
-                    format!("{:?} is empty or repeated", j.name),
-                ));
-            }
-            if j.name == "base" {
-                return Err(ModelError::invalid(
-                    what,
-                    format!("joints[{i}].name"),
-                    "\"base\" is reserved for the base frame",
-                ));
-            }
-        }
+        check_joint_names(spec, what)?;
         let scale = profile.scale_for(subject);
-
-        // Segments: lengths and inertials.
-        let mut segments = Vec::new();
-        for (i, s) in spec.segments.iter().enumerate() {
-            let field = |f: &str| format!("segments[{i}] ({}).{f}", s.name);
-            if spec.segments[..i].iter().any(|o| o.name == s.name) {
-                return Err(ModelError::invalid(what, field("name"), "is repeated"));
-            }
-            let joint = spec.joint_index(&s.frame).ok_or_else(|| {
-                ModelError::invalid(
-                    what,
-                    field("frame"),
-                    format!("no joint named {:?}", s.frame),
-                )
-            })?;
-            let direction = unit(&s.direction).ok_or_else(|| {
-                ModelError::invalid(
-                    what,
-                    field("direction"),
-                    format!("{:?} is not a unit vector", s.direction),
-                )
-            })?;
-            let (length, inertial, source) = match &s.inertia {
-                InertiaSpec::DeLeva { deleva } => {
-                    let row = table.row(deleva, subject.sex).ok_or_else(|| {
-                        let names: Vec<&str> = table.segment_names().collect();
-                        ModelError::invalid(
-                            what,
-                            field("inertia.deleva"),
-                            format!("{deleva:?} is not one of {names:?}"),
-                        )
-                    })?;
-                    let length = subject
-                        .segment_lengths
-                        .get(&s.name)
-                        .copied()
-                        .or(s.length_m)
-                        .unwrap_or_else(|| deleva_length(table, row, subject));
-                    let si = deleva_inertial(row, subject.mass_kg, length);
-                    (
-                        length,
-                        si,
-                        format!(
-                            "{} ({} {}, {deleva})",
-                            table.source,
-                            subject.sex.as_str(),
-                            "row"
-                        ),
-                    )
-                }
-                InertiaSpec::Explicit {
-                    mass_fraction,
-                    com_fraction,
-                    radii,
-                    source,
-                } => {
-                    let length = subject
-                        .segment_lengths
-                        .get(&s.name)
-                        .copied()
-                        .or(s.length_m)
-                        .ok_or_else(|| {
-                            ModelError::invalid(
-                                what,
-                                field("length_m"),
-                                "an explicit inertia needs a length (here or in the subject)",
-                            )
-                        })?;
-                    let ok = |x: f64| x.is_finite() && x >= 0.0;
-                    if !(ok(*mass_fraction)
-                        && *mass_fraction < 1.0
-                        && ok(*com_fraction)
-                        && radii.iter().all(|r| ok(*r)))
-                    {
-                        return Err(ModelError::invalid(
-                            what,
-                            field("inertia"),
-                            "fractions must be finite and non-negative",
-                        ));
-                    }
-                    let row = crate::subject::DeLevaRow {
-                        length_mm: length * 1e3,
-                        mass: *mass_fraction,
-                        com: *com_fraction,
-                        r_sag: radii[0],
-                        r_trans: radii[1],
-                        r_long: radii[2],
-                    };
-                    (
-                        length,
-                        deleva_inertial(&row, subject.mass_kg, length),
-                        source.clone(),
-                    )
-                }
-            };
-            if !(length.is_finite() && length > 0.0) {
-                return Err(ModelError::invalid(
-                    what,
-                    field("length_m"),
-                    format!("{length} is not a length"),
-                ));
-            }
-            // Principal axes at the zero posture: antero-posterior (base x), medio-lateral, long.
-            let ap0 = Vector3::x() - direction * direction.x;
-            let ap = if ap0.norm() > 1e-6 {
-                ap0.normalize()
-            } else {
-                Vector3::y()
-            };
-            let ml = direction.cross(&ap);
-            let [i_ap, i_ml, i_long] = inertial.moments;
-            let inertia = ap * ap.transpose() * i_ap
-                + ml * ml.transpose() * i_ml
-                + direction * direction.transpose() * i_long;
-            segments.push(Segment {
-                name: s.name.clone(),
-                joint,
-                direction,
-                length,
-                mass: inertial.mass,
-                com: direction * inertial.com,
-                inertia,
-                source,
-            });
-        }
-        for name in subject.segment_lengths.keys() {
-            if !segments.iter().any(|s| &s.name == name) {
-                let names: Vec<&str> = segments.iter().map(|s| s.name.as_str()).collect();
-                return Err(ModelError::invalid(
-                    "subject",
-                    format!("segment_lengths.{name}"),
-                    format!("the model has no such segment; it has {names:?}"),
-                ));
-            }
-        }
-
-        // Joints.
-        let mut joints = Vec::with_capacity(n);
-        for (i, j) in spec.joints.iter().enumerate() {
-            let field = |f: &str| format!("joints[{i}] ({}).{f}", j.name);
-            let axis = unit(&j.axis).ok_or_else(|| {
-                ModelError::invalid(
-                    what,
-                    field("axis"),
-                    format!("{:?} is not a unit vector", j.axis),
-                )
-            })?;
-            let offset = match &j.offset {
-                None => Vector3::zeros(),
-                Some(OffsetSpec::Fixed(v)) => {
-                    if v.iter().any(|x| !x.is_finite()) {
-                        return Err(ModelError::invalid(what, field("offset"), "must be finite"));
-                    }
-                    Vector3::from(*v)
-                }
-                Some(OffsetSpec::Segment(name)) => {
-                    let seg = segments.iter().find(|s| &s.name == name).ok_or_else(|| {
-                        ModelError::invalid(
-                            what,
-                            field("offset"),
-                            format!("no segment named {name:?}"),
-                        )
-                    })?;
-                    if i == 0 || seg.joint != i - 1 {
-                        return Err(ModelError::invalid(
-                            what,
-                            field("offset"),
-                            format!(
-                                "segment {name:?} must hang from the previous joint to give this joint's offset"
-                            ),
-                        ));
-                    }
-                    seg.direction * seg.length
-                }
-            };
-            let [lo, hi] = j.range_deg;
-            if !(lo.is_finite() && hi.is_finite() && lo < hi && lo >= -360.0 && hi <= 360.0) {
-                return Err(ModelError::invalid(
-                    what,
-                    field("range_deg"),
-                    format!("[{lo}, {hi}] is not a range in degrees"),
-                ));
-            }
-            let curve = |d: Direction| -> Result<StrengthCurve, ModelError> {
-                let e = profile.entry(&j.name, d).ok_or_else(|| {
-                    ModelError::invalid(
-                        &format!("strength profile {}", profile.name),
-                        "entries",
-                        format!("no entry for joint {:?} direction {:?}; each DOF needs both directions", j.name, d),
-                    )
-                })?;
-                Ok(StrengthCurve::from_entry(e, scale))
-            };
-            joints.push(Joint {
-                name: j.name.clone(),
-                axis,
-                offset,
-                lower: lo.to_radians(),
-                upper: hi.to_radians(),
-                strength: JointStrength {
-                    positive: curve(Direction::Positive)?,
-                    negative: curve(Direction::Negative)?,
-                },
-            });
-        }
-
-        // Landmarks.
-        let mut landmarks = Vec::new();
-        for (i, l) in spec.landmarks.iter().enumerate() {
-            let field = |f: &str| format!("landmarks[{i}] ({}).{f}", l.name);
-            if spec.landmarks[..i].iter().any(|o| o.name == l.name) {
-                return Err(ModelError::invalid(what, field("name"), "is repeated"));
-            }
-            let joint = spec.frame_joint(&l.frame, what, field("frame"))?;
-            let mut point = Vector3::from(l.point.unwrap_or([0.0; 3]));
-            if point.iter().any(|x| !x.is_finite()) {
-                return Err(ModelError::invalid(what, field("point"), "must be finite"));
-            }
-            if let Some(name) = &l.along {
-                let seg = segments.iter().find(|s| &s.name == name).ok_or_else(|| {
-                    ModelError::invalid(what, field("along"), format!("no segment named {name:?}"))
-                })?;
-                if Some(seg.joint) != joint {
-                    return Err(ModelError::invalid(
-                        what,
-                        field("along"),
-                        format!("segment {name:?} is not in frame {:?}", l.frame),
-                    ));
-                }
-                point += seg.direction * seg.length;
-            }
-            landmarks.push(Landmark {
-                name: l.name.clone(),
-                joint,
-                point,
-            });
-        }
-        let hand = landmarks
-            .iter()
-            .position(|l| l.name == "hand")
-            .ok_or_else(|| {
-                ModelError::invalid(
-                    what,
-                    "landmarks",
-                    "needs a landmark named \"hand\" (the task point)",
-                )
-            })?;
-        if landmarks[hand].joint.is_none() {
-            return Err(ModelError::invalid(
-                what,
-                "landmarks (hand).frame",
-                "the hand must move with a joint",
-            ));
-        }
-
-        if spec.axes.len() > MAX_AXES {
-            return Err(ModelError::invalid(
-                what,
-                "axes",
-                format!("has {}; at most {MAX_AXES} are supported", spec.axes.len()),
-            ));
-        }
-        let mut axes = Vec::with_capacity(spec.axes.len());
-        for (i, a) in spec.axes.iter().enumerate() {
-            let field = |f: &str| format!("axes[{i}] ({}).{f}", a.name);
-            if spec.axes[..i].iter().any(|o| o.name == a.name) {
-                return Err(ModelError::invalid(what, field("name"), "is repeated"));
-            }
-            let joint = spec.frame_joint(&a.frame, what, field("frame"))?;
-            let vector = unit(&a.vector).ok_or_else(|| {
-                ModelError::invalid(what, field("vector"), "must be a unit vector")
-            })?;
-            axes.push(BodyAxis {
-                name: a.name.clone(),
-                joint,
-                vector,
-            });
-        }
-
-        // One inertial per joint: its segments plus, on the hand's joint, the hand load.
-        let mut bodies = vec![BodyInertial::default(); n];
-        for s in &segments {
-            bodies[s.joint] = combine(
-                &bodies[s.joint],
-                &BodyInertial {
-                    mass: s.mass,
-                    com: s.com,
-                    inertia: s.inertia,
-                },
-            );
-        }
-        if subject.hand_load_kg > 0.0 {
-            let l = &landmarks[hand];
-            if let Some(j) = l.joint {
-                bodies[j] = combine(
-                    &bodies[j],
-                    &BodyInertial {
-                        mass: subject.hand_load_kg,
-                        com: l.point,
-                        inertia: Matrix3::zeros(),
-                    },
-                );
-            }
-        }
-
+        let segments = build_segments(spec, subject, table, what)?;
+        let joints = build_joints(spec, profile, &segments, scale, what)?;
+        let landmarks = build_landmarks(spec, &segments, what)?;
+        let hand = hand_landmark(&landmarks, what)?;
+        let axes = build_axes(spec, what)?;
+        let bodies = joint_bodies(spec.joints.len(), &segments, &landmarks[hand], subject);
         Ok(Model {
             name: spec.name.clone(),
             side: spec.side,
@@ -708,6 +388,422 @@ impl Model {
             hand,
         })
     }
+}
+
+/// 1 to `MAX_DOF` joints, each named, uniquely, and none "base".
+fn check_joint_names(spec: &ModelSpec, what: &str) -> Result<(), ModelError> {
+    let n = spec.joints.len();
+    if n == 0 || n > MAX_DOF {
+        return Err(ModelError::invalid(
+            what,
+            "joints",
+            format!("has {n} joints; 1 to {MAX_DOF} are supported"),
+        ));
+    }
+    for (i, j) in spec.joints.iter().enumerate() {
+        if j.name.is_empty() || spec.joints[..i].iter().any(|o| o.name == j.name) {
+            return Err(ModelError::invalid(
+                what,
+                format!("joints[{i}].name"),
+                format!("{:?} is empty or repeated", j.name),
+            ));
+        }
+        if j.name == "base" {
+            return Err(ModelError::invalid(
+                what,
+                format!("joints[{i}].name"),
+                "\"base\" is reserved for the base frame",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The segments with their lengths and inertials; every length the subject gives must name
+/// one of them.
+fn build_segments(
+    spec: &ModelSpec,
+    subject: &Subject,
+    table: &DeLeva,
+    what: &str,
+) -> Result<Vec<Segment>, ModelError> {
+    let mut segments = Vec::new();
+    for (i, s) in spec.segments.iter().enumerate() {
+        let field = |f: &str| format!("segments[{i}] ({}).{f}", s.name);
+        if spec.segments[..i].iter().any(|o| o.name == s.name) {
+            return Err(ModelError::invalid(what, field("name"), "is repeated"));
+        }
+        let joint = spec.joint_index(&s.frame).ok_or_else(|| {
+            ModelError::invalid(
+                what,
+                field("frame"),
+                format!("no joint named {:?}", s.frame),
+            )
+        })?;
+        let direction = unit(&s.direction).ok_or_else(|| {
+            ModelError::invalid(
+                what,
+                field("direction"),
+                format!("{:?} is not a unit vector", s.direction),
+            )
+        })?;
+        let (length, inertial, source) = match &s.inertia {
+            InertiaSpec::DeLeva { deleva } => {
+                deleva_segment(s, deleva, subject, table, what, &field)?
+            }
+            InertiaSpec::Explicit {
+                mass_fraction,
+                com_fraction,
+                radii,
+                source,
+            } => {
+                let fractions = (*mass_fraction, *com_fraction, radii);
+                explicit_segment(s, fractions, source, subject, what, &field)?
+            }
+        };
+        if !(length.is_finite() && length > 0.0) {
+            return Err(ModelError::invalid(
+                what,
+                field("length_m"),
+                format!("{length} is not a length"),
+            ));
+        }
+        segments.push(Segment {
+            name: s.name.clone(),
+            joint,
+            direction,
+            length,
+            mass: inertial.mass,
+            com: direction * inertial.com,
+            inertia: principal_inertia(&direction, &inertial.moments),
+            source,
+        });
+    }
+    for name in subject.segment_lengths.keys() {
+        if !segments.iter().any(|s| &s.name == name) {
+            let names: Vec<&str> = segments.iter().map(|s| s.name.as_str()).collect();
+            return Err(ModelError::invalid(
+                "subject",
+                format!("segment_lengths.{name}"),
+                format!("the model has no such segment; it has {names:?}"),
+            ));
+        }
+    }
+    Ok(segments)
+}
+
+/// A de Leva segment's length (the subject's, the spec's, or de Leva's from the stature),
+/// inertial and source.
+fn deleva_segment(
+    s: &SegmentSpec,
+    deleva: &str,
+    subject: &Subject,
+    table: &DeLeva,
+    what: &str,
+    field: &dyn Fn(&str) -> String,
+) -> Result<(f64, SegmentInertial, String), ModelError> {
+    let row = table.row(deleva, subject.sex).ok_or_else(|| {
+        let names: Vec<&str> = table.segment_names().collect();
+        ModelError::invalid(
+            what,
+            field("inertia.deleva"),
+            format!("{deleva:?} is not one of {names:?}"),
+        )
+    })?;
+    let length = subject
+        .segment_lengths
+        .get(&s.name)
+        .copied()
+        .or(s.length_m)
+        .unwrap_or_else(|| deleva_length(table, row, subject));
+    let si = deleva_inertial(row, subject.mass_kg, length);
+    Ok((
+        length,
+        si,
+        format!(
+            "{} ({} {}, {deleva})",
+            table.source,
+            subject.sex.as_str(),
+            "row"
+        ),
+    ))
+}
+
+/// An explicit segment's length (the subject's or the spec's: one is needed), inertial from
+/// its fractions `(mass, com, radii)`, and source.
+fn explicit_segment(
+    s: &SegmentSpec,
+    (mass_fraction, com_fraction, radii): (f64, f64, &[f64; 3]),
+    source: &str,
+    subject: &Subject,
+    what: &str,
+    field: &dyn Fn(&str) -> String,
+) -> Result<(f64, SegmentInertial, String), ModelError> {
+    let length = subject
+        .segment_lengths
+        .get(&s.name)
+        .copied()
+        .or(s.length_m)
+        .ok_or_else(|| {
+            ModelError::invalid(
+                what,
+                field("length_m"),
+                "an explicit inertia needs a length (here or in the subject)",
+            )
+        })?;
+    let ok = |x: f64| x.is_finite() && x >= 0.0;
+    if !(ok(mass_fraction)
+        && mass_fraction < 1.0
+        && ok(com_fraction)
+        && radii.iter().all(|r| ok(*r)))
+    {
+        return Err(ModelError::invalid(
+            what,
+            field("inertia"),
+            "fractions must be finite and non-negative",
+        ));
+    }
+    let row = crate::subject::DeLevaRow {
+        length_mm: length * 1e3,
+        mass: mass_fraction,
+        com: com_fraction,
+        r_sag: radii[0],
+        r_trans: radii[1],
+        r_long: radii[2],
+    };
+    Ok((
+        length,
+        deleva_inertial(&row, subject.mass_kg, length),
+        source.to_string(),
+    ))
+}
+
+/// A segment's inertia tensor from its principal moments `[i_ap, i_ml, i_long]` about its
+/// principal axes at the zero posture: antero-posterior (base x), medio-lateral, long.
+fn principal_inertia(direction: &Vector3<f64>, moments: &[f64; 3]) -> Matrix3<f64> {
+    let direction = *direction;
+    let ap0 = Vector3::x() - direction * direction.x;
+    let ap = if ap0.norm() > 1e-6 {
+        ap0.normalize()
+    } else {
+        Vector3::y()
+    };
+    let ml = direction.cross(&ap);
+    let [i_ap, i_ml, i_long] = *moments;
+    ap * ap.transpose() * i_ap
+        + ml * ml.transpose() * i_ml
+        + direction * direction.transpose() * i_long
+}
+
+/// The joints: axis, offset (fixed, or along the previous joint's segment), range and strength.
+fn build_joints(
+    spec: &ModelSpec,
+    profile: &StrengthProfile,
+    segments: &[Segment],
+    scale: f64,
+    what: &str,
+) -> Result<Vec<Joint>, ModelError> {
+    let mut joints = Vec::with_capacity(spec.joints.len());
+    for (i, j) in spec.joints.iter().enumerate() {
+        let field = |f: &str| format!("joints[{i}] ({}).{f}", j.name);
+        let axis = unit(&j.axis).ok_or_else(|| {
+            ModelError::invalid(
+                what,
+                field("axis"),
+                format!("{:?} is not a unit vector", j.axis),
+            )
+        })?;
+        let offset = joint_offset(i, j, segments, what, &field)?;
+        let [lo, hi] = j.range_deg;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi && lo >= -360.0 && hi <= 360.0) {
+            return Err(ModelError::invalid(
+                what,
+                field("range_deg"),
+                format!("[{lo}, {hi}] is not a range in degrees"),
+            ));
+        }
+        let curve = |d: Direction| -> Result<StrengthCurve, ModelError> {
+            let e = profile.entry(&j.name, d).ok_or_else(|| {
+                ModelError::invalid(
+                    &format!("strength profile {}", profile.name),
+                    "entries",
+                    format!(
+                        "no entry for joint {:?} direction {:?}; each DOF needs both directions",
+                        j.name, d
+                    ),
+                )
+            })?;
+            Ok(StrengthCurve::from_entry(e, scale))
+        };
+        joints.push(Joint {
+            name: j.name.clone(),
+            axis,
+            offset,
+            lower: lo.to_radians(),
+            upper: hi.to_radians(),
+            strength: JointStrength {
+                positive: curve(Direction::Positive)?,
+                negative: curve(Direction::Negative)?,
+            },
+        });
+    }
+    Ok(joints)
+}
+
+/// Joint `i`'s offset from the previous joint's frame: none, a fixed vector, or the length of
+/// a segment hanging from the previous joint.
+fn joint_offset(
+    i: usize,
+    j: &JointSpec,
+    segments: &[Segment],
+    what: &str,
+    field: &dyn Fn(&str) -> String,
+) -> Result<Vector3<f64>, ModelError> {
+    Ok(match &j.offset {
+        None => Vector3::zeros(),
+        Some(OffsetSpec::Fixed(v)) => {
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(ModelError::invalid(what, field("offset"), "must be finite"));
+            }
+            Vector3::from(*v)
+        }
+        Some(OffsetSpec::Segment(name)) => {
+            let seg = segments.iter().find(|s| &s.name == name).ok_or_else(|| {
+                ModelError::invalid(what, field("offset"), format!("no segment named {name:?}"))
+            })?;
+            if i == 0 || seg.joint != i - 1 {
+                return Err(ModelError::invalid(
+                    what,
+                    field("offset"),
+                    format!(
+                        "segment {name:?} must hang from the previous joint to give this joint's offset"
+                    ),
+                ));
+            }
+            seg.direction * seg.length
+        }
+    })
+}
+
+/// The landmarks: each in a frame, at a point, optionally moved to the end of a segment.
+fn build_landmarks(
+    spec: &ModelSpec,
+    segments: &[Segment],
+    what: &str,
+) -> Result<Vec<Landmark>, ModelError> {
+    let mut landmarks = Vec::new();
+    for (i, l) in spec.landmarks.iter().enumerate() {
+        let field = |f: &str| format!("landmarks[{i}] ({}).{f}", l.name);
+        if spec.landmarks[..i].iter().any(|o| o.name == l.name) {
+            return Err(ModelError::invalid(what, field("name"), "is repeated"));
+        }
+        let joint = spec.frame_joint(&l.frame, what, field("frame"))?;
+        let mut point = Vector3::from(l.point.unwrap_or([0.0; 3]));
+        if point.iter().any(|x| !x.is_finite()) {
+            return Err(ModelError::invalid(what, field("point"), "must be finite"));
+        }
+        if let Some(name) = &l.along {
+            let seg = segments.iter().find(|s| &s.name == name).ok_or_else(|| {
+                ModelError::invalid(what, field("along"), format!("no segment named {name:?}"))
+            })?;
+            if Some(seg.joint) != joint {
+                return Err(ModelError::invalid(
+                    what,
+                    field("along"),
+                    format!("segment {name:?} is not in frame {:?}", l.frame),
+                ));
+            }
+            point += seg.direction * seg.length;
+        }
+        landmarks.push(Landmark {
+            name: l.name.clone(),
+            joint,
+            point,
+        });
+    }
+    Ok(landmarks)
+}
+
+/// The task point: the landmark named "hand", which must move with a joint.
+fn hand_landmark(landmarks: &[Landmark], what: &str) -> Result<usize, ModelError> {
+    let hand = landmarks
+        .iter()
+        .position(|l| l.name == "hand")
+        .ok_or_else(|| {
+            ModelError::invalid(
+                what,
+                "landmarks",
+                "needs a landmark named \"hand\" (the task point)",
+            )
+        })?;
+    if landmarks[hand].joint.is_none() {
+        return Err(ModelError::invalid(
+            what,
+            "landmarks (hand).frame",
+            "the hand must move with a joint",
+        ));
+    }
+    Ok(hand)
+}
+
+/// The measured axes (at most `MAX_AXES`), each a unit vector in a frame.
+fn build_axes(spec: &ModelSpec, what: &str) -> Result<Vec<BodyAxis>, ModelError> {
+    if spec.axes.len() > MAX_AXES {
+        return Err(ModelError::invalid(
+            what,
+            "axes",
+            format!("has {}; at most {MAX_AXES} are supported", spec.axes.len()),
+        ));
+    }
+    let mut axes = Vec::with_capacity(spec.axes.len());
+    for (i, a) in spec.axes.iter().enumerate() {
+        let field = |f: &str| format!("axes[{i}] ({}).{f}", a.name);
+        if spec.axes[..i].iter().any(|o| o.name == a.name) {
+            return Err(ModelError::invalid(what, field("name"), "is repeated"));
+        }
+        let joint = spec.frame_joint(&a.frame, what, field("frame"))?;
+        let vector = unit(&a.vector)
+            .ok_or_else(|| ModelError::invalid(what, field("vector"), "must be a unit vector"))?;
+        axes.push(BodyAxis {
+            name: a.name.clone(),
+            joint,
+            vector,
+        });
+    }
+    Ok(axes)
+}
+
+/// One inertial per joint of `n`: its segments plus, on the hand's joint, the hand load.
+fn joint_bodies(
+    n: usize,
+    segments: &[Segment],
+    hand: &Landmark,
+    subject: &Subject,
+) -> Vec<BodyInertial> {
+    let mut bodies = vec![BodyInertial::default(); n];
+    for s in segments {
+        bodies[s.joint] = combine(
+            &bodies[s.joint],
+            &BodyInertial {
+                mass: s.mass,
+                com: s.com,
+                inertia: s.inertia,
+            },
+        );
+    }
+    if subject.hand_load_kg > 0.0
+        && let Some(j) = hand.joint
+    {
+        bodies[j] = combine(
+            &bodies[j],
+            &BodyInertial {
+                mass: subject.hand_load_kg,
+                com: hand.point,
+                inertia: Matrix3::zeros(),
+            },
+        );
+    }
+    bodies
 }
 
 fn unit(v: &[f64; 3]) -> Option<Vector3<f64>> {
