@@ -5,7 +5,7 @@
 use crate::filter::{Biquad, ZeroLagFilter};
 use crate::gaps::{GapFiller, max_gap_frames};
 use crate::hand_frame::HandFrameTracker;
-use crate::landmarks::{LandmarkFrame, ResolvedMap};
+use crate::landmarks::{ResolvedMap, RoleFrame};
 use crate::occlusion::{FillStats, OcclusionFiller, Slots};
 use armcomfort_names::flags;
 use armcomfort_solver::comfort::{ComfortLevels, comfort};
@@ -189,7 +189,7 @@ pub struct ArmPipeline {
     used: Vec<usize>,
     full: Vec<Option<[f64; 3]>>,
     sub: Vec<Option<[f64; 3]>>,
-    frame: LandmarkFrame,
+    frame: RoleFrame,
     filter: Option<ZeroLagFilter>,
     filt: Vec<Option<[f64; 3]>>,
     lm_buf: Vec<Option<[f64; 3]>>,
@@ -611,7 +611,7 @@ impl ArmPipeline {
     /// Calibrates the solver on the static trial's pose (`static_pose.rs`) before any frame:
     /// its hand-frame markers become the reference the recording's hand orientation is taken
     /// from, so the offset found in the static pose holds for every frame.
-    fn calibrate_static(&mut self, pose: &LandmarkFrame) -> Result<StaticFit, String> {
+    fn calibrate_static(&mut self, pose: &RoleFrame) -> Result<StaticFit, String> {
         let lm = [
             pose.shoulder,
             pose.elbow,

@@ -7,7 +7,7 @@ use crate::convert::{ConvertOptions, ConvertSummary, convert};
 use crate::error::PipelineError;
 use crate::evaluate::{FileEvaluation, MethodResult, evaluate_file, headline};
 use crate::import::{ImportOptions, import_file};
-use crate::landmarks::LandmarkMap;
+use crate::landmarks::MarkerMap;
 use crate::stats::mean_sd;
 use armcomfort_solver::Side;
 use std::path::{Path, PathBuf};
@@ -94,9 +94,9 @@ pub fn trials(dir: &Path) -> Result<Vec<Trial>, PipelineError> {
 /// The landmark map of the corpus's README: the greater tuberosity as the shoulder, the
 /// lateral epicondyle as the elbow, the styloid midpoint as the wrist, the finger-base marker
 /// as the hand, the hand cluster for the hand's orientation.
-pub fn ue_adl_map() -> LandmarkMap {
+pub fn ue_adl_map() -> MarkerMap {
     // A fixed, valid spec: parse cannot fail on it (checked by a test).
-    LandmarkMap::parse(
+    MarkerMap::parse(
         "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,ij=STERNUM,\
          elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,\
          hand_frame=HAND_CLUSTER1+HAND_CLUSTER2+HAND_CLUSTER3+HAND_CLUSTER4",

@@ -13,7 +13,7 @@
 //! more than [`SNAP_DEG`] from every axis, or one that contradicts `--up`/`--forward` by more
 //! than [`CONTRADICTION_DEG`], gives a warning naming it.
 
-use crate::landmarks::LandmarkFrame;
+use crate::landmarks::RoleFrame;
 use armcomfort_solver::Side;
 use nalgebra::Vector3;
 
@@ -173,7 +173,7 @@ pub struct FrameCues {
 
 impl FrameCues {
     /// Adds one frame's landmarks.
-    pub fn add(&mut self, l: &LandmarkFrame) {
+    pub fn add(&mut self, l: &RoleFrame) {
         // The trunk's long axis from whichever pair there is.
         match (mid(l.c7, l.ij), mid(l.t8, l.px)) {
             (Some(top), Some(bottom)) => self.trunk_up.add(Some(top), Some(bottom)),
@@ -446,8 +446,8 @@ pub fn choose(
 mod tests {
     use super::*;
 
-    fn frame(points: &[(&str, [f64; 3])]) -> LandmarkFrame {
-        let mut l = LandmarkFrame::default();
+    fn frame(points: &[(&str, [f64; 3])]) -> RoleFrame {
+        let mut l = RoleFrame::default();
         for (name, p) in points {
             let slot = match *name {
                 "shoulder" => &mut l.shoulder,

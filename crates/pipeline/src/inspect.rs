@@ -1,7 +1,7 @@
 //! `armcomfort inspect`: what an MCAP holds and what `convert` would make of it.
 
 use crate::error::PipelineError;
-use crate::landmarks::{LandmarkMap, MarkerRole, resolve, side_name};
+use crate::landmarks::{MarkerMap, MarkerRole, resolve, side_name};
 use crate::presets::{Detection, Preset};
 use armcomfort_reader::mcap_input::MarkerSupport;
 use armcomfort_reader::{marker_channel_stats, scan};
@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// A printable report.
-pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, PipelineError> {
+pub fn inspect(path: &Path, map: Option<&MarkerMap>) -> Result<String, PipelineError> {
     let name = path.file_name().map_or_else(
         || path.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
@@ -134,7 +134,7 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
             );
         }
         // The map of each arm convert would solve: both where the set was found for both.
-        let arms: Result<Vec<(crate::landmarks::LandmarkMap, String)>, _> = match map {
+        let arms: Result<Vec<(crate::landmarks::MarkerMap, String)>, _> = match map {
             Some(m) => Ok(vec![(m.clone(), "--map".to_string())]),
             None => Preset::detect(&st.names).map(|d| {
                 describe_detection(&mut out, &d);
@@ -175,12 +175,7 @@ pub fn inspect(path: &Path, map: Option<&LandmarkMap>) -> Result<String, Pipelin
 }
 
 /// The landmarks of map `m` as convert would use them on `names`, under `label`.
-fn describe_map(
-    out: &mut String,
-    m: &crate::landmarks::LandmarkMap,
-    label: &str,
-    names: &[String],
-) {
+fn describe_map(out: &mut String, m: &crate::landmarks::MarkerMap, label: &str, names: &[String]) {
     match resolve(m, names) {
         Ok(r) => {
             let _ = writeln!(out, "landmarks convert would use ({label}):");

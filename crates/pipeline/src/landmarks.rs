@@ -1,6 +1,6 @@
 //! Marker names to arm landmarks.
 //!
-//! A [`LandmarkMap`] says which marker(s) make each landmark (one marker, or the mean of
+//! A [`MarkerMap`] says which marker(s) make each landmark (one marker, or the mean of
 //! several); [`resolve`] turns it into marker indices for one recording, and
 //! [`ResolvedMap::compute`] gives the landmark positions of a frame without allocating.
 //!
@@ -46,11 +46,11 @@ pub enum MarkerRole {
     HandFrame,
 }
 
-const N_LANDMARKS: usize = 11;
+const N_ROLES: usize = 11;
 
 impl MarkerRole {
     /// Every landmark, in map order.
-    pub const ALL: [MarkerRole; N_LANDMARKS] = [
+    pub const ALL: [MarkerRole; N_ROLES] = [
         MarkerRole::Shoulder,
         MarkerRole::Elbow,
         MarkerRole::Wrist,
@@ -269,18 +269,18 @@ fn key_list() -> String {
         .join(", ")
 }
 
-/// Which marker(s) make each landmark. Unmapped landmarks have no markers.
+/// Which marker(s) play each [`MarkerRole`] (`--map`). Unmapped roles have no markers.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
-pub struct LandmarkMap {
-    markers: [Vec<String>; N_LANDMARKS],
+pub struct MarkerMap {
+    markers: [Vec<String>; N_ROLES],
 }
 
-impl LandmarkMap {
+impl MarkerMap {
     /// Parses `shoulder=ACRO_tip,elbow=EPICl,wrist=STYLr+STYLu,hand=INDEX+LASTC,...`.
     /// Whitespace around items and names is ignored, as are empty items (a trailing comma).
     /// Shoulder, elbow, wrist and hand are required; `hand_frame` needs 3+ markers.
     pub fn parse(spec: &str) -> Result<Self, LandmarkError> {
-        let mut map = LandmarkMap::default();
+        let mut map = MarkerMap::default();
         for raw in spec.split(',') {
             let item = raw.trim();
             if item.is_empty() {
@@ -320,7 +320,7 @@ impl LandmarkMap {
     /// one map, with no side; with them, one map per arm, right first, each checked as
     /// [`parse`] checks a map.
     ///
-    /// [`parse`]: LandmarkMap::parse
+    /// [`parse`]: MarkerMap::parse
     pub fn parse_arms(spec: &str) -> Result<Vec<(Option<Side>, Self)>, LandmarkError> {
         let mut sides: [Vec<&str>; 2] = [Vec::new(), Vec::new()];
         let mut shared: Vec<&str> = Vec::new();
@@ -340,7 +340,7 @@ impl LandmarkMap {
             }
         }
         if !prefixed {
-            return Ok(vec![(None, LandmarkMap::parse(spec)?)]);
+            return Ok(vec![(None, MarkerMap::parse(spec)?)]);
         }
         let mut out = Vec::new();
         for (k, side) in [Side::Right, Side::Left].into_iter().enumerate() {
@@ -357,7 +357,7 @@ impl LandmarkMap {
                 });
             }
             let items: Vec<&str> = sides[k].iter().chain(&shared).copied().collect();
-            let map = LandmarkMap::parse(&items.join(",")).map_err(|e| match e {
+            let map = MarkerMap::parse(&items.join(",")).map_err(|e| match e {
                 LandmarkError::MissingRequired { landmark } => LandmarkError::BadItem {
                     item: spec.to_string(),
                     problem: format!(
@@ -428,8 +428,8 @@ impl LandmarkMap {
     }
 }
 
-/// Back to the `--map` syntax (round-trips through [`LandmarkMap::parse`]).
-impl fmt::Display for LandmarkMap {
+/// Back to the `--map` syntax (round-trips through [`MarkerMap::parse`]).
+impl fmt::Display for MarkerMap {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let mut first = true;
         for l in MarkerRole::ALL {
@@ -540,7 +540,7 @@ impl<'a> Labels<'a> {
 /// Marker indices per landmark for one recording's labels.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ResolvedMap {
-    indices: [Vec<usize>; N_LANDMARKS],
+    indices: [Vec<usize>; N_ROLES],
     /// Optional landmarks that were mapped but not found (they stay missing), one sentence
     /// each.
     pub warnings: Vec<String>,
@@ -550,11 +550,11 @@ pub struct ResolvedMap {
 /// A required landmark with an absent marker is an error; an optional one is left unmapped
 /// with a warning.
 pub fn resolve<S: AsRef<str>>(
-    map: &LandmarkMap,
+    map: &MarkerMap,
     marker_names: &[S],
 ) -> Result<ResolvedMap, LandmarkError> {
     let labels = Labels::new(marker_names);
-    let mut indices: [Vec<usize>; N_LANDMARKS] = Default::default();
+    let mut indices: [Vec<usize>; N_ROLES] = Default::default();
     let mut warnings = Vec::new();
     for l in MarkerRole::ALL {
         let names = map.markers(l);
@@ -590,9 +590,10 @@ pub fn resolve<S: AsRef<str>>(
     Ok(ResolvedMap { indices, warnings })
 }
 
-/// Landmark positions of one frame (metres, same frame as the markers). `None` = missing.
+/// Each marker role's position in one frame (metres, same frame as the markers): the
+/// landmarks, the trunk points, the axes and the hand-frame markers. `None` = missing.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct LandmarkFrame {
+pub struct RoleFrame {
     /// Shoulder.
     pub shoulder: Option<[f64; 3]>,
     /// Elbow.
@@ -618,7 +619,7 @@ pub struct LandmarkFrame {
     pub hand_frame: Vec<Option<[f64; 3]>>,
 }
 
-impl LandmarkFrame {
+impl RoleFrame {
     /// Position of a point landmark; `None` for [`MarkerRole::HandFrame`] (see `hand_frame`).
     pub fn get(&self, landmark: MarkerRole) -> Option<[f64; 3]> {
         match landmark {
@@ -676,16 +677,16 @@ impl ResolvedMap {
 
     /// A frame whose `hand_frame` already has its capacity, so [`ResolvedMap::compute`] never
     /// allocates.
-    pub fn new_frame(&self) -> LandmarkFrame {
-        LandmarkFrame {
+    pub fn new_frame(&self) -> RoleFrame {
+        RoleFrame {
             hand_frame: Vec::with_capacity(self.indices[MarkerRole::HandFrame.index()].len()),
-            ..LandmarkFrame::default()
+            ..RoleFrame::default()
         }
     }
 
     /// Landmark positions: the mean of the landmark's markers, missing if any of them is
     /// missing (a `None`, a non-finite coordinate, or an index beyond `points`).
-    pub fn compute(&self, points: &[Option<[f64; 3]>], out: &mut LandmarkFrame) {
+    pub fn compute(&self, points: &[Option<[f64; 3]>], out: &mut RoleFrame) {
         for l in MarkerRole::ALL {
             let idx = &self.indices[l.index()];
             let Some(slot) = out.slot(l) else { continue };
@@ -737,16 +738,16 @@ mod tests {
     fn parse_example_and_round_trip() {
         let spec = "shoulder=ACRO_tip,elbow=EPICl,wrist=STYLr+STYLu,hand=INDEX+LASTC,\
                     hand_frame=INDEX+LASTC+MEDH+LATH";
-        let map = LandmarkMap::parse(spec).unwrap();
+        let map = MarkerMap::parse(spec).unwrap();
         assert_eq!(map.markers(MarkerRole::Wrist), ["STYLr", "STYLu"]);
         assert_eq!(map.markers(MarkerRole::HandFrame).len(), 4);
         assert!(map.markers(MarkerRole::C7).is_empty());
-        assert_eq!(LandmarkMap::parse(&map.to_string()).unwrap(), map);
+        assert_eq!(MarkerMap::parse(&map.to_string()).unwrap(), map);
     }
 
     #[test]
     fn parse_aliases_whitespace_and_case_of_keys() {
-        let map = LandmarkMap::parse(
+        let map = MarkerMap::parse(
             " Shoulder = RSHO , elbow=RELB, wrist=RWRA + RWRB, hand=RFIN, T1=C7, t10=T10, ",
         )
         .unwrap();
@@ -775,7 +776,7 @@ mod tests {
             ),
         ];
         for (spec, item, what) in cases {
-            let err = LandmarkMap::parse(&spec).unwrap_err();
+            let err = MarkerMap::parse(&spec).unwrap_err();
             let msg = err.to_string();
             assert!(
                 matches!(&err, LandmarkError::BadItem { item: i, .. } if i == item),
@@ -784,7 +785,7 @@ mod tests {
             assert!(msg.contains(what), "{msg}");
             assert!(msg.contains("landmark=MARKER"), "{msg}");
         }
-        let err = LandmarkMap::parse("shoulder=A,elbow=B,wrist=C").unwrap_err();
+        let err = MarkerMap::parse("shoulder=A,elbow=B,wrist=C").unwrap_err();
         assert_eq!(
             err,
             LandmarkError::MissingRequired {
@@ -798,10 +799,10 @@ mod tests {
     fn axes_take_exactly_two_markers_first_minus_second() {
         let base = "shoulder=A,elbow=B,wrist=C,hand=D";
         for bad in ["elbow_axis=L", "elbow_axis=L+M+N", "wrist_axis=R"] {
-            let e = LandmarkMap::parse(&format!("{base},{bad}")).unwrap_err();
+            let e = MarkerMap::parse(&format!("{base},{bad}")).unwrap_err();
             assert!(e.to_string().contains("exactly 2 markers"), "{bad}: {e}");
         }
-        let map = LandmarkMap::parse(&format!("{base},elbow_axis=L+M")).unwrap();
+        let map = MarkerMap::parse(&format!("{base},elbow_axis=L+M")).unwrap();
         let r = resolve(&map, &labels(&["A", "B", "C", "D", "L", "M"])).unwrap();
         let mut pts = vec![Some([0.0, 0.0, 0.0]); 6];
         pts[4] = Some([0.3, 0.5, 0.1]);
@@ -813,6 +814,6 @@ mod tests {
         pts[5] = None;
         r.compute(&pts, &mut f);
         assert_eq!(f.elbow_axis, None, "one missing marker, no axis");
-        assert_eq!(LandmarkMap::parse(&map.to_string()).unwrap(), map);
+        assert_eq!(MarkerMap::parse(&map.to_string()).unwrap(), map);
     }
 }

@@ -4,7 +4,7 @@
 //! these constants and the library falls back on them.
 
 use crate::convert::ConvertOptions;
-use crate::landmarks::LandmarkMap;
+use crate::landmarks::MarkerMap;
 use crate::presets::Preset;
 use crate::setup::SetupOptions;
 use armcomfort_solver::{
@@ -402,7 +402,7 @@ impl SetupRequest {
         let maps = self
             .map
             .as_deref()
-            .map(|m| LandmarkMap::parse_arms(m).map_err(|e| invalid(format!("--map: {e}"))))
+            .map(|m| MarkerMap::parse_arms(m).map_err(|e| invalid(format!("--map: {e}"))))
             .transpose()?
             .unwrap_or_default();
         // A map naming both arms: `arm_maps`, the one `--side` names standing for `map` where

@@ -14,7 +14,7 @@
 //! case-sensitive for hand-written maps, finds them as detected.
 
 use crate::landmarks::{
-    Labels, LandmarkError, LandmarkMap, MarkerRole, Side, side_name, strip_prefix,
+    Labels, LandmarkError, MarkerMap, MarkerRole, Side, side_name, strip_prefix,
 };
 use std::fmt;
 
@@ -243,7 +243,7 @@ pub struct ArmMatch {
     pub side: Option<Side>,
     /// The landmark map in the recording's own labels (a marker of an optional landmark that
     /// is absent keeps the set's name, so `resolve` warns that it is left out).
-    pub map: LandmarkMap,
+    pub map: MarkerMap,
     /// The set's markers of this arm (and the trunk's) found, as labelled in the recording.
     pub found: Vec<String>,
     /// Those the recording lacks, as the set names them (with this arm's prefix).
@@ -268,7 +268,7 @@ impl Detection {
     }
 
     /// The default arm's map.
-    pub fn map(&self) -> LandmarkMap {
+    pub fn map(&self) -> MarkerMap {
         self.default_arm().map.clone()
     }
 
@@ -305,7 +305,7 @@ impl Detection {
 struct Candidate {
     side: Option<Side>,
     fits: bool,
-    map: LandmarkMap,
+    map: MarkerMap,
     found: Vec<String>,
     missing: Vec<String>,
     /// Required markers absent (for a near miss).
@@ -376,14 +376,14 @@ impl Preset {
 
     /// The preset's map for `side` in its own spellings (the first of each marker, with the
     /// first side prefix); a set without sides ignores `side`.
-    pub fn map(self, side: Side) -> LandmarkMap {
+    pub fn map(self, side: Side) -> MarkerMap {
         let d = self.def();
         let prefix = match (d.prefixes, side) {
             (None, _) => "",
             (Some((r, _)), Side::Right) => r[0],
             (Some((_, l)), Side::Left) => l[0],
         };
-        let mut map = LandmarkMap::default();
+        let mut map = MarkerMap::default();
         for (role, markers) in d.arm {
             let names = markers
                 .iter()
@@ -496,7 +496,7 @@ fn candidate(d: &Def, side: Option<Side>, prefixes: &[&str], labels: &Labels<'_>
         }
     };
 
-    let mut map = LandmarkMap::default();
+    let mut map = MarkerMap::default();
     let mut suggestion = Vec::new();
     let (mut missing_required, mut found_required) = (Vec::new(), 0);
     let mut ambiguous = None;
@@ -641,11 +641,11 @@ fn detect_among<S: AsRef<str>>(
 /// The landmark map convert uses for a recording's `names`: `map` when given, else `preset`'s
 /// (or the detected preset's) arm that `side` names; and how the summary names it.
 pub fn choose_map<S: AsRef<str>>(
-    map: Option<&LandmarkMap>,
+    map: Option<&MarkerMap>,
     preset: Option<Preset>,
     side: Side,
     names: &[S],
-) -> Result<(LandmarkMap, String), LandmarkError> {
+) -> Result<(MarkerMap, String), LandmarkError> {
     if let Some(m) = map {
         return Ok((m.clone(), format!("--map {m}")));
     }
@@ -967,12 +967,11 @@ mod tests {
         let err = resolve(&Preset::PlugInGait.map(Side::Right), &names).unwrap_err();
         assert!(matches!(err, LandmarkError::Ambiguous { .. }), "{err}");
         assert!(err.to_string().contains("A:RSHO, B:RSHO"));
-        let map =
-            LandmarkMap::parse("shoulder=B:RSHO,elbow=RELB,wrist=RWRA+RWRB,hand=RFIN").unwrap();
+        let map = MarkerMap::parse("shoulder=B:RSHO,elbow=RELB,wrist=RWRA+RWRB,hand=RFIN").unwrap();
         let r = resolve(&map, &names).unwrap();
         assert_eq!(r.indices(MarkerRole::Shoulder), Some(&[1usize][..]));
         // A prefixed map name also matches an already-stripped label.
-        let map = LandmarkMap::parse("shoulder=X:RELB,elbow=RELB,wrist=RELB,hand=RELB").unwrap();
+        let map = MarkerMap::parse("shoulder=X:RELB,elbow=RELB,wrist=RELB,hand=RELB").unwrap();
         assert!(resolve(&map, &labels(&["RELB"])).is_ok());
     }
 }

@@ -6,7 +6,7 @@
 
 use crate::channel::{file_name, marker_channel};
 use crate::error::PipelineError;
-use crate::landmarks::{LandmarkFrame, LandmarkMap, MarkerRole, Side, resolve};
+use crate::landmarks::{MarkerMap, MarkerRole, RoleFrame, Side, resolve};
 use crate::marker_frames::{FrameDecoder, MarkerFrames};
 use crate::presets::Preset;
 use crate::stats::RecordingStats;
@@ -26,7 +26,7 @@ pub struct StaticPose {
     /// Frames the pose was taken from.
     pub frames: usize,
     /// Each landmark's median position (axes: median difference), hand-frame markers included.
-    pub landmarks: LandmarkFrame,
+    pub landmarks: RoleFrame,
     /// The static frames' figures: the segment lengths are measured from these.
     pub stats: RecordingStats,
     /// Doubtful input, a sentence each.
@@ -40,7 +40,7 @@ type TimedPoints = (f64, Vec<Option<[f64; 3]>>);
 /// preset its marker names match), positions in metres (`units_m` per unit for MCAP input).
 pub fn read_static(
     path: &Path,
-    map: Option<&LandmarkMap>,
+    map: Option<&MarkerMap>,
     units_m: f64,
 ) -> Result<StaticPose, PipelineError> {
     read_static_for(path, map, None, Side::Right, units_m)
@@ -50,7 +50,7 @@ pub fn read_static(
 /// the arm `side`, as convert chooses for the recording.
 pub fn read_static_for(
     path: &Path,
-    map: Option<&LandmarkMap>,
+    map: Option<&MarkerMap>,
     preset: Option<Preset>,
     side: Side,
     units_m: f64,
@@ -92,7 +92,7 @@ pub fn pose_of(
     name: &str,
     names: &[String],
     frames: &[(f64, Vec<Option<[f64; 3]>>)],
-    map: Option<&LandmarkMap>,
+    map: Option<&MarkerMap>,
     preset: Option<Preset>,
     side: Side,
 ) -> Result<StaticPose, PipelineError> {
@@ -102,7 +102,7 @@ pub fn pose_of(
         .map_err(|e| PipelineError::file(name, format!("static trial: {e}")))?;
     let mut stats = RecordingStats::default();
     let mut lf = resolved.new_frame();
-    let mut all: Vec<LandmarkFrame> = Vec::with_capacity(frames.len());
+    let mut all: Vec<RoleFrame> = Vec::with_capacity(frames.len());
     for (t, points) in frames {
         resolved.compute(points, &mut lf);
         stats.add(*t, &lf);
@@ -150,7 +150,7 @@ pub fn pose_of(
     })
 }
 
-fn set(f: &mut LandmarkFrame, l: MarkerRole, v: Option<[f64; 3]>) {
+fn set(f: &mut RoleFrame, l: MarkerRole, v: Option<[f64; 3]>) {
     let slot = match l {
         MarkerRole::Shoulder => &mut f.shoulder,
         MarkerRole::Elbow => &mut f.elbow,
@@ -201,7 +201,7 @@ mod tests {
 
     #[test]
     fn the_pose_is_each_coordinates_median_and_a_moving_landmark_is_named() {
-        let map = LandmarkMap::parse("shoulder=S,elbow=E,wrist=W,hand=H").unwrap();
+        let map = MarkerMap::parse("shoulder=S,elbow=E,wrist=W,hand=H").unwrap();
         let n = names(&["S", "E", "W", "H"]);
         let frames: Vec<(f64, Vec<Option<[f64; 3]>>)> = (0..5)
             .map(|k| {
@@ -234,7 +234,7 @@ mod tests {
 
     #[test]
     fn a_static_trial_without_the_hand_is_refused_naming_the_file() {
-        let map = LandmarkMap::parse("shoulder=S,elbow=E,wrist=W,hand=H").unwrap();
+        let map = MarkerMap::parse("shoulder=S,elbow=E,wrist=W,hand=H").unwrap();
         let n = names(&["S", "E", "W", "H"]);
         let frames = vec![(0.0, vec![Some([0.0; 3]), None, None, None]); 10];
         let e = pose_of("still.c3d", &n, &frames, Some(&map), None, Side::Right).unwrap_err();

@@ -2,7 +2,7 @@
 //! landmark distances, SPEC section 2), the frame rate, and the subject's heading; and the
 //! mean and spread every table reports.
 
-use crate::landmarks::LandmarkFrame;
+use crate::landmarks::RoleFrame;
 
 /// Mean and sample standard deviation; (NaN, NaN) for no values.
 pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
@@ -132,7 +132,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 impl RecordingStats {
     /// Adds one frame's landmarks at `time_s`.
-    pub fn add(&mut self, time_s: f64, l: &LandmarkFrame) {
+    pub fn add(&mut self, time_s: f64, l: &RoleFrame) {
         self.frames += 1;
         self.first_time.get_or_insert(time_s);
         self.last_time_s = Some(time_s);
@@ -221,7 +221,7 @@ mod tests {
     #[test]
     fn median_interval_reads_the_frame_period() {
         let mut s = RecordingStats::default();
-        let l = LandmarkFrame::default();
+        let l = RoleFrame::default();
         for k in 0..100 {
             s.add(k as f64 / 240.0, &l);
         }

@@ -3,7 +3,7 @@
 //! frame by frame), with subject prefixes and mixed case; a near miss says what to write; the
 //! shipped two-armed trial is found with both arms.
 use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::landmarks::{LandmarkMap, Side};
+use armcomfort_pipeline::landmarks::{MarkerMap, Side};
 use armcomfort_pipeline::memory::{MarkerInput, solve_markers};
 use armcomfort_pipeline::presets::Preset;
 use armcomfort_reader::{Recording, import_path};
@@ -30,7 +30,7 @@ fn solve(
     side: Side,
 ) -> (Vec<Vec<f64>>, String) {
     let mut opts = ConvertOptions::defaults().unwrap();
-    opts.map = map.map(|m| LandmarkMap::parse(m).unwrap());
+    opts.map = map.map(|m| MarkerMap::parse(m).unwrap());
     opts.setup.side = side;
     // The corpus's lab axes (its README), as its tests give them.
     opts.setup.up = Some([0.0, 0.0, 1.0]);

@@ -2,7 +2,7 @@
 //! filling and the zero-lag filter (no MCAP: the recordings are read from their C3D files).
 use armcomfort_names::flags;
 use armcomfort_pipeline::arm::{ArmOutput, ArmPipeline};
-use armcomfort_pipeline::landmarks::{LandmarkFrame, resolve};
+use armcomfort_pipeline::landmarks::{RoleFrame, resolve};
 use armcomfort_pipeline::presets::Preset;
 use armcomfort_pipeline::setup::{SetupOptions, prepare};
 use armcomfort_pipeline::stats::RecordingStats;
@@ -65,7 +65,7 @@ fn run(
         Ok(())
     })
     .unwrap();
-    let _ = LandmarkFrame::default();
+    let _ = RoleFrame::default();
     (out, rec.frames.len(), prepared)
 }
 

@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use armcomfort_pipeline::inspect::inspect;
-use armcomfort_pipeline::landmarks::LandmarkMap;
+use armcomfort_pipeline::landmarks::MarkerMap;
 use std::process::ExitCode;
 
 use crate::flags::*;
@@ -11,7 +11,7 @@ pub(crate) fn run_inspect(a: InspectArgs) -> Result<ExitCode> {
     let map = a
         .map
         .as_deref()
-        .map(LandmarkMap::parse)
+        .map(MarkerMap::parse)
         .transpose()
         .map_err(|e| anyhow::anyhow!("--map: {e}"))?;
     let text = inspect(&a.input, map.as_ref())?;

@@ -3,7 +3,7 @@
 //! the options a one-arm conversion of that side would run with.
 
 use crate::error::PipelineError;
-use crate::landmarks::{LandmarkMap, Side, side_name};
+use crate::landmarks::{MarkerMap, Side, side_name};
 use crate::presets::{Preset, choose_map};
 
 use super::ConvertOptions;
@@ -15,7 +15,7 @@ pub(crate) struct ArmChoice {
     /// names carry. `None`: the file's one arm, written as before.
     pub(crate) side: Option<Side>,
     /// Its landmark map, in the recording's labels.
-    pub(crate) map: LandmarkMap,
+    pub(crate) map: MarkerMap,
     /// How the summary names the map ("preset ..." or "--map ...").
     pub(crate) label: String,
 }
@@ -37,7 +37,7 @@ pub(crate) fn choose_arms(
     names: &[String],
 ) -> Result<(Vec<ArmChoice>, Vec<String>), crate::landmarks::LandmarkError> {
     let side = opts.setup.side;
-    let one = |map: LandmarkMap, label: String| ArmChoice {
+    let one = |map: MarkerMap, label: String| ArmChoice {
         side: None,
         map,
         label,

@@ -83,7 +83,7 @@ fn first_pass_in(
         FrameDecoder::new(name, channel, None, opts.setup.units_m)?,
     );
     // Per arm: its pass, and its landmarks of the frame at hand.
-    let mut arms: Vec<(ArmPass, crate::landmarks::LandmarkFrame)> = Vec::new();
+    let mut arms: Vec<(ArmPass, crate::landmarks::RoleFrame)> = Vec::new();
     let mut notes = Vec::new();
     while let Some(f) = frames.next_frame()? {
         if arms.is_empty() {

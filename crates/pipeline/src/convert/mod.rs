@@ -22,7 +22,7 @@ pub use summary::{ConvertSummary, LongGaps, MarkerErrorSummary};
 use crate::arm::{ArmOutput, ArmPipeline};
 use crate::channel::{file_name, marker_channel, marker_channel_in};
 use crate::error::PipelineError;
-use crate::landmarks::{LandmarkMap, ResolvedMap, resolve};
+use crate::landmarks::{MarkerMap, ResolvedMap, resolve};
 use crate::marker_frames::{Clock, FrameDecoder, MarkerFrames};
 use crate::presets::Preset;
 use crate::setup::{Prepared, SetupOptions, prepare};
@@ -50,10 +50,10 @@ use summary::{marker_error_summary, summarize};
 /// [`crate::options::SetupRequest::options`].
 pub struct ConvertOptions {
     /// Landmark map; `None` detects a preset from the marker names.
-    pub map: Option<LandmarkMap>,
-    /// A map naming both arms (`LandmarkMap::parse_arms`), one per side; `map` is then the
+    pub map: Option<MarkerMap>,
+    /// A map naming both arms (`MarkerMap::parse_arms`), one per side; `map` is then the
     /// `setup.side` arm's.
-    pub arm_maps: Vec<(crate::landmarks::Side, LandmarkMap)>,
+    pub arm_maps: Vec<(crate::landmarks::Side, MarkerMap)>,
     /// Solve only `setup.side`'s arm where both are mapped (`--side` given).
     pub only_side: bool,
     /// The static trial's file (`setup.static_pose` is `setup.side`'s arm read from it): read
