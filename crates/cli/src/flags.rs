@@ -383,4 +383,8 @@ pub(crate) struct ReportArgs {
     /// Replace an existing report.
     #[arg(long)]
     pub(crate) force: bool,
+    /// Report only this arm of a file with both arms (default: every arm, each under its
+    /// own heading).
+    #[arg(long, value_enum)]
+    pub(crate) side: Option<SideArg>,
 }

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::ReportError;
 use crate::stats::{Fit, fit};
-use armcomfort_reader::{ChannelInfo, InputMessage, MessageReader};
+use armcomfort_reader::{ChannelInfo, InputMessage, McapOverview, MessageReader};
 use std::io::Cursor;
 
 /// Topics read by the report (the ones `armcomfort convert` writes).
@@ -105,6 +105,9 @@ pub struct LandmarkAxis {
 pub struct ReportData {
     /// The input's name as given to [`decode`] (for the header and error messages).
     pub file: String,
+    /// The arm's side (`right`, `left`) in a file with both arms, whose channels are
+    /// `/arm/<side>/...`; `None` for a file with one arm (channels `/arm/...`).
+    pub arm: Option<String>,
     /// Messages on /arm/joint_angles.
     pub frames: usize,
     /// First to last /arm/joint_angles message, s.
@@ -206,11 +209,133 @@ fn push<M: prost::Message + Default>(
 
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
-/// Decodes the arm channels of the MCAP file `bytes`; `file` names it in the result and in
-/// errors. /arm/joint_angles, /arm/joint_torques and /arm/comfort are required; the landmark
-/// comparison needs both /arm/landmarks and /arm/measured_landmarks. Times are message log
-/// times (which `convert` also writes as each message's timestamp).
-pub fn decode(bytes: &[u8], file: &str) -> Result<ReportData, ReportError> {
+/// The arms a converted file holds, as [`file_arms`] finds them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileArms {
+    /// `true` for a file with both arms (channels `/arm/<side>/...`), `false` for one arm
+    /// (channels `/arm/...`).
+    pub per_arm: bool,
+    /// The sides in the file's order: a two-arm file's `arms` (e.g. `right`, `left`); a
+    /// one-arm file's `side` when its metadata names it, else nothing.
+    pub sides: Vec<String>,
+}
+
+/// Which arms the converted file `bytes` holds: the `arms` entry of its `armcomfort` metadata
+/// record (`right,left`) for a file with both, else the channels `/arm/<side>/joint_angles`
+/// (a file whose metadata was lost); otherwise one arm, whose side is the record's `side`.
+pub fn file_arms(bytes: &[u8], file: &str) -> Result<FileArms, ReportError> {
+    let overview = check_whole(bytes, file)?;
+    file_arms_checked(bytes, file, &overview)
+}
+
+fn file_arms_checked(
+    bytes: &[u8],
+    file: &str,
+    overview: &McapOverview,
+) -> Result<FileArms, ReportError> {
+    let side = armcomfort_reader::mcap_input::side_records(Cursor::new(bytes), file)?;
+    let record = side.metadata.iter().find(|m| m.name == "armcomfort");
+    let listed = |k: &str| -> Vec<String> {
+        record
+            .and_then(|m| m.metadata.get(k))
+            .map(|v| {
+                v.split(',')
+                    .map(str::trim)
+                    .filter(|s| !s.is_empty())
+                    .map(str::to_string)
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let arms = listed("arms");
+    if !arms.is_empty() {
+        return Ok(FileArms {
+            per_arm: true,
+            sides: arms,
+        });
+    }
+    let has = |t: &str| overview.channels.iter().any(|c| c.channel.topic == t);
+    if !has(topics::JOINT_ANGLES) {
+        let mut sides: Vec<String> = Vec::new();
+        for c in &overview.channels {
+            if let Some(s) = c
+                .channel
+                .topic
+                .strip_prefix("/arm/")
+                .and_then(|r| r.strip_suffix("/joint_angles"))
+                .filter(|s| !s.is_empty() && !s.contains('/'))
+                && !sides.iter().any(|x| x == s)
+            {
+                sides.push(s.to_string());
+            }
+        }
+        if !sides.is_empty() {
+            return Ok(FileArms {
+                per_arm: true,
+                sides,
+            });
+        }
+    }
+    Ok(FileArms {
+        per_arm: false,
+        sides: listed("side"),
+    })
+}
+
+/// "the right and left arms", "the left arm".
+pub(crate) fn arms_text(sides: &[String]) -> String {
+    match sides {
+        [] => "no arm".to_string(),
+        [one] => format!("the {one} arm"),
+        [init @ .., last] => format!("the {} and {last} arms", init.join(", ")),
+    }
+}
+
+/// The arm of `arms` that `side` asks for: `None` is a one-arm file's arm or a two-arm file's
+/// first; the result is the topic side (`None` for a one-arm file).
+fn choose_arm(
+    file: &str,
+    arms: &FileArms,
+    side: Option<&str>,
+) -> Result<Option<String>, ReportError> {
+    if arms.per_arm {
+        return match side {
+            None => Ok(arms.sides.first().cloned()),
+            Some(s) if arms.sides.iter().any(|a| a == s) => Ok(Some(s.to_string())),
+            Some(s) => Err(ReportError::NoSuchArm {
+                file: file.to_string(),
+                side: s.to_string(),
+                held: format!(
+                    "it holds {}: pass --side {}",
+                    arms_text(&arms.sides),
+                    arms.sides.join(" or --side ")
+                ),
+            }),
+        };
+    }
+    match (side, arms.sides.first()) {
+        (None, _) => Ok(None),
+        (Some(s), Some(own)) if s == own => Ok(None),
+        (Some(s), Some(own)) => Err(ReportError::NoSuchArm {
+            file: file.to_string(),
+            side: s.to_string(),
+            held: format!(
+                "it holds only the {own} arm (a one-arm conversion): report it without --side, \
+                 or convert the recording again with both arms or --side {s}"
+            ),
+        }),
+        (Some(s), None) => Err(ReportError::NoSuchArm {
+            file: file.to_string(),
+            side: s.to_string(),
+            held: "it holds one arm and its metadata does not say which: report it without \
+                   --side"
+                .to_string(),
+        }),
+    }
+}
+
+/// Refuses bytes that are not a whole MCAP file; gives the file's overview.
+fn check_whole(bytes: &[u8], file: &str) -> Result<McapOverview, ReportError> {
     if !bytes.starts_with(MCAP_MAGIC) {
         return Err(ReportError::NotMcap {
             file: file.to_string(),
@@ -236,24 +361,116 @@ pub fn decode(bytes: &[u8], file: &str) -> Result<ReportData, ReportError> {
             ),
         });
     }
-    let mut reader = MessageReader::new(Cursor::new(bytes), file)?;
-    let mut m = InputMessage::default();
-    let mut angles = Topic::<JointAngles>::default();
-    let mut torques = Topic::<JointTorques>::default();
-    let mut comfort = Topic::<Comfort>::default();
-    let mut predicted = Topic::<MarkerFrame>::default();
-    let mut measured = Topic::<MarkerFrame>::default();
-    while reader.read_into(&mut m)? {
-        match m.channel.topic.as_str() {
-            topics::JOINT_ANGLES => push(file, &mut angles, &m, names::JOINT_ANGLES)?,
-            topics::JOINT_TORQUES => push(file, &mut torques, &m, names::JOINT_TORQUES)?,
-            topics::COMFORT => push(file, &mut comfort, &m, names::COMFORT)?,
-            topics::LANDMARKS => push(file, &mut predicted, &m, names::MARKER_FRAME)?,
-            topics::MEASURED_LANDMARKS => push(file, &mut measured, &m, names::MARKER_FRAME)?,
-            _ => {}
+    Ok(overview)
+}
+
+/// Decodes the arm channels of the MCAP file `bytes`; `file` names it in the result and in
+/// errors. /arm/joint_angles, /arm/joint_torques and /arm/comfort are required; the landmark
+/// comparison needs both /arm/landmarks and /arm/measured_landmarks. Times are message log
+/// times (which `convert` also writes as each message's timestamp). A file with both arms
+/// gives its first arm (as [`decode_arm`] with no side).
+pub fn decode(bytes: &[u8], file: &str) -> Result<ReportData, ReportError> {
+    decode_arm(bytes, file, None)
+}
+
+/// Decodes one arm of the MCAP file `bytes`: with both arms in the file, the channels
+/// `/arm/<side>/...` of `side` (`None`: the first arm of the file's `arms`); with one arm,
+/// its channels `/arm/...`, and `side`, when given, must be that arm's. A side the file
+/// does not hold is [`ReportError::NoSuchArm`], naming the arms it holds.
+pub fn decode_arm(bytes: &[u8], file: &str, side: Option<&str>) -> Result<ReportData, ReportError> {
+    let overview = check_whole(bytes, file)?;
+    let arms = file_arms_checked(bytes, file, &overview)?;
+    let arm = choose_arm(file, &arms, side)?;
+    let mut out = decode_sides(bytes, file, &[arm])?;
+    Ok(out.remove(0))
+}
+
+/// Decodes every arm of the MCAP file `bytes`, in the file's order: one [`ReportData`] (with
+/// `arm` `None`) for a file with one arm, one per side for a file with both.
+pub fn decode_arms(bytes: &[u8], file: &str) -> Result<Vec<ReportData>, ReportError> {
+    let overview = check_whole(bytes, file)?;
+    let arms = file_arms_checked(bytes, file, &overview)?;
+    let sides: Vec<Option<String>> = if arms.per_arm {
+        arms.sides.iter().cloned().map(Some).collect()
+    } else {
+        vec![None]
+    };
+    decode_sides(bytes, file, &sides)
+}
+
+/// One arm's messages while the file is read.
+#[derive(Default)]
+struct ArmTopics {
+    angles: Topic<JointAngles>,
+    torques: Topic<JointTorques>,
+    comfort: Topic<Comfort>,
+    predicted: Topic<MarkerFrame>,
+    measured: Topic<MarkerFrame>,
+}
+
+/// Which of an arm's channels a topic is.
+#[derive(Clone, Copy)]
+enum Kind {
+    Angles,
+    Torques,
+    Comfort,
+    Predicted,
+    Measured,
+}
+
+/// Decodes the arms `sides` (topic sides, `None` for the channels of a one-arm file) in one
+/// pass over the file.
+fn decode_sides(
+    bytes: &[u8],
+    file: &str,
+    sides: &[Option<String>],
+) -> Result<Vec<ReportData>, ReportError> {
+    let mut routes: HashMap<String, (usize, Kind)> = HashMap::new();
+    for (i, side) in sides.iter().enumerate() {
+        for (topic, kind) in [
+            (topics::JOINT_ANGLES, Kind::Angles),
+            (topics::JOINT_TORQUES, Kind::Torques),
+            (topics::COMFORT, Kind::Comfort),
+            (topics::LANDMARKS, Kind::Predicted),
+            (topics::MEASURED_LANDMARKS, Kind::Measured),
+        ] {
+            routes.insert(topics::of_arm(topic, side.as_deref()), (i, kind));
         }
     }
-    for (topic, empty) in [
+    let mut arms: Vec<ArmTopics> = sides.iter().map(|_| ArmTopics::default()).collect();
+    let mut reader = MessageReader::new(Cursor::new(bytes), file)?;
+    let mut m = InputMessage::default();
+    while reader.read_into(&mut m)? {
+        let Some(&(i, kind)) = routes.get(m.channel.topic.as_str()) else {
+            continue;
+        };
+        let a = &mut arms[i];
+        match kind {
+            Kind::Angles => push(file, &mut a.angles, &m, names::JOINT_ANGLES)?,
+            Kind::Torques => push(file, &mut a.torques, &m, names::JOINT_TORQUES)?,
+            Kind::Comfort => push(file, &mut a.comfort, &m, names::COMFORT)?,
+            Kind::Predicted => push(file, &mut a.predicted, &m, names::MARKER_FRAME)?,
+            Kind::Measured => push(file, &mut a.measured, &m, names::MARKER_FRAME)?,
+        }
+    }
+    sides
+        .iter()
+        .zip(arms)
+        .map(|(side, topics)| arm_data(file, side.as_deref(), topics))
+        .collect()
+}
+
+/// The report's series of one arm's decoded messages.
+fn arm_data(file: &str, side: Option<&str>, arm: ArmTopics) -> Result<ReportData, ReportError> {
+    let ArmTopics {
+        mut angles,
+        mut torques,
+        mut comfort,
+        mut predicted,
+        mut measured,
+    } = arm;
+    let topic = |t: &str| topics::of_arm(t, side);
+    for (t, empty) in [
         (topics::JOINT_ANGLES, angles.messages.is_empty()),
         (topics::JOINT_TORQUES, torques.messages.is_empty()),
         (topics::COMFORT, comfort.messages.is_empty()),
@@ -261,7 +478,7 @@ pub fn decode(bytes: &[u8], file: &str) -> Result<ReportData, ReportError> {
         if empty {
             return Err(ReportError::MissingChannel {
                 file: file.to_string(),
-                topic,
+                topic: topic(t),
             });
         }
     }
@@ -350,19 +567,20 @@ pub fn decode(bytes: &[u8], file: &str) -> Result<ReportData, ReportError> {
     let landmarks = if measured.messages.is_empty() {
         notes.push(format!(
             "no {} channel: no comparison of predicted and measured landmarks",
-            topics::MEASURED_LANDMARKS
+            topic(topics::MEASURED_LANDMARKS)
         ));
         Vec::new()
     } else if predicted.messages.is_empty() {
         notes.push(format!(
             "{} but no {} channel: no comparison of predicted and measured landmarks",
-            topics::MEASURED_LANDMARKS,
-            topics::LANDMARKS
+            topic(topics::MEASURED_LANDMARKS),
+            topic(topics::LANDMARKS)
         ));
         Vec::new()
     } else {
         compare_landmarks(
             file,
+            side,
             &predicted.messages,
             &measured.messages,
             secs,
@@ -372,6 +590,7 @@ pub fn decode(bytes: &[u8], file: &str) -> Result<ReportData, ReportError> {
 
     Ok(ReportData {
         file: file.to_string(),
+        arm: side.map(str::to_string),
         frames,
         duration_s,
         rate_hz,
@@ -489,6 +708,7 @@ fn points(file: &str, topic: &str, index: usize, m: &MarkerFrame) -> Result<Poin
 
 fn compare_landmarks(
     file: &str,
+    side: Option<&str>,
     predicted: &[(u64, MarkerFrame)],
     measured: &[(u64, MarkerFrame)],
     secs: impl Fn(u64) -> f64,
@@ -497,12 +717,14 @@ fn compare_landmarks(
     // Both channels are written per frame at the same log time; a frame only one of them
     // has is kept (a gap in the other's line).
     // Per log time: [predicted, measured].
+    let predicted_topic = topics::of_arm(topics::LANDMARKS, side);
+    let measured_topic = topics::of_arm(topics::MEASURED_LANDMARKS, side);
     let mut frames: BTreeMap<u64, [Option<Points>; 2]> = BTreeMap::new();
     for (i, (t, m)) in predicted.iter().enumerate() {
-        frames.entry(*t).or_default()[0] = Some(points(file, topics::LANDMARKS, i, m)?);
+        frames.entry(*t).or_default()[0] = Some(points(file, &predicted_topic, i, m)?);
     }
     for (i, (t, m)) in measured.iter().enumerate() {
-        frames.entry(*t).or_default()[1] = Some(points(file, topics::MEASURED_LANDMARKS, i, m)?);
+        frames.entry(*t).or_default()[1] = Some(points(file, &measured_topic, i, m)?);
     }
     let t: Vec<f64> = frames.keys().map(|&k| secs(k)).collect();
     let mut out = Vec::new();
@@ -514,15 +736,13 @@ fn compare_landmarks(
         };
         if !in_channel(1) {
             notes.push(format!(
-                "no {name} in {}: no {name} comparison",
-                topics::MEASURED_LANDMARKS
+                "no {name} in {measured_topic}: no {name} comparison"
             ));
             continue;
         }
         if !in_channel(0) {
             notes.push(format!(
-                "no {name} in {}: no {name} comparison",
-                topics::LANDMARKS
+                "no {name} in {predicted_topic}: no {name} comparison"
             ));
             continue;
         }

@@ -9,6 +9,32 @@
 //! attributes of what it plots, and the report embeds the same as JSON
 //! (`<script type="application/json" id="armcomfort-report-data">`), so the numbers can be
 //! checked against the file.
+//!
+//! # Files with both arms
+//!
+//! A conversion of both arms writes each arm's channels as `/arm/<side>/...` and lists the
+//! arms in its `armcomfort` metadata record (`arms` = `right,left`); [`file_arms`] reads
+//! that. [`decode_arm`] decodes one arm (`None`: the first), [`decode_arms`] every arm, and
+//! [`render_arms`] / [`write_report`] put them on one page:
+//!
+//! - after the file's header (input, and links to the arms), each arm is a
+//!   `<section class="arm" id="arm-<side>" data-arm="<side>">` (in the SVG a
+//!   `<g id="arm-<side>" data-arm="<side>">`) headed "Right arm" / "Left arm", with that
+//!   arm's facts (duration, frames, rate, joints, flagged frames, notes) and its sections,
+//!   whose ids are `<side>-angles`, `<side>-torques`, `<side>-comfort`, `<side>-dcl_star`
+//!   and `<side>-landmarks`, and whose intros name the arm's own channels;
+//! - every panel carries `data-arm="<side>"` before its `data-plot`, whose ids are a one-arm
+//!   report's (`angle:elbow_flexion`: joint names are unprefixed), so `(data-arm, data-plot)`
+//!   names a panel;
+//! - the JSON is `{"generator", "file", "sides": ["right", "left"], "arms": {"right": {...},
+//!   "left": {...}}}`, each arm's object holding `side` and exactly the fields a one-arm
+//!   report's JSON has besides `generator` and `file` (`frames`, `duration_s`, `rate_hz`,
+//!   `joints`, `flags`, `notes`, `panels`), so an arm's object equals the one-arm report of
+//!   that side's conversion in those fields.
+//!
+//! [`write_arm_report`] with a side (`armcomfort report --side left`) writes the same page
+//! with that arm alone; a side the file does not hold is [`ReportError::NoSuchArm`], naming
+//! the arms it holds. A file with one arm gives the one-arm page, unchanged.
 
 #![warn(missing_docs)]
 
@@ -23,11 +49,11 @@ mod render;
 mod stats;
 
 pub use data::{
-    AXES, COMPARED_LANDMARKS, FLAG_NAMES, FlagCount, JointSeries, LandmarkAxis, ReportData, Series,
-    TorqueSeries, decode,
+    AXES, COMPARED_LANDMARKS, FLAG_NAMES, FileArms, FlagCount, JointSeries, LandmarkAxis,
+    ReportData, Series, TorqueSeries, decode, decode_arm, decode_arms, file_arms,
 };
 pub use plot::PanelMeta;
-pub use render::{DATA_ID, Format, Rendered, render};
+pub use render::{DATA_ID, Format, Rendered, render, render_arms};
 pub use stats::{Fit, Summary, fit};
 
 /// Why a report could not be made.
@@ -100,8 +126,18 @@ pub enum ReportError {
     MissingChannel {
         /// The input's name.
         file: String,
-        /// The channel's topic.
-        topic: &'static str,
+        /// The channel's topic (`/arm/<side>/...` for an arm of a two-arm file).
+        topic: String,
+    },
+    #[error("{file} has no {side} arm: {held}")]
+    /// The side asked for is not an arm of the file.
+    NoSuchArm {
+        /// The input's name.
+        file: String,
+        /// The side asked for.
+        side: String,
+        /// The arms the file holds, and what to ask for instead.
+        held: String,
     },
     #[error(
         "{topic} in {file} holds {found} messages, not protobuf {expected}: is this a file written by `armcomfort convert`?"
@@ -182,10 +218,12 @@ pub struct Written {
     pub bytes: u64,
     /// Plots drawn.
     pub panels: usize,
-    /// Arm frames plotted.
+    /// Arm frames plotted (of the first arm reported).
     pub frames: usize,
     /// Their span (s).
     pub duration_s: f64,
+    /// The arms reported of a file with both arms, in page order; empty for a one-arm file.
+    pub arms: Vec<String>,
 }
 
 /// Refuses outputs that cannot or must not be written, before any work is done: the writer's
@@ -215,10 +253,22 @@ fn output_error(e: WriteError) -> ReportError {
 }
 
 /// Reads the armcomfort output MCAP `input` and writes its report to `output` (HTML or SVG by
-/// the extension). The report is written to a hidden temporary file beside `output` and
-/// renamed into place when complete, so a failed run leaves nothing that looks like a report.
-/// An existing `output` is replaced only with `force`.
+/// the extension), every arm of a file with both. The report is written to a hidden
+/// temporary file beside `output` and renamed into place when complete, so a failed run
+/// leaves nothing that looks like a report. An existing `output` is replaced only with `force`.
 pub fn write_report(input: &Path, output: &Path, force: bool) -> Result<Written, ReportError> {
+    write_arm_report(input, output, force, None)
+}
+
+/// [`write_report`] of one arm: `side` `Some` reports only that arm of a file with both (on
+/// the page layout of a two-arm report, with that arm alone); on a one-arm file it must name
+/// the file's own arm ([`ReportError::NoSuchArm`] otherwise). `None` reports every arm.
+pub fn write_arm_report(
+    input: &Path,
+    output: &Path,
+    force: bool,
+    side: Option<&str>,
+) -> Result<Written, ReportError> {
     let format = Format::from_path(output)?;
     check_output(input, output, force)?;
     let bytes = fs::read(input).map_err(|error| ReportError::Read {
@@ -229,8 +279,11 @@ pub fn write_report(input: &Path, output: &Path, force: bool) -> Result<Written,
         || input.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     );
-    let data = decode(&bytes, &name)?;
-    let rendered = render(&data, format)?;
+    let arms = match side {
+        Some(s) => vec![decode_arm(&bytes, &name, Some(s))?],
+        None => decode_arms(&bytes, &name)?,
+    };
+    let rendered = render_arms(&arms, format)?;
 
     let mut out = AtomicFile::create(output, &[input], force).map_err(output_error)?;
     out.file()
@@ -246,8 +299,9 @@ pub fn write_report(input: &Path, output: &Path, force: bool) -> Result<Written,
         format,
         bytes: rendered.text.len() as u64,
         panels: rendered.panels,
-        frames: data.frames,
-        duration_s: data.duration_s,
+        frames: arms.first().map_or(0, |a| a.frames),
+        duration_s: arms.first().map_or(0.0, |a| a.duration_s),
+        arms: arms.iter().filter_map(|a| a.arm.clone()).collect(),
     })
 }
 

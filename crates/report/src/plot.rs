@@ -104,6 +104,8 @@ pub fn sections(data: &ReportData) -> Result<Vec<Section>, ReportError> {
         y_area: 66,
     };
     let w = column_width(2);
+    // An arm of a two-arm file names its own channels.
+    let topic = |t: &str| topics::of_arm(t, data.arm.as_deref());
     let mut out = Vec::new();
 
     let mut panels = Vec::new();
@@ -131,7 +133,10 @@ pub fn sections(data: &ReportData) -> Result<Vec<Section>, ReportError> {
     out.push(Section {
         id: "angles",
         title: "Joint angles",
-        intro: format!("{}: each joint's angle in degrees.", topics::JOINT_ANGLES),
+        intro: format!(
+            "{}: each joint's angle in degrees.",
+            topic(topics::JOINT_ANGLES)
+        ),
         columns: 2,
         panels,
     });
@@ -179,7 +184,7 @@ pub fn sections(data: &ReportData) -> Result<Vec<Section>, ReportError> {
         title: "Joint torques",
         intro: format!(
             "{}: net joint torque from inverse dynamics (N m). The band is ± max_torque, the capacity of the muscle group acting in the torque's direction at that posture (so it jumps where the torque changes sign); the axis fits the torque and clips the band.",
-            topics::JOINT_TORQUES
+            topic(topics::JOINT_TORQUES)
         ),
         columns: 2,
         panels,
@@ -217,7 +222,7 @@ pub fn sections(data: &ReportData) -> Result<Vec<Section>, ReportError> {
         title: "Joint comfort",
         intro: format!(
             "{}: each joint's discomfort dcl (comfort level cl = 1 − dcl); above 1 the joint works beyond its capacity.",
-            topics::COMFORT
+            topic(topics::COMFORT)
         ),
         columns: 2,
         panels,
@@ -245,8 +250,8 @@ pub fn sections(data: &ReportData) -> Result<Vec<Section>, ReportError> {
             title: "Predicted against measured landmarks",
             intro: format!(
                 "{} (solid, gaps where the marker was missing) against {} (dashed), metres; R² = 1 − SS_res / SS_tot and MAE = mean |measured − predicted| over the frames with both.",
-                topics::MEASURED_LANDMARKS,
-                topics::LANDMARKS
+                topic(topics::MEASURED_LANDMARKS),
+                topic(topics::LANDMARKS)
             ),
             columns: 3,
             panels,

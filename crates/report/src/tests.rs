@@ -14,7 +14,25 @@ const STEP: u64 = 10_000_000; // 100 Hz
 
 /// Writes `messages` (topic, schema name, log time, bytes) into an MCAP in memory.
 fn mcap_bytes(messages: &[(&str, &str, u64, Vec<u8>)]) -> Vec<u8> {
+    mcap_file(messages, &[])
+}
+
+/// [`mcap_bytes`] with metadata records (name, entries), as `convert` writes them.
+fn mcap_file(
+    messages: &[(&str, &str, u64, Vec<u8>)],
+    metadata: &[(&str, &[(&str, &str)])],
+) -> Vec<u8> {
     let mut w = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+    for (name, entries) in metadata {
+        w.write_metadata(&mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
+        })
+        .unwrap();
+    }
     let mut channels: BTreeMap<&str, u16> = BTreeMap::new();
     for (topic, schema, t, data) in messages {
         let id = match channels.get(topic) {
@@ -124,6 +142,14 @@ fn landmarks(t: u64, elbow: [f64; 3], wrist: Option<[f64; 3]>) -> Vec<u8> {
 
 /// Three frames at 100 Hz; the measured wrist is missing in the middle one.
 fn sample(with_measured: bool, with_angles: bool) -> Vec<u8> {
+    mcap_bytes(&sample_messages(with_measured, with_angles, (1.0, 1.0)))
+}
+
+/// The messages of a file's arm.
+type Messages = Vec<(&'static str, &'static str, u64, Vec<u8>)>;
+
+/// [`sample`]'s messages, angles and torques times `scale`'s.
+fn sample_messages(with_measured: bool, with_angles: bool, scale: (f64, f64)) -> Messages {
     let mut m = Vec::new();
     let elbow_m = [[0.1, 1.0, 2.0], [0.2, 1.0, 2.1], [0.3, 1.0, 2.2]];
     let elbow_p = [[0.1, 1.1, 2.0], [0.25, 1.1, 2.1], [0.25, 1.1, 2.2]];
@@ -138,7 +164,7 @@ fn sample(with_measured: bool, with_angles: bool) -> Vec<u8> {
     for k in 0..3 {
         let t = T0 + k as u64 * STEP;
         if with_angles {
-            let a = [0.0, 0.5, 1.0][k];
+            let a = [0.0, 0.5, 1.0][k] * scale.0;
             m.push((
                 topics::JOINT_ANGLES,
                 names::JOINT_ANGLES,
@@ -147,6 +173,7 @@ fn sample(with_measured: bool, with_angles: bool) -> Vec<u8> {
             ));
         }
         let tq = [(1.0, -2.0), (3.0, 4.0), (-5.0, 24.0)][k];
+        let tq = (tq.0 * scale.1, tq.1 * scale.1);
         m.push((
             topics::JOINT_TORQUES,
             names::JOINT_TORQUES,
@@ -181,7 +208,7 @@ fn sample(with_measured: bool, with_angles: bool) -> Vec<u8> {
             landmarks(t, [0.0; 3], None),
         ));
     }
-    mcap_bytes(&m)
+    m
 }
 
 fn close(a: f64, b: f64) -> bool {
@@ -330,8 +357,10 @@ fn attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
 fn panel_tags(text: &str) -> Vec<&str> {
     text.match_indices("data-plot=\"")
         .map(|(i, _)| {
+            // From the element's start: a two-arm page's `data-arm` comes before `data-plot`.
+            let start = text[..i].rfind('<').unwrap_or(0);
             let end = i + text[i..].find('>').unwrap_or(0);
-            &text[i - 1..end]
+            &text[start..end]
         })
         .collect()
 }
@@ -466,4 +495,261 @@ fn a_failed_report_leaves_no_output_or_partial_file() {
     assert!(e.to_string().contains("absent.mcap"), "{e}");
     let e = write_report(&input, &dir.path().join("missing/r.html"), false).unwrap_err();
     assert!(matches!(e, ReportError::OutputDirMissing { .. }), "{e}");
+}
+
+/// Topic names of both arms, as `topics::of_arm` makes them ('static for the test writer).
+fn arm_topic(topic: &str, side: &str) -> &'static str {
+    Box::leak(topics::of_arm(topic, Some(side)).into_boxed_str())
+}
+
+/// The left arm of [`two_arms`]: half the sample's angles, twice its torques.
+const LEFT: (f64, f64) = (0.5, 2.0);
+
+fn scale_of(side: &str) -> (f64, f64) {
+    if side == "left" { LEFT } else { (1.0, 1.0) }
+}
+
+/// The channels of both arms in a two-arm conversion: [`sample`] as the right arm and
+/// [`LEFT`] as the left, without the left's comfort if `left_comfort` is false.
+fn two_arm_messages(left_comfort: bool) -> Messages {
+    let mut m = Vec::new();
+    for side in ["right", "left"] {
+        for (topic, schema, t, data) in sample_messages(true, true, scale_of(side)) {
+            if topic == "/markers" && side == "left"
+                || !left_comfort && side == "left" && topic == topics::COMFORT
+            {
+                continue;
+            }
+            m.push((arm_topic(topic, side), schema, t, data));
+        }
+    }
+    m
+}
+
+/// A two-arm file; with `metadata`, the `armcomfort` records convert writes.
+fn two_arms(metadata: bool) -> Vec<u8> {
+    let records: &[(&str, &[(&str, &str)])] = if metadata {
+        &[
+            ("armcomfort", &[("side", "right"), ("arms", "right,left")]),
+            ("armcomfort/right", &[("side", "right")]),
+            ("armcomfort/left", &[("side", "left")]),
+        ]
+    } else {
+        &[]
+    };
+    mcap_file(&two_arm_messages(true), records)
+}
+
+/// The one-arm file of [`two_arms`]'s `side`.
+fn one_arm(side: &str) -> Vec<u8> {
+    mcap_file(
+        &sample_messages(true, true, scale_of(side)),
+        &[("armcomfort", &[("side", side)])],
+    )
+}
+
+#[test]
+fn each_arm_of_a_two_arm_file_decodes_as_a_one_arm_file_of_its_channels() {
+    let both = two_arms(true);
+    for side in ["right", "left"] {
+        let arm = decode_arm(&both, "both.mcap", Some(side)).unwrap();
+        assert_eq!(arm.arm.as_deref(), Some(side));
+        let mut own = decode(&one_arm(side), "both.mcap").unwrap();
+        assert_eq!(own.arm, None);
+        own.arm = Some(side.to_string());
+        assert_eq!(arm, own, "{side}");
+    }
+    let left = decode_arm(&both, "both.mcap", Some("left")).unwrap();
+    let right = decode(&both, "both.mcap").unwrap();
+    // No side: the first arm.
+    assert_eq!(right.arm.as_deref(), Some("right"));
+    let elbow = |d: &ReportData| d.angles[1].series.values().collect::<Vec<_>>();
+    assert_eq!(
+        elbow(&right),
+        [0.0, -0.5f64.to_degrees(), -1.0f64.to_degrees()]
+    );
+    assert_eq!(
+        elbow(&left),
+        [0.0, -0.25f64.to_degrees(), -0.5f64.to_degrees()]
+    );
+    assert_eq!(
+        left.torques[1].torque.values().collect::<Vec<_>>(),
+        [-4.0, 8.0, 48.0]
+    );
+    let all = decode_arms(&both, "both.mcap").unwrap();
+    assert_eq!(all, [right, left]);
+}
+
+#[test]
+fn the_arms_come_from_the_metadata_or_else_from_the_channels() {
+    let with = file_arms(&two_arms(true), "b.mcap").unwrap();
+    assert_eq!(
+        with,
+        FileArms {
+            per_arm: true,
+            sides: vec!["right".into(), "left".into()]
+        }
+    );
+    assert_eq!(file_arms(&two_arms(false), "b.mcap").unwrap(), with);
+    let one = file_arms(&one_arm("left"), "l.mcap").unwrap();
+    assert_eq!(
+        one,
+        FileArms {
+            per_arm: false,
+            sides: vec!["left".into()]
+        }
+    );
+    assert!(
+        file_arms(&sample(true, true), "s.mcap")
+            .unwrap()
+            .sides
+            .is_empty()
+    );
+    // A one-arm file's arm is reported as the file's, whichever way it is asked for.
+    let l = one_arm("left");
+    assert_eq!(
+        decode_arm(&l, "l.mcap", Some("left")).unwrap(),
+        decode(&l, "l.mcap").unwrap()
+    );
+}
+
+#[test]
+fn a_side_the_file_lacks_is_an_error_naming_the_arms_it_holds() {
+    let e = decode_arm(&two_arms(true), "both.mcap", Some("middle")).unwrap_err();
+    assert!(matches!(e, ReportError::NoSuchArm { .. }), "{e}");
+    assert_eq!(
+        e.to_string(),
+        "both.mcap has no middle arm: it holds the right and left arms: pass --side right or \
+         --side left"
+    );
+    let e = decode_arm(&one_arm("left"), "left.mcap", Some("right")).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.starts_with("left.mcap has no right arm: it holds only the left arm"),
+        "{msg}"
+    );
+    let e = decode_arm(&sample(true, true), "s.mcap", Some("right")).unwrap_err();
+    assert!(e.to_string().contains("does not say which"), "{e}");
+}
+
+#[test]
+fn an_arm_missing_a_channel_is_an_error_naming_its_own_channel() {
+    let m = two_arm_messages(false);
+    let bytes = mcap_file(&m, &[("armcomfort", &[("arms", "right,left")])]);
+    assert!(decode_arm(&bytes, "b.mcap", Some("right")).is_ok());
+    let e = decode_arm(&bytes, "b.mcap", Some("left")).unwrap_err();
+    assert!(matches!(e, ReportError::MissingChannel { .. }), "{e}");
+    assert!(
+        e.to_string()
+            .contains("no /arm/left/comfort messages in b.mcap"),
+        "{e}"
+    );
+}
+
+/// The embedded JSON of a rendered report.
+fn doc_of(text: &str) -> serde_json::Value {
+    let open = format!("id=\"{DATA_ID}\">");
+    let start = text.find(&open).unwrap() + open.len();
+    let end = start + text[start..].find("</script>").unwrap();
+    serde_json::from_str(&text[start..end]).unwrap()
+}
+
+#[test]
+fn a_two_arm_page_has_each_arm_under_its_heading_with_its_panels_marked_and_its_json() {
+    let both = decode_arms(&two_arms(true), "both.mcap").unwrap();
+    for format in [Format::Html, Format::Svg] {
+        let r = render_arms(&both, format).unwrap();
+        assert_eq!(r.panels, 28);
+        let tags = panel_tags(&r.text);
+        assert_eq!(tags.len(), 28);
+        for side in ["right", "left"] {
+            let mine: Vec<&&str> = tags
+                .iter()
+                .filter(|t| attr(t, "data-arm") == Some(side))
+                .collect();
+            assert_eq!(mine.len(), 14, "{side}");
+            let title = if side == "right" {
+                "Right arm"
+            } else {
+                "Left arm"
+            };
+            assert!(r.text.contains(&format!(">{title}</")), "{title}");
+            assert!(
+                r.text
+                    .contains(&format!("id=\"arm-{side}\" data-arm=\"{side}\""))
+            );
+            assert!(r.text.contains(&format!("id=\"{side}-angles\"")));
+            // The intros name the arm's own channels.
+            assert!(
+                r.text
+                    .contains(&format!("/arm/{side}/joint_torques: net joint torque"))
+            );
+        }
+        let num = |side: &str, id: &str, a: &str| {
+            let t = tags
+                .iter()
+                .find(|t| attr(t, "data-arm") == Some(side) && attr(t, "data-plot") == Some(id))
+                .unwrap();
+            attr(t, a).unwrap().parse::<f64>().unwrap()
+        };
+        assert_eq!(num("right", "torque:elbow_flexion", "data-max"), 24.0);
+        assert_eq!(num("left", "torque:elbow_flexion", "data-max"), 48.0);
+        assert_eq!(
+            num("left", "angle:elbow_flexion", "data-min"),
+            -0.5f64.to_degrees()
+        );
+
+        let doc = doc_of(&r.text);
+        assert_eq!(doc["file"], "both.mcap");
+        assert_eq!(doc["sides"], serde_json::json!(["right", "left"]));
+        for side in ["right", "left"] {
+            let arm = &doc["arms"][side];
+            assert_eq!(arm["side"], side);
+            // Each arm's object is its one-arm report's, field by field.
+            let own = doc_of(
+                &render(&decode(&one_arm(side), "x.mcap").unwrap(), format)
+                    .unwrap()
+                    .text,
+            );
+            for k in [
+                "frames",
+                "duration_s",
+                "rate_hz",
+                "joints",
+                "flags",
+                "notes",
+                "panels",
+            ] {
+                assert_eq!(arm[k], own[k], "{side} {k}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_report_of_one_arm_of_a_two_arm_file_has_that_arm_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("both.mcap");
+    fs::write(&input, two_arms(true)).unwrap();
+    let out = dir.path().join("left.html");
+    let w = write_arm_report(&input, &out, false, Some("left")).unwrap();
+    assert_eq!(w.arms, ["left"]);
+    assert_eq!(w.panels, 14);
+    let text = fs::read_to_string(&out).unwrap();
+    assert!(text.contains(">Left arm</") && !text.contains(">Right arm</"));
+    let doc = doc_of(&text);
+    assert_eq!(doc["sides"], serde_json::json!(["left"]));
+    let max = doc["arms"]["left"]["panels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["plot"] == "torque:elbow_flexion")
+        .map(|p| p["series"]["torque"]["max"].clone());
+    assert_eq!(max, Some(serde_json::json!(48.0)));
+    let all = write_report(&input, &dir.path().join("both.svg"), false).unwrap();
+    assert_eq!(all.arms, ["right", "left"]);
+    assert_eq!(all.panels, 28);
+    let e = write_arm_report(&input, &dir.path().join("x.html"), false, Some("up")).unwrap_err();
+    assert!(e.to_string().contains("right and left arms"), "{e}");
+    assert!(!dir.path().join("x.html").exists());
 }
