@@ -90,10 +90,19 @@ fn per_joint(
 }
 
 fn expected(path: &Path) -> Expected {
+    expected_arm(path, None)
+}
+
+/// [`expected`] of one arm: the channels `/arm/<side>/...` of a two-arm file.
+fn expected_arm(path: &Path, side: Option<&str>) -> Expected {
     let f = read_mcap(path);
     let ch = |t: &str| {
+        // A two-arm file's channel of an arm: `/arm/<side>/...`.
+        let t = side.map_or(t.to_string(), |s| {
+            t.replacen("/arm/", &format!("/arm/{s}/"), 1)
+        });
         f.channels
-            .get(t)
+            .get(&t)
             .unwrap_or_else(|| panic!("{t} in the converted file"))
     };
     let angles = ch("/arm/joint_angles");
@@ -236,12 +245,33 @@ fn near(a: f64, b: f64, what: &str) {
 }
 
 fn check_report(text: &str, e: &Expected) {
-    let found = panels(text);
+    check_panels(panels(text), &data_block(text), e);
+}
+
+/// The panels of one arm of a two-arm report: `(data-plot, attributes)` of the tags whose
+/// `data-arm` is `side`.
+fn arm_panels(text: &str, side: &str) -> Vec<(String, BTreeMap<String, String>)> {
+    let open = format!("data-arm=\"{side}\" data-plot=\"");
+    text.match_indices(&open)
+        .flat_map(|(i, _)| {
+            panels(&text[i + open.len() - "data-plot=\"".len()..])
+                .into_iter()
+                .take(1)
+        })
+        .collect()
+}
+
+/// Checks `found` (a report's panels) and `doc` (its JSON, or one arm's object of it).
+fn check_panels(
+    found: Vec<(String, BTreeMap<String, String>)>,
+    doc: &serde_json::Value,
+    e: &Expected,
+) {
     let count = |p: &str| found.iter().filter(|(id, _)| id.starts_with(p)).count();
     assert_eq!(
         e.joints.len(),
         8,
-        "the box sample is solved with the 8-DOF arm"
+        "the samples are solved with the 8-DOF arm"
     );
     assert_eq!(count("angle:"), e.joints.len());
     assert_eq!(count("torque:"), e.joints.len());
@@ -289,7 +319,6 @@ fn check_report(text: &str, e: &Expected) {
     }
 
     // The JSON block has every plotted series, the flags and the limiting joints.
-    let doc = data_block(text);
     assert_eq!(doc["frames"].as_u64(), Some(e.frames as u64));
     let listed = doc["panels"].as_array().expect("panels");
     assert_eq!(listed.len(), found.len());
@@ -426,4 +455,129 @@ fn an_output_that_is_neither_html_nor_svg_is_refused() {
     );
     fails(&r, "report.png", &[".html", ".svg"]);
     no_report_left(d.path());
+}
+
+/// Converts the shipped two-armed trial into `dir`: both arms, and each arm alone.
+fn converted_arms(dir: &Path) -> (PathBuf, [PathBuf; 2]) {
+    let trial = test_data("ue_adl/both_arms/ADL001CL1_both.trc");
+    let both = dir.join("both.mcap");
+    let r = run(&["convert", s(&trial), "-o", s(&both), "--quiet"]);
+    assert_eq!(r.status, 0, "convert: {}", r.stderr);
+    let one = ["right", "left"].map(|side| {
+        let out = dir.join(format!("{side}.mcap"));
+        let r = run(&[
+            "convert",
+            s(&trial),
+            "-o",
+            s(&out),
+            "--side",
+            side,
+            "--quiet",
+        ]);
+        assert_eq!(r.status, 0, "convert --side {side}: {}", r.stderr);
+        out
+    });
+    (both, one)
+}
+
+/// The report of `input` (`extra` flags) as text.
+fn report_text(input: &Path, out: &Path, extra: &[&str]) -> String {
+    let r = report(input, out, extra);
+    assert_eq!(r.status, 0, "{}", r.stderr);
+    std::fs::read_to_string(out).unwrap()
+}
+
+/// The fields of a one-arm report's JSON that each arm's object of a two-arm report repeats.
+const ARM_FIELDS: [&str; 7] = [
+    "frames",
+    "duration_s",
+    "rate_hz",
+    "joints",
+    "flags",
+    "notes",
+    "panels",
+];
+
+#[test]
+fn a_two_arm_report_shows_each_arm_with_the_numbers_of_its_one_arm_report() {
+    let d = tempfile::tempdir().unwrap();
+    let (both, one) = converted_arms(d.path());
+    for ext in ["html", "svg"] {
+        let out = d.path().join(format!("report.{ext}"));
+        let r = report(&both, &out, &[]);
+        assert_eq!(r.status, 0, "{}", r.stderr);
+        assert!(
+            r.stdout.contains("64 plots of the right and left arms"),
+            "{}",
+            r.stdout
+        );
+        let text = std::fs::read_to_string(&out).unwrap();
+        let doc = data_block(&text);
+        assert_eq!(doc["sides"], serde_json::json!(["right", "left"]));
+        assert!(doc.get("panels").is_none(), "the panels are per arm");
+        for (side, own) in ["right", "left"].iter().zip(&one) {
+            let title = if *side == "right" {
+                "Right arm"
+            } else {
+                "Left arm"
+            };
+            assert!(text.contains(&format!(">{title}</")), "{ext}: {title}");
+            // Against the two-arm file's own channels of that arm, decoded independently.
+            let arm = &doc["arms"][side];
+            assert_eq!(arm["side"], *side);
+            check_panels(
+                arm_panels(&text, side),
+                arm,
+                &expected_arm(&both, Some(side)),
+            );
+            // The same numbers as the one-arm conversion's report of that side.
+            let alone = data_block(&report_text(
+                own,
+                &d.path().join(format!("alone-{side}.{ext}")),
+                &[],
+            ));
+            for k in ARM_FIELDS {
+                assert_eq!(arm[k], alone[k], "{ext} {side}: {k}");
+            }
+        }
+        // The arms differ: these are two arms, not one twice.
+        let peak = |side: &str| {
+            doc["arms"][side]["panels"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|p| p["plot"] == "angle:elbow_flexion")
+                .map(|p| p["series"]["angle"]["max"].as_f64().unwrap())
+                .unwrap()
+        };
+        assert_ne!(peak("right"), peak("left"));
+    }
+
+    // --side: one arm of the two, on its own.
+    let text = report_text(&both, &d.path().join("side-left.html"), &["--side", "left"]);
+    assert!(text.contains(">Left arm</") && !text.contains(">Right arm</"));
+    let doc = data_block(&text);
+    assert_eq!(doc["sides"], serde_json::json!(["left"]));
+    let alone = data_block(&report_text(&one[1], &d.path().join("alone.html"), &[]));
+    for k in ARM_FIELDS {
+        assert_eq!(doc["arms"]["left"][k], alone[k], "--side left: {k}");
+    }
+    assert!(arm_panels(&text, "right").is_empty());
+}
+
+#[test]
+fn a_side_the_file_does_not_hold_fails_naming_the_arm_it_holds() {
+    let d = tempfile::tempdir().unwrap();
+    let input = converted(d.path());
+    let r = report(&input, &d.path().join("report.html"), &["--side", "left"]);
+    fails(
+        &r,
+        "box.mcap",
+        &["has no left arm", "only the right arm", "--side"],
+    );
+    no_report_left(d.path());
+    // Its own side is its report, unchanged.
+    let a = report_text(&input, &d.path().join("a.html"), &[]);
+    let b = report_text(&input, &d.path().join("b.html"), &["--side", "right"]);
+    assert_eq!(a, b);
 }
