@@ -11,7 +11,7 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 import numpy as np
 
 from . import _armcomfort
-from ._errors import OptionError
+from ._errors import InputError, OptionError
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -275,6 +275,11 @@ class Result:
     ros2-profile file, which has no marker errors); ``frame``, ``segments``, ``subject``,
     ``settings``, ``model``, ``side``, ``rate``, ``map``, ``task``, ``warnings`` as plain
     Python values.
+
+    ``arms`` maps each arm of the recording to its Result, by side: ``{"right": ..., "left":
+    ...}`` (right first) for a file :func:`load` read with both arms, where this Result is
+    one of them; ``{side: self}`` for one arm. ``for side, arm in result.arms.items()`` so
+    walks every arm either way.
     """
 
     times: np.ndarray
@@ -299,7 +304,9 @@ class Result:
     segments: List[Dict[str, Any]]
     subject: Dict[str, Any]
     settings: Dict[str, Any]
+    side: Optional[str]
     warnings: List[str]
+    arms: Dict[str, "Result"]
 
     _ARRAYS = ("times", "time_ns", "angles", "velocities", "accelerations", "torques",
                "capacities", "comfort", "discomfort", "dcl_star", "limiting_joint", "flags",
@@ -308,6 +315,8 @@ class Result:
     def __init__(self, d: Mapping[str, Any]):
         for k, v in d.items():
             setattr(self, k, v)
+        side = getattr(self, "side", None)
+        self.arms = {side: self} if isinstance(side, str) else {}
 
     @property
     def n_frames(self) -> int:
@@ -327,8 +336,10 @@ class Result:
         return [self.joint_names[i] if i >= 0 else "" for i in self.limiting_joint.tolist()]
 
     def __repr__(self) -> str:
+        arms = (f", {self.side} arm of {', '.join(self.arms)}" if len(self.arms) > 1 else "")
         return (f"Result({self.n_frames} frames, {len(self.joint_names)} joints, "
-                f"peak dcl* {float(np.max(self.dcl_star)) if self.n_frames else float('nan'):.3f})")
+                f"peak dcl* {float(np.max(self.dcl_star)) if self.n_frames else float('nan'):.3f}"
+                f"{arms})")
 
     def to_pandas(self) -> Any:
         """A DataFrame indexed by time (s): one column per (quantity, joint or landmark).
@@ -495,10 +506,47 @@ def import_markers(input: PathLike, output: PathLike, *, strip_prefix: bool = Fa
                                       json, compression, force)
 
 
-def load(path: PathLike) -> Result:
+_SIDES = ("right", "left")
+
+
+def load(path: PathLike, side: Optional[str] = None) -> Result:
     """Reads a file ``armcomfort convert`` wrote (protobuf or ros2 profile) back into the
-    :class:`Result` that :func:`solve` returns for the same recording."""
-    return Result(_armcomfort.load(os.fspath(path)))
+    :class:`Result` that :func:`solve` returns for the same recording.
+
+    A file with both arms (a recording whose markers map both, converted without
+    ``--side``): ``side="left"`` or ``"right"`` gives that arm's Result; without ``side``,
+    the first arm's (the right), and every arm's is in ``.arms``::
+
+        both = armcomfort.load("trial.armcomfort.mcap")
+        both.arms["left"].angles          # the same as load(path, side="left").angles
+
+    Each arm's Result holds exactly what a one-arm conversion of that side would give, its
+    own metadata record included (``side``, ``joints``, ...). A one-arm file gives its arm;
+    ``side``, when given, must be that arm's. A side the file does not hold raises
+    :class:`armcomfort.InputError` naming the arms it holds; a side other than ``"right"``
+    or ``"left"``, :class:`armcomfort.OptionError`.
+    """
+    if side is not None and side not in _SIDES:
+        raise OptionError(f"side: {side!r}; give \"right\" or \"left\" (or None)")
+    d = _armcomfort.load(os.fspath(path))
+    results = [Result(a) for a in d.pop("arms", None) or [d]]
+    if len(results) > 1:
+        arms = {r.side: r for r in results if r.side is not None}
+        for r in results:
+            r.arms = arms
+    first = results[0]
+    if side is None or side in first.arms:
+        return first if side is None else first.arms[side]
+    name = os.path.basename(os.fspath(path))
+    if len(results) > 1:
+        held = f"it holds the {' and '.join(first.arms)} arms: give side=" + " or side=".join(
+            repr(s) for s in first.arms)
+    elif first.side is not None:
+        held = (f"it holds only the {first.side} arm (a one-arm conversion): load it without "
+                f"side, or convert the recording again with both arms or --side {side}")
+    else:
+        held = "it holds one arm and its metadata does not say which: load it without side"
+    raise InputError(f"{name} has no {side} arm: {held}")
 
 
 class StreamSolver:

@@ -1,6 +1,8 @@
 //! A converted MCAP read back into the result columns: the `/arm/*` channels of either
 //! profile (protobuf `armcomfort.*`, or `armcomfort_msgs` in CDR decoded against the file's
-//! own schema text) and the `armcomfort` metadata record.
+//! own schema text) and the `armcomfort` metadata record. A file with both arms (its
+//! `armcomfort` record lists `arms`) gives each arm's columns from its `/arm/<side>/*`
+//! channels and its `armcomfort/<side>` record.
 
 use armcomfort_names::topics;
 use armcomfort_reader::MessageReader;
@@ -9,7 +11,7 @@ use armcomfort_reader::ros2::{Schema, Value, cdr};
 use armcomfort_schemas::{Comfort, JointAngles, JointTorques, MarkerErrors, MarkerFrame};
 use prost::Message as _;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
@@ -263,27 +265,66 @@ fn push_points(out: &mut Vec<f64>, lm: &[String], names: &[String], points: &[Op
     }
 }
 
-/// Reads `path`, a file `armcomfort convert` wrote.
-pub(crate) fn load(path: &Path) -> Result<Loaded, String> {
+/// Every arm of a converted file: one entry (side `None`) for a file with one arm, one per
+/// side, in the file's order, for a file with both.
+pub(crate) struct LoadedFile {
+    arms: Vec<(Option<String>, Loaded)>,
+}
+
+/// The sides listed in a metadata value (`right,left`).
+fn sides(v: Option<&String>) -> Vec<String> {
+    v.map(|v| {
+        v.split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(str::to_string)
+            .collect()
+    })
+    .unwrap_or_default()
+}
+
+/// Reads `path`, a file `armcomfort convert` wrote: every arm of it.
+pub(crate) fn load(path: &Path) -> Result<LoadedFile, String> {
     let name = path.file_name().map_or_else(
         || path.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     );
     let mut reader = MessageReader::open(path).map_err(|e| e.to_string())?;
-    let mut out = Loaded {
-        profile: "protobuf",
-        ..Loaded::default()
+    let file = std::fs::File::open(path).map_err(|e| format!("{name}: {e}"))?;
+    let records = armcomfort_reader::mcap_input::side_records(file, &name)
+        .map_err(|e| e.to_string())?
+        .metadata;
+    let record = |n: &str| records.iter().find(|m| m.name == n).map(|m| &m.metadata);
+    let listed = sides(record("armcomfort").and_then(|m| m.get("arms")));
+    let arm_sides: Vec<Option<String>> = if listed.is_empty() {
+        vec![None]
+    } else {
+        listed.into_iter().map(Some).collect()
     };
+    // Each arm's channel -> (arm, the one-arm topic its messages decode as).
+    let mut routes: HashMap<String, (usize, &'static str)> = HashMap::new();
+    for (i, side) in arm_sides.iter().enumerate() {
+        for t in ARM_TOPICS {
+            routes.insert(topics::of_arm(t, side.as_deref()), (i, t));
+        }
+    }
+    let mut arms: Vec<Loaded> = arm_sides
+        .iter()
+        .map(|_| Loaded {
+            profile: "protobuf",
+            ..Loaded::default()
+        })
+        .collect();
     let lm: Vec<String> = LANDMARKS.iter().map(|s| s.to_string()).collect();
     let mut schemas: HashMap<u16, Schema> = HashMap::new();
     let mut msg = InputMessage::default();
     while reader.read_into(&mut msg).map_err(|e| e.to_string())? {
         let c = &msg.channel;
-        let topic = c.topic.as_str();
-        if !ARM_TOPICS.contains(&topic) {
+        let Some(&(i, topic)) = routes.get(c.topic.as_str()) else {
             continue;
-        }
-        let bad = |e: String| format!("{name}: {topic} at log time {}: {e}", msg.log_time);
+        };
+        let out = &mut arms[i];
+        let bad = |e: String| format!("{name}: {} at log time {}: {e}", c.topic, msg.log_time);
         let decoded = if c.message_encoding == "cdr" {
             out.profile = "ros2";
             let schema = match schemas.get(&c.id) {
@@ -313,32 +354,43 @@ pub(crate) fn load(path: &Path) -> Result<Loaded, String> {
             None => {}
         }
     }
-    let n = out.time_ns.len();
-    if n == 0 {
-        return Err(format!(
-            "{name}: no {} messages: not a file armcomfort convert wrote",
-            topics::JOINT_ANGLES
-        ));
-    }
-    for (what, k) in [
-        (topics::JOINT_TORQUES, out.torque_frames),
-        (topics::COMFORT, out.comfort_frames),
-        (topics::LANDMARKS, out.landmark_frames),
-    ] {
-        if k != n {
+    for (side, out) in arm_sides.iter().zip(arms.iter_mut()) {
+        let topic = |t: &str| topics::of_arm(t, side.as_deref());
+        let n = out.time_ns.len();
+        if n == 0 {
             return Err(format!(
-                "{name}: {k} {what} messages for {n} {} messages; the file is damaged",
-                topics::JOINT_ANGLES
+                "{name}: no {} messages: not a file armcomfort convert wrote",
+                topic(topics::JOINT_ANGLES)
             ));
         }
+        for (what, k) in [
+            (topics::JOINT_TORQUES, out.torque_frames),
+            (topics::COMFORT, out.comfort_frames),
+            (topics::LANDMARKS, out.landmark_frames),
+        ] {
+            if k != n {
+                return Err(format!(
+                    "{name}: {k} {} messages for {n} {} messages; the file is damaged",
+                    topic(what),
+                    topic(topics::JOINT_ANGLES)
+                ));
+            }
+        }
+        // An arm of a two-arm file: its own record (the `armcomfort` one is the first arm's).
+        let own = side
+            .as_ref()
+            .and_then(|s| record(&format!("armcomfort/{s}")))
+            .or_else(|| record("armcomfort"));
+        if let Some(m) = own {
+            out.metadata = m.clone();
+        }
+        if let Some(s) = side {
+            out.metadata.insert("side".to_string(), s.clone());
+        }
     }
-    let file = std::fs::File::open(path).map_err(|e| format!("{name}: {e}"))?;
-    let side =
-        armcomfort_reader::mcap_input::side_records(file, &name).map_err(|e| e.to_string())?;
-    if let Some(m) = side.metadata.into_iter().find(|m| m.name == "armcomfort") {
-        out.metadata = m.metadata;
-    }
-    Ok(out)
+    Ok(LoadedFile {
+        arms: arm_sides.into_iter().zip(arms).collect(),
+    })
 }
 
 fn meta_json<'py>(py: Python<'py>, l: &Loaded, key: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -348,7 +400,27 @@ fn meta_json<'py>(py: Python<'py>, l: &Loaded, key: &str) -> PyResult<Bound<'py,
     }
 }
 
-pub(crate) fn to_dict(py: Python<'_>, l: Loaded) -> PyResult<Bound<'_, PyDict>> {
+/// The dict of a loaded file: a one-arm file's columns; for a file with both arms, the first
+/// arm's, with `arms` the list of every arm's dict (the first being the same dict).
+pub(crate) fn to_dict(py: Python<'_>, f: LoadedFile) -> PyResult<Bound<'_, PyDict>> {
+    let two = f.arms.first().is_some_and(|(s, _)| s.is_some());
+    let mut dicts = f
+        .arms
+        .into_iter()
+        .map(|(_, l)| arm_dict(py, l))
+        .collect::<PyResult<Vec<_>>>()?;
+    if !two || dicts.is_empty() {
+        return match dicts.pop() {
+            Some(d) => Ok(d),
+            None => Ok(PyDict::new(py)),
+        };
+    }
+    let first = dicts[0].clone();
+    first.set_item("arms", PyList::new(py, dicts)?)?;
+    Ok(first)
+}
+
+fn arm_dict(py: Python<'_>, l: Loaded) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     let (n, j) = (l.time_ns.len(), l.joint_names.len());
     d.set_item(
