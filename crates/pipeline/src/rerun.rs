@@ -21,6 +21,12 @@
 //! The copy's `/joint_states` carries the model's joints only (the protobuf messages hold no
 //! thorax angles; the ros2 profile's also starts with the three `thorax_*` joints).
 //!
+//! A file with both arms ([`arms_of`]: `/arm/<side>/joint_angles` and the rest, see
+//! [`topics::of_arm`]) gets each arm's plot channels from that arm's messages
+//! (`/arm/right/plot/angle` from `/arm/right/joint_angles`, ...) and one `/joint_states` per
+//! frame with every arm's joints, each named after its side (`right_elbow_flexion`, then
+//! `left_...`), as the ros2 profile's two-arm `/joint_states` names them.
+//!
 //! Both functions read from any `Read + Seek` source (a [`File`](std::fs::File), or a
 //! [`Cursor`](std::io::Cursor) over bytes in memory) through [`armcomfort_reader`]'s streaming
 //! reader: memory stays bounded whatever the file's size (the messages' chunks one at a time,
@@ -46,6 +52,42 @@ pub const ADDED_TOPICS: [&str; 5] = [
     topics::PLOT_DISCOMFORT,
 ];
 
+/// The topics [`rerun_copy`] adds for a file with the arms `arms` ([`arms_of`]), in the order
+/// of its channels: [`ADDED_TOPICS`] for a one-arm file (no arms), else `/joint_states` then
+/// each arm's four plot channels.
+pub fn added_topics(arms: &[String]) -> Vec<String> {
+    if arms.is_empty() {
+        return ADDED_TOPICS.iter().map(|t| t.to_string()).collect();
+    }
+    let mut out = vec![ROS2_JOINT_STATES.to_string()];
+    for side in arms {
+        for t in &ADDED_TOPICS[1..] {
+            out.push(topics::of_arm(t, Some(side)));
+        }
+    }
+    out
+}
+
+/// The arms of a file with both arms, from its topics: each `<side>` with an
+/// `/arm/<side>/joint_angles` channel, right first, then left, then any other in name order;
+/// empty for a one-arm file (its `/arm/joint_angles` has no side).
+pub fn arms_of<'a>(topics: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+    let mut arms: Vec<String> = topics
+        .into_iter()
+        .filter_map(|t| t.strip_prefix("/arm/")?.strip_suffix("/joint_angles"))
+        .filter(|s| !s.is_empty() && !s.contains('/'))
+        .map(String::from)
+        .collect();
+    let rank = |s: &str| match s {
+        "right" => 0,
+        "left" => 1,
+        _ => 2,
+    };
+    arms.sort_by(|a, b| rank(a).cmp(&rank(b)).then_with(|| a.cmp(b)));
+    arms.dedup();
+    arms
+}
+
 /// Largest piece of an attachment held at once while [`rerun_copy`] copies it: about the
 /// writer's batch, since a larger piece grows every batch queued to its record thread.
 pub const ATTACHMENT_PIECE: usize = 256 << 10;
@@ -65,13 +107,13 @@ pub enum RerunInput {
 pub struct RerunCopy {
     /// Messages copied from the input.
     pub copied_messages: u64,
-    /// Messages added on [`ADDED_TOPICS`].
+    /// Messages added on [`added_topics`] ([`ADDED_TOPICS`] for a one-arm file).
     pub added_messages: u64,
     /// Attachments and metadata records copied.
     pub copied_side_records: u64,
     /// Size of the copy in bytes.
     pub bytes: u64,
-    /// Doubtful input (a topic of [`ADDED_TOPICS`] already present, a damaged record), a
+    /// Doubtful input (a topic of [`added_topics`] already present, a damaged record), a
     /// sentence each.
     pub warnings: Vec<String>,
 }
@@ -110,13 +152,24 @@ pub fn rerun_input(mut source: impl Read + Seek, file: &str) -> Result<RerunInpu
             .map(|c| &c.channel)
             .find(|c| c.topic == topic)
     };
-    if ADDED_TOPICS
+    let arms = arms_of(overview.channels.iter().map(|c| c.channel.topic.as_str()));
+    if added_topics(&arms)
         .iter()
         .all(|t| channel(t).is_some_and(|c| is_joint_state(c)))
     {
         return Ok(RerunInput::Ready);
     }
-    for (topic, schema) in ARM_TOPICS {
+    let sides: Vec<Option<&str>> = if arms.is_empty() {
+        vec![None]
+    } else {
+        arms.iter().map(|s| Some(s.as_str())).collect()
+    };
+    for (topic, schema) in sides.iter().flat_map(|side| {
+        ARM_TOPICS
+            .iter()
+            .map(move |(t, schema)| (topics::of_arm(t, *side), *schema))
+    }) {
+        let topic = topic.as_str();
         match channel(topic) {
             Some(c) if c.message_encoding == "protobuf" && c.schema_name == schema => {}
             Some(c) if c.message_encoding == "cdr" => {
@@ -124,8 +177,9 @@ pub fn rerun_input(mut source: impl Read + Seek, file: &str) -> Result<RerunInpu
                     file,
                     format!(
                         "{topic} is ROS 2 (cdr) but the file has no plot channels \
-                         (/arm/plot/*): an older armcomfort wrote it with --profile ros2; \
-                         convert the recording again"
+                         ({}): an older armcomfort wrote it with --profile ros2; \
+                         convert the recording again",
+                        topics::of_arm("/arm/plot/*", topic_side(topic))
                     ),
                 ));
             }
@@ -225,15 +279,20 @@ pub fn rerun_copy(
     let mut summary = RerunCopy::default();
     let mut reader = MessageReader::new(&mut source, file)?;
     let inputs = reader.channels();
-    let mut added = Added::default();
-    for (k, topic) in ADDED_TOPICS.iter().enumerate() {
+    let arms = arms_of(inputs.iter().map(|c| c.topic.as_str()));
+    let mut added = Added::new(&arms);
+    for (k, topic) in added_topics(&arms).iter().enumerate() {
         if inputs.iter().any(|c| c.topic == *topic) {
             summary.warnings.push(format!(
                 "{file}: it already has a {topic} channel, copied as it is; the copy adds no \
                  {topic} of its own, so Rerun plots that one"
             ));
         } else {
-            added.channels[k] = Some(w.ros2_channel(topic, ros2::names::JOINT_STATE)?);
+            let ch = Some(w.ros2_channel(topic, ros2::names::JOINT_STATE)?);
+            match k {
+                0 => added.joint_states = ch,
+                k => added.arms[(k - 1) / 4].plots[(k - 1) % 4] = ch,
+            }
         }
     }
 
@@ -332,8 +391,11 @@ pub struct RecordingFacts {
     pub joints: Vec<String>,
     /// The trunk's landmarks the conversion used (`c7`, `t8`, `ij`, `px`) and the markers
     /// whose mean each is, from the metadata's `landmark_map`: the viewer draws the thorax
-    /// from them.
+    /// from them. With both arms, the first arm's, then any other arm's the first lacks.
     pub trunk: Vec<(String, Vec<String>)>,
+    /// A file with both arms: each arm's side and joints (the metadata's `arms`, and each
+    /// `armcomfort/<side>` record's `joints`); empty for a one-arm file.
+    pub arms: Vec<(String, Vec<String>)>,
 }
 
 /// The trunk's landmarks in a `landmark_map` metadata value ("--map k=A+B,..." or "preset
@@ -383,14 +445,31 @@ pub fn recording_facts(
         Some(s) => format!("{application_id} ({s})"),
         None => application_id.clone(),
     };
-    let joints = get("joints")
-        .map(|j| {
-            j.split(',')
-                .filter(|s| !s.is_empty())
-                .map(String::from)
-                .collect()
-        })
-        .unwrap_or_default();
+    let list = |j: &str| -> Vec<String> {
+        j.split(',')
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect()
+    };
+    let joints = get("joints").map(list).unwrap_or_default();
+    let mut trunk = get("landmark_map").map(trunk_of).unwrap_or_default();
+    let mut arms = Vec::new();
+    for arm in get("arms").map(list).unwrap_or_default() {
+        let record = format!("armcomfort/{arm}");
+        let own = side
+            .metadata
+            .iter()
+            .find(|m| m.name == record)
+            .map(|m| &m.metadata);
+        let of = |key: &str| own.and_then(|m| m.get(key)).map(String::as_str);
+        for (role, markers) in of("landmark_map").map(trunk_of).unwrap_or_default() {
+            if !trunk.iter().any(|(r, _)| *r == role) {
+                trunk.push((role, markers));
+            }
+        }
+        let joints = of("joints").map(list).unwrap_or_else(|| joints.clone());
+        arms.push((arm, joints));
+    }
     Ok(RecordingFacts {
         application_id,
         recording_name,
@@ -399,23 +478,80 @@ pub fn recording_facts(
             .message_start_time
             .is_some_and(|t| t >= WALL_CLOCK_FROM_NS),
         joints,
-        trunk: get("landmark_map").map(trunk_of).unwrap_or_default(),
+        trunk,
+        arms,
     })
 }
 
-/// The added channels ([`ADDED_TOPICS`] order; `None` where the input has the topic) and the
-/// angles and torques waiting for their partner of the same log time.
+/// The side of an arm's topic in a file with both arms (`/arm/left/comfort` -> `left`).
+fn topic_side(topic: &str) -> Option<&str> {
+    let (side, _) = topic.strip_prefix("/arm/")?.split_once('/')?;
+    Some(side)
+}
+
+/// What an arm's message gives the copy.
+#[derive(Clone, Copy)]
+enum Source {
+    Angles,
+    Torques,
+    Comfort,
+}
+
+/// One arm's added plot channels (angle, capacity, comfort, discomfort; `None` where the
+/// input has the topic) and its angles and torques waiting for their partners of the same
+/// log time.
 #[derive(Default)]
-struct Added {
-    channels: [Option<ChannelId>; 5],
+struct ArmState {
+    plots: [Option<ChannelId>; 4],
     angles: Option<(u64, JointAngles)>,
     torques: Option<(u64, JointTorques)>,
+}
+
+/// The added channels and what they wait for, per arm ([`added_topics`] order).
+struct Added {
+    joint_states: Option<ChannelId>,
+    arms: Vec<ArmState>,
+    /// Per arm the prefix of its joints' names in `/joint_states` (`""` for a one-arm file).
+    prefixes: Vec<String>,
+    /// The arm and what it gives, per source topic.
+    sources: std::collections::HashMap<String, (usize, Source)>,
     cdr: ros2::Cdr,
     names: Vec<String>,
     values: [Vec<f64>; 3],
 }
 
 impl Added {
+    /// For the arms of [`arms_of`] (none: a one-arm file), with no channels yet.
+    fn new(arms: &[String]) -> Self {
+        let sides: Vec<Option<&str>> = if arms.is_empty() {
+            vec![None]
+        } else {
+            arms.iter().map(|s| Some(s.as_str())).collect()
+        };
+        let mut sources = std::collections::HashMap::new();
+        for (k, side) in sides.iter().enumerate() {
+            for (topic, source) in [
+                (topics::JOINT_ANGLES, Source::Angles),
+                (topics::JOINT_TORQUES, Source::Torques),
+                (topics::COMFORT, Source::Comfort),
+            ] {
+                sources.insert(topics::of_arm(topic, *side), (k, source));
+            }
+        }
+        Added {
+            joint_states: None,
+            arms: sides.iter().map(|_| ArmState::default()).collect(),
+            prefixes: sides
+                .iter()
+                .map(|s| s.map_or_else(String::new, |s| format!("{s}_")))
+                .collect(),
+            sources,
+            cdr: ros2::Cdr::default(),
+            names: Vec::new(),
+            values: Default::default(),
+        }
+    }
+
     /// Writes what `m` gives (nothing for other topics); returns the messages written.
     fn message(
         &mut self,
@@ -424,10 +560,14 @@ impl Added {
         file: &str,
     ) -> Result<u64, PipelineError> {
         let t = m.log_time;
-        let [joint_states, angle, capacity, comfort, discomfort] = self.channels;
+        let Some(&(k, source)) = self.sources.get(m.channel.topic.as_str()) else {
+            return Ok(0);
+        };
+        let arm = &mut self.arms[k];
+        let [angle, capacity, comfort, discomfort] = arm.plots;
         let mut written = 0;
-        match m.channel.topic.as_str() {
-            topics::JOINT_ANGLES => {
+        match source {
+            Source::Angles => {
                 let a: JointAngles = decode(m, file)?;
                 if let Some(ch) = angle {
                     let joints = a.joints.iter();
@@ -439,9 +579,9 @@ impl Added {
                     w.write_raw(ch, t, self.cdr.bytes())?;
                     written += 1;
                 }
-                self.angles = Some((t, a));
+                arm.angles = Some((t, a));
             }
-            topics::JOINT_TORQUES => {
+            Source::Torques => {
                 let torques: JointTorques = decode(m, file)?;
                 if let Some(ch) = capacity {
                     let joints = torques.joints.iter();
@@ -453,9 +593,9 @@ impl Added {
                     w.write_raw(ch, t, self.cdr.bytes())?;
                     written += 1;
                 }
-                self.torques = Some((t, torques));
+                arm.torques = Some((t, torques));
             }
-            topics::COMFORT => {
+            Source::Comfort => {
                 let c: Comfort = decode(m, file)?;
                 if let Some(ch) = comfort {
                     let joints = c.joints.iter().map(|j| (j.name.as_str(), j.comfort));
@@ -471,37 +611,46 @@ impl Added {
                 }
                 return Ok(written);
             }
-            _ => return Ok(0),
         }
-        let (Some((ta, a)), Some((tt, tq)), Some(ch)) = (&self.angles, &self.torques, joint_states)
-        else {
+        let Some(ch) = self.joint_states else {
             return Ok(written);
         };
-        if ta != tt {
+        // Every arm's angles and torques of this frame: one message with all their joints.
+        let complete = self.arms.iter().all(|a| {
+            matches!((&a.angles, &a.torques), (Some((ta, _)), Some((tt, _))) if *ta == t && *tt == t)
+        });
+        if !complete {
             return Ok(written);
         }
         self.names.clear();
         self.values.iter_mut().for_each(Vec::clear);
-        for (i, j) in a.joints.iter().enumerate() {
-            // Same order as the angles in armcomfort's files; by name otherwise.
-            let torque = match tq.joints.get(i) {
-                Some(x) if x.name == j.name => Some(x.torque),
-                _ => tq
-                    .joints
-                    .iter()
-                    .find(|x| x.name == j.name)
-                    .map(|x| x.torque),
+        for (arm, prefix) in self.arms.iter_mut().zip(&self.prefixes) {
+            let (Some((_, a)), Some((_, tq))) = (arm.angles.take(), arm.torques.take()) else {
+                continue;
             };
-            self.names.push(j.name.clone());
-            self.values[0].push(j.angle);
-            self.values[1].push(j.velocity);
-            self.values[2].push(torque.unwrap_or(f64::NAN));
+            for (i, j) in a.joints.iter().enumerate() {
+                // Same order as the angles in armcomfort's files; by name otherwise.
+                let torque = match tq.joints.get(i) {
+                    Some(x) if x.name == j.name => Some(x.torque),
+                    _ => tq
+                        .joints
+                        .iter()
+                        .find(|x| x.name == j.name)
+                        .map(|x| x.torque),
+                };
+                self.names.push(if prefix.is_empty() {
+                    j.name.clone()
+                } else {
+                    format!("{prefix}{}", j.name)
+                });
+                self.values[0].push(j.angle);
+                self.values[1].push(j.velocity);
+                self.values[2].push(torque.unwrap_or(f64::NAN));
+            }
         }
         let [q, qd, tau] = &self.values;
         ros2::joint_state(&mut self.cdr, t, "", &self.names, q, qd, tau);
         w.write_raw(ch, t, self.cdr.bytes())?;
-        self.angles = None;
-        self.torques = None;
         Ok(written + 1)
     }
 }
