@@ -43,6 +43,9 @@ use armcomfort_writer::{ChannelId, OutputWriter, Profile, WriteOptions, ros2};
 
 use crate::error::PipelineError;
 
+/// The topic of one arm's channel in a file with both arms (for the viewers' callers).
+pub use armcomfort_names::topics::of_arm;
+
 /// The topics [`rerun_copy`] adds, in the order of its channels.
 pub const ADDED_TOPICS: [&str; 5] = [
     ROS2_JOINT_STATES,

@@ -20,7 +20,7 @@
 //! how to get them.
 
 use anyhow::{Context, Result, bail};
-use armcomfort_pipeline::rerun::{RecordingFacts, recording_facts};
+use armcomfort_pipeline::rerun::{RecordingFacts, of_arm, recording_facts};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -28,9 +28,11 @@ use std::process::Command;
 const BLUEPRINT_PY: &str = include_str!("rerun_blueprint.py");
 
 /// Topics left out of the import: armcomfort's protobuf messages whose values are on the plot
-/// channels (Rerun would store them as messages no view draws) and Foxglove's joint states
+/// channels (Rerun would store them as messages no view draws), each arm's with both arms
+/// (`/arm/right/...`, `/arm/left/...`; not `/arm/plot/comfort`), and Foxglove's joint states
 /// (no Rerun importer for them).
-const NOT_IMPORTED: &str = "^/arm/(joint_angles|joint_torques|comfort|marker_errors|joint_states)$";
+const NOT_IMPORTED: &str =
+    "^/arm/((right|left)/)?(joint_angles|joint_torques|comfort|marker_errors|joint_states)$";
 
 /// The measured markers as a plain point cloud (`foxglove.PointCloud`, no names).
 const MARKER_POINTS: &str = "/markers/points";
@@ -45,6 +47,35 @@ const DRAWN_BY_SCRIPT: [&str; 5] = [
     "/arm/scene",
     MARKER_POINTS,
 ];
+
+/// [`DRAWN_BY_SCRIPT`] for a file with the arms `arms` (none: one arm): with both arms each
+/// arm's landmarks are on its own topics.
+fn drawn_by_script(arms: &[String]) -> Vec<String> {
+    if arms.is_empty() {
+        return DRAWN_BY_SCRIPT.iter().map(|e| e.to_string()).collect();
+    }
+    let mut out: Vec<String> = DRAWN_BY_SCRIPT
+        .iter()
+        .filter(|e| !e.starts_with("/arm/") || **e == "/arm/scene")
+        .map(|e| e.to_string())
+        .collect();
+    for side in arms {
+        for e in ["/arm/landmarks", "/arm/measured_landmarks"] {
+            out.push(of_arm(e, Some(side)));
+        }
+    }
+    out
+}
+
+/// [`EMPTY_PLOT_ARRAYS`] for a file with the arms `arms` (none: one arm): each arm's.
+fn empty_plot_arrays(arms: &[String]) -> Vec<String> {
+    if arms.is_empty() {
+        return EMPTY_PLOT_ARRAYS.iter().map(|e| e.to_string()).collect();
+    }
+    arms.iter()
+        .flat_map(|side| EMPTY_PLOT_ARRAYS.iter().map(move |e| of_arm(e, Some(side))))
+        .collect()
+}
 
 /// The timeline every imported entity has (the MCAP log time); the time panel shows it.
 pub(crate) const TIMELINE: &str = "message_log_time";
@@ -168,10 +199,10 @@ pub(crate) fn write_recording(
     let python = sdk_python(bin);
     let scene = dir.path().join("scene.rrd");
     let blueprint = dir.path().join("layout.rbl");
+    let sides: Vec<String> = facts.arms.iter().map(|(s, _)| s.clone()).collect();
+    let (empty, drawn) = (empty_plot_arrays(&sides), drawn_by_script(&sides));
     if let Some(python) = &python {
-        let dropped = |e: &String| {
-            EMPTY_PLOT_ARRAYS.contains(&e.as_str()) || DRAWN_BY_SCRIPT.contains(&e.as_str())
-        };
+        let dropped = |e: &String| empty.contains(e) || drawn.contains(e);
         let have: Vec<String> = entities(bin, &imported)?
             .into_iter()
             .filter(|e| !dropped(e))
@@ -187,6 +218,7 @@ pub(crate) fn write_recording(
             "scene_out": scene,
             "recording_id": facts.recording_name,
             "recording_name": facts.recording_name,
+            "arms": facts.arms,
         });
         run(
             Command::new(python)
@@ -204,12 +236,12 @@ pub(crate) fn write_recording(
         .arg(&imported)
         .arg("-o")
         .arg(&data);
-    for e in EMPTY_PLOT_ARRAYS {
+    for e in &empty {
         filter.args(["--drop-entity", e]);
     }
     // Without the script the messages still go (no view draws them); the plain point cloud
     // then stays for the markers.
-    for e in DRAWN_BY_SCRIPT {
+    for e in &drawn {
         if python.is_some() || e != MARKER_POINTS {
             filter.args(["--drop-entity", e]);
         }
