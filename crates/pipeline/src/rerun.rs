@@ -1270,4 +1270,265 @@ mod tests {
         assert_eq!(f.start_ns, None);
         assert!(!f.wall_clock);
     }
+
+    /// Three frames of both arms (right then left at each time, as `convert` writes them),
+    /// each arm with its own values; in the ros2 profile also the shared `/joint_states`.
+    fn two_arm_output(path: &Path, profile: Profile) -> Vec<u8> {
+        let opts = WriteOptions {
+            profile,
+            force: true,
+            ..WriteOptions::default()
+        };
+        let mut w = OutputWriter::create(path, &[], &opts).unwrap();
+        let names: Vec<String> = JOINTS.iter().map(|s| s.to_string()).collect();
+        let js = (profile == Profile::Ros2).then(|| {
+            w.ros2_channel(ROS2_JOINT_STATES, ros2::names::JOINT_STATE)
+                .unwrap()
+        });
+        for k in 0..3u64 {
+            let t = T0 + k * 10_000_000;
+            let x = k as f64;
+            for (side, s) in [("right", 1.0), ("left", -1.0)] {
+                w.write_arm_frame_of(
+                    Some(side),
+                    &ArmFrame {
+                        log_time_ns: t,
+                        joint_names: &names,
+                        q: &[s * (0.1 + x), 0.3 * s - x],
+                        qd: &[s * 0.5, 2.0 * x],
+                        qdd: &[0.0, 0.0],
+                        tau: &[s * (4.0 + x), 0.25],
+                        tau_max: &[30.0 + 10.0 * s, 12.0 - x],
+                        comfort: &[0.6 + 0.1 * s, 0.5 - 0.1 * x],
+                        arm_discomfort: 0.5 + 0.1 * x,
+                        limiting_joint: 1,
+                        flags: 0,
+                        landmark_names: &[],
+                        landmarks: &[],
+                        frame_id: "lab",
+                    },
+                )
+                .unwrap();
+            }
+            if let Some(ch) = js {
+                let mut c = ros2::Cdr::default();
+                let both = [
+                    "right_elbow_flexion".to_string(),
+                    "left_elbow_flexion".to_string(),
+                ];
+                ros2::joint_state(&mut c, t, "", &both, &[0.1, -0.1], &[0.0; 2], &[4.0, -4.0]);
+                w.write_raw(ch, t, c.bytes()).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        std::fs::read(path).unwrap()
+    }
+
+    #[test]
+    fn a_two_arm_copy_plots_each_arm_from_its_own_messages_and_joins_both_arms_in_one_joint_states()
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let bytes = two_arm_output(&dir.path().join("both.mcap"), Profile::Protobuf);
+        assert_eq!(
+            rerun_input(mem(&bytes), "both.mcap").unwrap(),
+            RerunInput::NeedsCopy
+        );
+        let out = dir.path().join("out.mcap");
+        let s = rerun_copy(mem(&bytes), "both.mcap", &out, false).unwrap();
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        // /joint_states and each arm's four plot channels, once per frame.
+        assert_eq!(s.added_messages, (1 + 2 * 4) * 3);
+        let (a, b) = (records(&bytes), records(&std::fs::read(&out).unwrap()));
+        let arms = vec!["right".to_string(), "left".to_string()];
+        assert_eq!(arms_of(a.channels.keys().map(String::as_str)), arms);
+        let added: Vec<String> = b
+            .channels
+            .keys()
+            .filter(|t| !a.channels.contains_key(*t))
+            .cloned()
+            .collect();
+        let mut want = added_topics(&arms);
+        assert_eq!(want.len(), 9);
+        want.sort_unstable();
+        assert_eq!(added, want);
+        // No one-arm plot channel beside them.
+        assert!(!b.channels.contains_key(topics::PLOT_ANGLE));
+        for (topic, c) in &a.channels {
+            assert_eq!(&b.channels[topic], c, "{topic}");
+            assert_eq!(b.messages[topic], a.messages[topic], "{topic}");
+        }
+        assert_eq!(
+            rerun_input(mem(&std::fs::read(&out).unwrap()), "out.mcap").unwrap(),
+            RerunInput::Ready
+        );
+
+        let plot = |side: &str, topic: &str| joint_states(&b, &of_arm(topic, Some(side)));
+        for (side, sign) in [("right", 1.0), ("left", -1.0)] {
+            let angles: Vec<JointAngles> = a.messages[&of_arm(topics::JOINT_ANGLES, Some(side))]
+                .iter()
+                .map(|m| JointAngles::decode(m.3.as_slice()).unwrap())
+                .collect();
+            let deg = plot(side, topics::PLOT_ANGLE);
+            let cap = plot(side, topics::PLOT_CAPACITY);
+            let cl = plot(side, topics::PLOT_COMFORT);
+            let dcl = plot(side, topics::PLOT_DISCOMFORT);
+            for k in 0..3 {
+                let t = T0 + k as u64 * 10_000_000;
+                for m in [&deg[k], &cap[k], &cl[k], &dcl[k]] {
+                    assert_eq!(m.0, t, "{side} {k}");
+                    assert_eq!(stamp_ns(&m.1), t, "{side} {k}");
+                }
+                // The arm's own joints, unprefixed, in degrees.
+                assert_eq!(strings(&deg[k].1, "name"), JOINTS);
+                let want: Vec<f64> = angles[k]
+                    .joints
+                    .iter()
+                    .map(|j| j.angle.to_degrees())
+                    .collect();
+                assert_eq!(floats(&deg[k].1, "position"), want);
+            }
+            // Frame 1's values as written: the right arm's 1.1 rad is 63.025 deg, the left's
+            // -1.1 rad -63.025; capacities 40 and 20 N m; cl 0.7 and 0.5.
+            let p = floats(&deg[1].1, "position");
+            assert!(
+                (p[0] - sign * 63.025_357_464_390_5).abs() < 1e-9,
+                "{side}: {p:?}"
+            );
+            assert_eq!(floats(&cap[1].1, "effort"), [30.0 + 10.0 * sign, 11.0]);
+            assert_eq!(floats(&cl[1].1, "position"), [0.6 + 0.1 * sign, 0.4]);
+            let d = floats(&dcl[1].1, "position");
+            assert_eq!(strings(&dcl[1].1, "name")[2], topics::DCL_STAR);
+            assert!(
+                (d[0] - (1.0 - (0.6 + 0.1 * sign))).abs() < 1e-12,
+                "{side}: {d:?}"
+            );
+            assert_eq!(d[2], 0.6);
+        }
+        // One /joint_states per frame: the right arm's joints, then the left's, by side.
+        let js = joint_states(&b, ROS2_JOINT_STATES);
+        assert_eq!(js.len(), 3);
+        assert_eq!(
+            strings(&js[1].1, "name"),
+            [
+                "right_elbow_flexion",
+                "right_wrist_flexion",
+                "left_elbow_flexion",
+                "left_wrist_flexion"
+            ]
+        );
+        assert_eq!(js[1].0, T0 + 10_000_000);
+        assert_eq!(
+            floats(&js[1].1, "position"),
+            [1.1, 0.3 - 1.0, -1.1, -0.3 - 1.0]
+        );
+        assert_eq!(floats(&js[1].1, "velocity"), [0.5, 2.0, -0.5, 2.0]);
+        assert_eq!(floats(&js[1].1, "effort"), [5.0, 0.25, -5.0, 0.25]);
+    }
+
+    #[test]
+    fn a_two_arm_ros2_file_is_ready_and_a_two_arm_file_lacking_an_arms_channel_says_which() {
+        let dir = tempfile::tempdir().unwrap();
+        let bytes = two_arm_output(&dir.path().join("r2.mcap"), Profile::Ros2);
+        assert_eq!(
+            rerun_input(mem(&bytes), "r2.mcap").unwrap(),
+            RerunInput::Ready
+        );
+        // The left arm's comfort missing: named, with the file.
+        let path = dir.path().join("half.mcap");
+        let full = two_arm_output(&path, Profile::Protobuf);
+        let r = records(&full);
+        let mut w = OutputWriter::create(
+            &path,
+            &[],
+            &WriteOptions {
+                force: true,
+                ..WriteOptions::default()
+            },
+        )
+        .unwrap();
+        for (topic, (schema, enc, data, msg_enc, meta)) in &r.channels {
+            if topic == "/arm/left/comfort" {
+                continue;
+            }
+            let ch = w
+                .copy_channel(topic, schema, enc, data, msg_enc, meta)
+                .unwrap();
+            for (seq, t, p, d) in &r.messages[topic] {
+                w.copy_message(ch, *seq, *t, *p, d).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        let e = rerun_input(mem(&std::fs::read(&path).unwrap()), "half.mcap")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("half.mcap") && e.contains("no /arm/left/comfort channel"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_two_arm_recording_names_each_arms_joints_and_takes_the_trunk_from_every_arm() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("both.mcap");
+        let mut w = OutputWriter::create(&path, &[], &WriteOptions::default()).unwrap();
+        let md = |pairs: &[(&str, &str)]| -> BTreeMap<String, String> {
+            pairs
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        };
+        let right = "preset plug-in-gait, right arm (shoulder=RSHO,ij=CLAV,c7=C7)";
+        let left = "preset plug-in-gait, left arm (shoulder=LSHO,ij=CLAV,t8=T10,px=STRN)";
+        w.write_metadata(
+            "armcomfort",
+            md(&[
+                ("joints", "elbow_flexion,wrist_flexion"),
+                ("landmark_map", right),
+                ("arms", "right,left"),
+            ]),
+        )
+        .unwrap();
+        w.write_metadata(
+            "armcomfort/right",
+            md(&[
+                ("joints", "elbow_flexion,wrist_flexion"),
+                ("landmark_map", right),
+            ]),
+        )
+        .unwrap();
+        w.write_metadata(
+            "armcomfort/left",
+            md(&[("joints", "elbow_flexion"), ("landmark_map", left)]),
+        )
+        .unwrap();
+        w.finish().unwrap();
+        let f = recording_facts(mem(&std::fs::read(&path).unwrap()), "both.mcap", "both").unwrap();
+        assert_eq!(f.joints, JOINTS);
+        let joints = |j: &[&str]| j.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(
+            f.arms,
+            vec![
+                ("right".to_string(), joints(&JOINTS)),
+                ("left".to_string(), joints(&["elbow_flexion"]))
+            ]
+        );
+        let roles: Vec<(&str, &str)> = f
+            .trunk
+            .iter()
+            .map(|(r, m)| (r.as_str(), m[0].as_str()))
+            .collect();
+        assert_eq!(
+            roles,
+            [("ij", "CLAV"), ("c7", "C7"), ("t8", "T10"), ("px", "STRN")]
+        );
+        // A one-arm file names no arms.
+        let bytes = protobuf_output(dir.path(), None);
+        assert!(
+            recording_facts(mem(&bytes), "in.mcap", "in")
+                .unwrap()
+                .arms
+                .is_empty()
+        );
+    }
 }
