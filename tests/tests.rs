@@ -11,6 +11,7 @@ mod peer_prediction;
 mod presets;
 mod reach;
 mod report;
+mod rerun_arms;
 mod ros2_input;
 mod ros2_output;
 mod signals;

@@ -335,6 +335,11 @@ def send_torques(rec, batch):
         if not cols:
             continue
         entity = torque_entity(side)
+        if entity not in started:
+            # The series named by joint, as the importer names a JointState's.
+            started.add(entity)
+            names = [series[k][len(side) + 1 :] for k in cols]
+            rec.log(entity, rr.SeriesLines.from_fields(names=names), static=True)
         rec.send_columns(
             entity,
             indexes=indexes,
