@@ -198,6 +198,9 @@ fn each_arms_plots_hold_that_arms_own_angles_torques_comfort_and_dcl_star_in_bot
             apart > 10.0,
             "{profile}: arms {apart} deg apart: {first_angles:?}"
         );
+        eprintln!(
+            "{profile}: largest difference {worst:e}; the arms {apart:.1} deg apart at frame 0"
+        );
     }
 }
 

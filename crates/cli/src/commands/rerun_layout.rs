@@ -10,7 +10,10 @@
 //! scene from that import and writes them as Rerun archetypes (labelled points, comfort-coloured
 //! segments), with the recording's name, and writes the blueprint. The messages no view draws
 //! and the plot channels' empty arrays are dropped (`rerun rrd filter`), and the scene and the
-//! blueprint routed behind the recording (`rerun rrd route`), so it opens with them. Why
+//! blueprint routed behind the recording (`rerun rrd route`), so it opens with them. A file
+//! with both arms (its metadata's `arms`) gets each arm's landmarks, segments and dcl* label
+//! under `/scene/<side>/`, its torques split from the shared `/joint_states` into
+//! `/arm/<side>/plot/torque`, and a column of plots per arm titled with it. Why
 //! Python: a blueprint is Arrow data in Rerun's store format, which only Rerun's SDKs write; the
 //! `rerun` crate cannot be built here and Rerun's CLI makes no blueprints. The `rerun` that
 //! `pip install rerun-sdk` installs is itself a Python script that starts the binary shipped in
