@@ -21,6 +21,12 @@
 //! The copy's `/joint_states` carries the model's joints only (the protobuf messages hold no
 //! thorax angles; the ros2 profile's also starts with the three `thorax_*` joints).
 //!
+//! A file with both arms ([`arms_of`]: `/arm/<side>/joint_angles` and the rest, see
+//! [`topics::of_arm`]) gets each arm's plot channels from that arm's messages
+//! (`/arm/right/plot/angle` from `/arm/right/joint_angles`, ...) and one `/joint_states` per
+//! frame with every arm's joints, each named after its side (`right_elbow_flexion`, then
+//! `left_...`), as the ros2 profile's two-arm `/joint_states` names them.
+//!
 //! Both functions read from any `Read + Seek` source (a [`File`](std::fs::File), or a
 //! [`Cursor`](std::io::Cursor) over bytes in memory) through [`armcomfort_reader`]'s streaming
 //! reader: memory stays bounded whatever the file's size (the messages' chunks one at a time,
@@ -37,6 +43,9 @@ use armcomfort_writer::{ChannelId, OutputWriter, Profile, WriteOptions, ros2};
 
 use crate::error::PipelineError;
 
+/// The topic of one arm's channel in a file with both arms (for the viewers' callers).
+pub use armcomfort_names::topics::of_arm;
+
 /// The topics [`rerun_copy`] adds, in the order of its channels.
 pub const ADDED_TOPICS: [&str; 5] = [
     ROS2_JOINT_STATES,
@@ -45,6 +54,42 @@ pub const ADDED_TOPICS: [&str; 5] = [
     topics::PLOT_COMFORT,
     topics::PLOT_DISCOMFORT,
 ];
+
+/// The topics [`rerun_copy`] adds for a file with the arms `arms` ([`arms_of`]), in the order
+/// of its channels: [`ADDED_TOPICS`] for a one-arm file (no arms), else `/joint_states` then
+/// each arm's four plot channels.
+pub fn added_topics(arms: &[String]) -> Vec<String> {
+    if arms.is_empty() {
+        return ADDED_TOPICS.iter().map(|t| t.to_string()).collect();
+    }
+    let mut out = vec![ROS2_JOINT_STATES.to_string()];
+    for side in arms {
+        for t in &ADDED_TOPICS[1..] {
+            out.push(topics::of_arm(t, Some(side)));
+        }
+    }
+    out
+}
+
+/// The arms of a file with both arms, from its topics: each `<side>` with an
+/// `/arm/<side>/joint_angles` channel, right first, then left, then any other in name order;
+/// empty for a one-arm file (its `/arm/joint_angles` has no side).
+pub fn arms_of<'a>(topics: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+    let mut arms: Vec<String> = topics
+        .into_iter()
+        .filter_map(|t| t.strip_prefix("/arm/")?.strip_suffix("/joint_angles"))
+        .filter(|s| !s.is_empty() && !s.contains('/'))
+        .map(String::from)
+        .collect();
+    let rank = |s: &str| match s {
+        "right" => 0,
+        "left" => 1,
+        _ => 2,
+    };
+    arms.sort_by(|a, b| rank(a).cmp(&rank(b)).then_with(|| a.cmp(b)));
+    arms.dedup();
+    arms
+}
 
 /// Largest piece of an attachment held at once while [`rerun_copy`] copies it: about the
 /// writer's batch, since a larger piece grows every batch queued to its record thread.
@@ -65,13 +110,13 @@ pub enum RerunInput {
 pub struct RerunCopy {
     /// Messages copied from the input.
     pub copied_messages: u64,
-    /// Messages added on [`ADDED_TOPICS`].
+    /// Messages added on [`added_topics`] ([`ADDED_TOPICS`] for a one-arm file).
     pub added_messages: u64,
     /// Attachments and metadata records copied.
     pub copied_side_records: u64,
     /// Size of the copy in bytes.
     pub bytes: u64,
-    /// Doubtful input (a topic of [`ADDED_TOPICS`] already present, a damaged record), a
+    /// Doubtful input (a topic of [`added_topics`] already present, a damaged record), a
     /// sentence each.
     pub warnings: Vec<String>,
 }
@@ -110,13 +155,24 @@ pub fn rerun_input(mut source: impl Read + Seek, file: &str) -> Result<RerunInpu
             .map(|c| &c.channel)
             .find(|c| c.topic == topic)
     };
-    if ADDED_TOPICS
+    let arms = arms_of(overview.channels.iter().map(|c| c.channel.topic.as_str()));
+    if added_topics(&arms)
         .iter()
         .all(|t| channel(t).is_some_and(|c| is_joint_state(c)))
     {
         return Ok(RerunInput::Ready);
     }
-    for (topic, schema) in ARM_TOPICS {
+    let sides: Vec<Option<&str>> = if arms.is_empty() {
+        vec![None]
+    } else {
+        arms.iter().map(|s| Some(s.as_str())).collect()
+    };
+    for (topic, schema) in sides.iter().flat_map(|side| {
+        ARM_TOPICS
+            .iter()
+            .map(move |(t, schema)| (topics::of_arm(t, *side), *schema))
+    }) {
+        let topic = topic.as_str();
         match channel(topic) {
             Some(c) if c.message_encoding == "protobuf" && c.schema_name == schema => {}
             Some(c) if c.message_encoding == "cdr" => {
@@ -124,8 +180,9 @@ pub fn rerun_input(mut source: impl Read + Seek, file: &str) -> Result<RerunInpu
                     file,
                     format!(
                         "{topic} is ROS 2 (cdr) but the file has no plot channels \
-                         (/arm/plot/*): an older armcomfort wrote it with --profile ros2; \
-                         convert the recording again"
+                         ({}): an older armcomfort wrote it with --profile ros2; \
+                         convert the recording again",
+                        topics::of_arm("/arm/plot/*", topic_side(topic))
                     ),
                 ));
             }
@@ -225,15 +282,20 @@ pub fn rerun_copy(
     let mut summary = RerunCopy::default();
     let mut reader = MessageReader::new(&mut source, file)?;
     let inputs = reader.channels();
-    let mut added = Added::default();
-    for (k, topic) in ADDED_TOPICS.iter().enumerate() {
+    let arms = arms_of(inputs.iter().map(|c| c.topic.as_str()));
+    let mut added = Added::new(&arms);
+    for (k, topic) in added_topics(&arms).iter().enumerate() {
         if inputs.iter().any(|c| c.topic == *topic) {
             summary.warnings.push(format!(
                 "{file}: it already has a {topic} channel, copied as it is; the copy adds no \
                  {topic} of its own, so Rerun plots that one"
             ));
         } else {
-            added.channels[k] = Some(w.ros2_channel(topic, ros2::names::JOINT_STATE)?);
+            let ch = Some(w.ros2_channel(topic, ros2::names::JOINT_STATE)?);
+            match k {
+                0 => added.joint_states = ch,
+                k => added.arms[(k - 1) / 4].plots[(k - 1) % 4] = ch,
+            }
         }
     }
 
@@ -332,8 +394,11 @@ pub struct RecordingFacts {
     pub joints: Vec<String>,
     /// The trunk's landmarks the conversion used (`c7`, `t8`, `ij`, `px`) and the markers
     /// whose mean each is, from the metadata's `landmark_map`: the viewer draws the thorax
-    /// from them.
+    /// from them. With both arms, the first arm's, then any other arm's the first lacks.
     pub trunk: Vec<(String, Vec<String>)>,
+    /// A file with both arms: each arm's side and joints (the metadata's `arms`, and each
+    /// `armcomfort/<side>` record's `joints`); empty for a one-arm file.
+    pub arms: Vec<(String, Vec<String>)>,
 }
 
 /// The trunk's landmarks in a `landmark_map` metadata value ("--map k=A+B,..." or "preset
@@ -383,14 +448,31 @@ pub fn recording_facts(
         Some(s) => format!("{application_id} ({s})"),
         None => application_id.clone(),
     };
-    let joints = get("joints")
-        .map(|j| {
-            j.split(',')
-                .filter(|s| !s.is_empty())
-                .map(String::from)
-                .collect()
-        })
-        .unwrap_or_default();
+    let list = |j: &str| -> Vec<String> {
+        j.split(',')
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect()
+    };
+    let joints = get("joints").map(list).unwrap_or_default();
+    let mut trunk = get("landmark_map").map(trunk_of).unwrap_or_default();
+    let mut arms = Vec::new();
+    for arm in get("arms").map(list).unwrap_or_default() {
+        let record = format!("armcomfort/{arm}");
+        let own = side
+            .metadata
+            .iter()
+            .find(|m| m.name == record)
+            .map(|m| &m.metadata);
+        let of = |key: &str| own.and_then(|m| m.get(key)).map(String::as_str);
+        for (role, markers) in of("landmark_map").map(trunk_of).unwrap_or_default() {
+            if !trunk.iter().any(|(r, _)| *r == role) {
+                trunk.push((role, markers));
+            }
+        }
+        let joints = of("joints").map(list).unwrap_or_else(|| joints.clone());
+        arms.push((arm, joints));
+    }
     Ok(RecordingFacts {
         application_id,
         recording_name,
@@ -399,23 +481,80 @@ pub fn recording_facts(
             .message_start_time
             .is_some_and(|t| t >= WALL_CLOCK_FROM_NS),
         joints,
-        trunk: get("landmark_map").map(trunk_of).unwrap_or_default(),
+        trunk,
+        arms,
     })
 }
 
-/// The added channels ([`ADDED_TOPICS`] order; `None` where the input has the topic) and the
-/// angles and torques waiting for their partner of the same log time.
+/// The side of an arm's topic in a file with both arms (`/arm/left/comfort` -> `left`).
+fn topic_side(topic: &str) -> Option<&str> {
+    let (side, _) = topic.strip_prefix("/arm/")?.split_once('/')?;
+    Some(side)
+}
+
+/// What an arm's message gives the copy.
+#[derive(Clone, Copy)]
+enum Source {
+    Angles,
+    Torques,
+    Comfort,
+}
+
+/// One arm's added plot channels (angle, capacity, comfort, discomfort; `None` where the
+/// input has the topic) and its angles and torques waiting for their partners of the same
+/// log time.
 #[derive(Default)]
-struct Added {
-    channels: [Option<ChannelId>; 5],
+struct ArmState {
+    plots: [Option<ChannelId>; 4],
     angles: Option<(u64, JointAngles)>,
     torques: Option<(u64, JointTorques)>,
+}
+
+/// The added channels and what they wait for, per arm ([`added_topics`] order).
+struct Added {
+    joint_states: Option<ChannelId>,
+    arms: Vec<ArmState>,
+    /// Per arm the prefix of its joints' names in `/joint_states` (`""` for a one-arm file).
+    prefixes: Vec<String>,
+    /// The arm and what it gives, per source topic.
+    sources: std::collections::HashMap<String, (usize, Source)>,
     cdr: ros2::Cdr,
     names: Vec<String>,
     values: [Vec<f64>; 3],
 }
 
 impl Added {
+    /// For the arms of [`arms_of`] (none: a one-arm file), with no channels yet.
+    fn new(arms: &[String]) -> Self {
+        let sides: Vec<Option<&str>> = if arms.is_empty() {
+            vec![None]
+        } else {
+            arms.iter().map(|s| Some(s.as_str())).collect()
+        };
+        let mut sources = std::collections::HashMap::new();
+        for (k, side) in sides.iter().enumerate() {
+            for (topic, source) in [
+                (topics::JOINT_ANGLES, Source::Angles),
+                (topics::JOINT_TORQUES, Source::Torques),
+                (topics::COMFORT, Source::Comfort),
+            ] {
+                sources.insert(topics::of_arm(topic, *side), (k, source));
+            }
+        }
+        Added {
+            joint_states: None,
+            arms: sides.iter().map(|_| ArmState::default()).collect(),
+            prefixes: sides
+                .iter()
+                .map(|s| s.map_or_else(String::new, |s| format!("{s}_")))
+                .collect(),
+            sources,
+            cdr: ros2::Cdr::default(),
+            names: Vec::new(),
+            values: Default::default(),
+        }
+    }
+
     /// Writes what `m` gives (nothing for other topics); returns the messages written.
     fn message(
         &mut self,
@@ -424,10 +563,14 @@ impl Added {
         file: &str,
     ) -> Result<u64, PipelineError> {
         let t = m.log_time;
-        let [joint_states, angle, capacity, comfort, discomfort] = self.channels;
+        let Some(&(k, source)) = self.sources.get(m.channel.topic.as_str()) else {
+            return Ok(0);
+        };
+        let arm = &mut self.arms[k];
+        let [angle, capacity, comfort, discomfort] = arm.plots;
         let mut written = 0;
-        match m.channel.topic.as_str() {
-            topics::JOINT_ANGLES => {
+        match source {
+            Source::Angles => {
                 let a: JointAngles = decode(m, file)?;
                 if let Some(ch) = angle {
                     let joints = a.joints.iter();
@@ -439,9 +582,9 @@ impl Added {
                     w.write_raw(ch, t, self.cdr.bytes())?;
                     written += 1;
                 }
-                self.angles = Some((t, a));
+                arm.angles = Some((t, a));
             }
-            topics::JOINT_TORQUES => {
+            Source::Torques => {
                 let torques: JointTorques = decode(m, file)?;
                 if let Some(ch) = capacity {
                     let joints = torques.joints.iter();
@@ -453,9 +596,9 @@ impl Added {
                     w.write_raw(ch, t, self.cdr.bytes())?;
                     written += 1;
                 }
-                self.torques = Some((t, torques));
+                arm.torques = Some((t, torques));
             }
-            topics::COMFORT => {
+            Source::Comfort => {
                 let c: Comfort = decode(m, file)?;
                 if let Some(ch) = comfort {
                     let joints = c.joints.iter().map(|j| (j.name.as_str(), j.comfort));
@@ -471,37 +614,46 @@ impl Added {
                 }
                 return Ok(written);
             }
-            _ => return Ok(0),
         }
-        let (Some((ta, a)), Some((tt, tq)), Some(ch)) = (&self.angles, &self.torques, joint_states)
-        else {
+        let Some(ch) = self.joint_states else {
             return Ok(written);
         };
-        if ta != tt {
+        // Every arm's angles and torques of this frame: one message with all their joints.
+        let complete = self.arms.iter().all(|a| {
+            matches!((&a.angles, &a.torques), (Some((ta, _)), Some((tt, _))) if *ta == t && *tt == t)
+        });
+        if !complete {
             return Ok(written);
         }
         self.names.clear();
         self.values.iter_mut().for_each(Vec::clear);
-        for (i, j) in a.joints.iter().enumerate() {
-            // Same order as the angles in armcomfort's files; by name otherwise.
-            let torque = match tq.joints.get(i) {
-                Some(x) if x.name == j.name => Some(x.torque),
-                _ => tq
-                    .joints
-                    .iter()
-                    .find(|x| x.name == j.name)
-                    .map(|x| x.torque),
+        for (arm, prefix) in self.arms.iter_mut().zip(&self.prefixes) {
+            let (Some((_, a)), Some((_, tq))) = (arm.angles.take(), arm.torques.take()) else {
+                continue;
             };
-            self.names.push(j.name.clone());
-            self.values[0].push(j.angle);
-            self.values[1].push(j.velocity);
-            self.values[2].push(torque.unwrap_or(f64::NAN));
+            for (i, j) in a.joints.iter().enumerate() {
+                // Same order as the angles in armcomfort's files; by name otherwise.
+                let torque = match tq.joints.get(i) {
+                    Some(x) if x.name == j.name => Some(x.torque),
+                    _ => tq
+                        .joints
+                        .iter()
+                        .find(|x| x.name == j.name)
+                        .map(|x| x.torque),
+                };
+                self.names.push(if prefix.is_empty() {
+                    j.name.clone()
+                } else {
+                    format!("{prefix}{}", j.name)
+                });
+                self.values[0].push(j.angle);
+                self.values[1].push(j.velocity);
+                self.values[2].push(torque.unwrap_or(f64::NAN));
+            }
         }
         let [q, qd, tau] = &self.values;
         ros2::joint_state(&mut self.cdr, t, "", &self.names, q, qd, tau);
         w.write_raw(ch, t, self.cdr.bytes())?;
-        self.angles = None;
-        self.torques = None;
         Ok(written + 1)
     }
 }
@@ -1117,5 +1269,266 @@ mod tests {
         assert_eq!(f.recording_name, "box_transfer");
         assert_eq!(f.start_ns, None);
         assert!(!f.wall_clock);
+    }
+
+    /// Three frames of both arms (right then left at each time, as `convert` writes them),
+    /// each arm with its own values; in the ros2 profile also the shared `/joint_states`.
+    fn two_arm_output(path: &Path, profile: Profile) -> Vec<u8> {
+        let opts = WriteOptions {
+            profile,
+            force: true,
+            ..WriteOptions::default()
+        };
+        let mut w = OutputWriter::create(path, &[], &opts).unwrap();
+        let names: Vec<String> = JOINTS.iter().map(|s| s.to_string()).collect();
+        let js = (profile == Profile::Ros2).then(|| {
+            w.ros2_channel(ROS2_JOINT_STATES, ros2::names::JOINT_STATE)
+                .unwrap()
+        });
+        for k in 0..3u64 {
+            let t = T0 + k * 10_000_000;
+            let x = k as f64;
+            for (side, s) in [("right", 1.0), ("left", -1.0)] {
+                w.write_arm_frame_of(
+                    Some(side),
+                    &ArmFrame {
+                        log_time_ns: t,
+                        joint_names: &names,
+                        q: &[s * (0.1 + x), 0.3 * s - x],
+                        qd: &[s * 0.5, 2.0 * x],
+                        qdd: &[0.0, 0.0],
+                        tau: &[s * (4.0 + x), 0.25],
+                        tau_max: &[30.0 + 10.0 * s, 12.0 - x],
+                        comfort: &[0.6 + 0.1 * s, 0.5 - 0.1 * x],
+                        arm_discomfort: 0.5 + 0.1 * x,
+                        limiting_joint: 1,
+                        flags: 0,
+                        landmark_names: &[],
+                        landmarks: &[],
+                        frame_id: "lab",
+                    },
+                )
+                .unwrap();
+            }
+            if let Some(ch) = js {
+                let mut c = ros2::Cdr::default();
+                let both = [
+                    "right_elbow_flexion".to_string(),
+                    "left_elbow_flexion".to_string(),
+                ];
+                ros2::joint_state(&mut c, t, "", &both, &[0.1, -0.1], &[0.0; 2], &[4.0, -4.0]);
+                w.write_raw(ch, t, c.bytes()).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        std::fs::read(path).unwrap()
+    }
+
+    #[test]
+    fn a_two_arm_copy_plots_each_arm_from_its_own_messages_and_joins_both_arms_in_one_joint_states()
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let bytes = two_arm_output(&dir.path().join("both.mcap"), Profile::Protobuf);
+        assert_eq!(
+            rerun_input(mem(&bytes), "both.mcap").unwrap(),
+            RerunInput::NeedsCopy
+        );
+        let out = dir.path().join("out.mcap");
+        let s = rerun_copy(mem(&bytes), "both.mcap", &out, false).unwrap();
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        // /joint_states and each arm's four plot channels, once per frame.
+        assert_eq!(s.added_messages, (1 + 2 * 4) * 3);
+        let (a, b) = (records(&bytes), records(&std::fs::read(&out).unwrap()));
+        let arms = vec!["right".to_string(), "left".to_string()];
+        assert_eq!(arms_of(a.channels.keys().map(String::as_str)), arms);
+        let added: Vec<String> = b
+            .channels
+            .keys()
+            .filter(|t| !a.channels.contains_key(*t))
+            .cloned()
+            .collect();
+        let mut want = added_topics(&arms);
+        assert_eq!(want.len(), 9);
+        want.sort_unstable();
+        assert_eq!(added, want);
+        // No one-arm plot channel beside them.
+        assert!(!b.channels.contains_key(topics::PLOT_ANGLE));
+        for (topic, c) in &a.channels {
+            assert_eq!(&b.channels[topic], c, "{topic}");
+            assert_eq!(b.messages[topic], a.messages[topic], "{topic}");
+        }
+        assert_eq!(
+            rerun_input(mem(&std::fs::read(&out).unwrap()), "out.mcap").unwrap(),
+            RerunInput::Ready
+        );
+
+        let plot = |side: &str, topic: &str| joint_states(&b, &of_arm(topic, Some(side)));
+        for (side, sign) in [("right", 1.0), ("left", -1.0)] {
+            let angles: Vec<JointAngles> = a.messages[&of_arm(topics::JOINT_ANGLES, Some(side))]
+                .iter()
+                .map(|m| JointAngles::decode(m.3.as_slice()).unwrap())
+                .collect();
+            let deg = plot(side, topics::PLOT_ANGLE);
+            let cap = plot(side, topics::PLOT_CAPACITY);
+            let cl = plot(side, topics::PLOT_COMFORT);
+            let dcl = plot(side, topics::PLOT_DISCOMFORT);
+            for k in 0..3 {
+                let t = T0 + k as u64 * 10_000_000;
+                for m in [&deg[k], &cap[k], &cl[k], &dcl[k]] {
+                    assert_eq!(m.0, t, "{side} {k}");
+                    assert_eq!(stamp_ns(&m.1), t, "{side} {k}");
+                }
+                // The arm's own joints, unprefixed, in degrees.
+                assert_eq!(strings(&deg[k].1, "name"), JOINTS);
+                let want: Vec<f64> = angles[k]
+                    .joints
+                    .iter()
+                    .map(|j| j.angle.to_degrees())
+                    .collect();
+                assert_eq!(floats(&deg[k].1, "position"), want);
+            }
+            // Frame 1's values as written: the right arm's 1.1 rad is 63.025 deg, the left's
+            // -1.1 rad -63.025; capacities 40 and 20 N m; cl 0.7 and 0.5.
+            let p = floats(&deg[1].1, "position");
+            assert!(
+                (p[0] - sign * 63.025_357_464_390_5).abs() < 1e-9,
+                "{side}: {p:?}"
+            );
+            assert_eq!(floats(&cap[1].1, "effort"), [30.0 + 10.0 * sign, 11.0]);
+            assert_eq!(floats(&cl[1].1, "position"), [0.6 + 0.1 * sign, 0.4]);
+            let d = floats(&dcl[1].1, "position");
+            assert_eq!(strings(&dcl[1].1, "name")[2], topics::DCL_STAR);
+            assert!(
+                (d[0] - (1.0 - (0.6 + 0.1 * sign))).abs() < 1e-12,
+                "{side}: {d:?}"
+            );
+            assert_eq!(d[2], 0.6);
+        }
+        // One /joint_states per frame: the right arm's joints, then the left's, by side.
+        let js = joint_states(&b, ROS2_JOINT_STATES);
+        assert_eq!(js.len(), 3);
+        assert_eq!(
+            strings(&js[1].1, "name"),
+            [
+                "right_elbow_flexion",
+                "right_wrist_flexion",
+                "left_elbow_flexion",
+                "left_wrist_flexion"
+            ]
+        );
+        assert_eq!(js[1].0, T0 + 10_000_000);
+        assert_eq!(
+            floats(&js[1].1, "position"),
+            [1.1, 0.3 - 1.0, -1.1, -0.3 - 1.0]
+        );
+        assert_eq!(floats(&js[1].1, "velocity"), [0.5, 2.0, -0.5, 2.0]);
+        assert_eq!(floats(&js[1].1, "effort"), [5.0, 0.25, -5.0, 0.25]);
+    }
+
+    #[test]
+    fn a_two_arm_ros2_file_is_ready_and_a_two_arm_file_lacking_an_arms_channel_says_which() {
+        let dir = tempfile::tempdir().unwrap();
+        let bytes = two_arm_output(&dir.path().join("r2.mcap"), Profile::Ros2);
+        assert_eq!(
+            rerun_input(mem(&bytes), "r2.mcap").unwrap(),
+            RerunInput::Ready
+        );
+        // The left arm's comfort missing: named, with the file.
+        let path = dir.path().join("half.mcap");
+        let full = two_arm_output(&path, Profile::Protobuf);
+        let r = records(&full);
+        let mut w = OutputWriter::create(
+            &path,
+            &[],
+            &WriteOptions {
+                force: true,
+                ..WriteOptions::default()
+            },
+        )
+        .unwrap();
+        for (topic, (schema, enc, data, msg_enc, meta)) in &r.channels {
+            if topic == "/arm/left/comfort" {
+                continue;
+            }
+            let ch = w
+                .copy_channel(topic, schema, enc, data, msg_enc, meta)
+                .unwrap();
+            for (seq, t, p, d) in &r.messages[topic] {
+                w.copy_message(ch, *seq, *t, *p, d).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        let e = rerun_input(mem(&std::fs::read(&path).unwrap()), "half.mcap")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("half.mcap") && e.contains("no /arm/left/comfort channel"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_two_arm_recording_names_each_arms_joints_and_takes_the_trunk_from_every_arm() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("both.mcap");
+        let mut w = OutputWriter::create(&path, &[], &WriteOptions::default()).unwrap();
+        let md = |pairs: &[(&str, &str)]| -> BTreeMap<String, String> {
+            pairs
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        };
+        let right = "preset plug-in-gait, right arm (shoulder=RSHO,ij=CLAV,c7=C7)";
+        let left = "preset plug-in-gait, left arm (shoulder=LSHO,ij=CLAV,t8=T10,px=STRN)";
+        w.write_metadata(
+            "armcomfort",
+            md(&[
+                ("joints", "elbow_flexion,wrist_flexion"),
+                ("landmark_map", right),
+                ("arms", "right,left"),
+            ]),
+        )
+        .unwrap();
+        w.write_metadata(
+            "armcomfort/right",
+            md(&[
+                ("joints", "elbow_flexion,wrist_flexion"),
+                ("landmark_map", right),
+            ]),
+        )
+        .unwrap();
+        w.write_metadata(
+            "armcomfort/left",
+            md(&[("joints", "elbow_flexion"), ("landmark_map", left)]),
+        )
+        .unwrap();
+        w.finish().unwrap();
+        let f = recording_facts(mem(&std::fs::read(&path).unwrap()), "both.mcap", "both").unwrap();
+        assert_eq!(f.joints, JOINTS);
+        let joints = |j: &[&str]| j.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(
+            f.arms,
+            vec![
+                ("right".to_string(), joints(&JOINTS)),
+                ("left".to_string(), joints(&["elbow_flexion"]))
+            ]
+        );
+        let roles: Vec<(&str, &str)> = f
+            .trunk
+            .iter()
+            .map(|(r, m)| (r.as_str(), m[0].as_str()))
+            .collect();
+        assert_eq!(
+            roles,
+            [("ij", "CLAV"), ("c7", "C7"), ("t8", "T10"), ("px", "STRN")]
+        );
+        // A one-arm file names no arms.
+        let bytes = protobuf_output(dir.path(), None);
+        assert!(
+            recording_facts(mem(&bytes), "in.mcap", "in")
+                .unwrap()
+                .arms
+                .is_empty()
+        );
     }
 }
