@@ -12,10 +12,14 @@
 //! | `/arm/joint_torques` | `armcomfort.JointTorques` |
 //! | `/arm/comfort` | `armcomfort.Comfort` |
 //! | `/arm/landmarks` | `armcomfort.MarkerFrame` |
+//! | `/arm/measured_landmarks` | `armcomfort.MarkerFrame` |
+//! | `/arm/marker_errors` | `armcomfort.MarkerErrors` |
 //! | `/markers` | `armcomfort.MarkerFrame` (import command) |
 //!
 //! In the ROS 2 profile ([`Profile::Ros2`]) the `/arm/*` messages are their `armcomfort_msgs`
-//! twins in CDR, plus the plot channels `/arm/plot/*` for Rerun (see [`ros2`]).
+//! twins in CDR, plus the plot channels `/arm/plot/*` for Rerun (see [`ros2`]). One encoder
+//! per profile (`encode.rs`) knows each message's channel and bytes; the rest of the crate
+//! never asks which profile it writes.
 //!
 //! A file with both arms carries each arm's channels under its name,
 //! [`topics::of_arm`]: `/arm/left/joint_angles`, `/arm/right/plot/angle`, ... (see
@@ -30,13 +34,14 @@ use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
 
 use armcomfort_schemas::{
-    Comfort, JointAngles, JointTorques, MarkerErrors, MarkerFrame, marker_frame_json_schema,
-    marker_frame_to_json, names, schema_data, timestamp_from_nanos,
+    MarkerFrame, marker_frame_json_schema, marker_frame_to_json, names, schema_data,
 };
 mod atomic;
+mod encode;
 mod records;
 mod sink;
 pub use atomic::{AtomicFile, check_output_path};
+use encode::{ArmPart, Encoder, Kind, Msg};
 use records::Records;
 use sink::TempSink;
 
@@ -273,15 +278,9 @@ fn io_err<'a>(context: &'static str, path: &'a Path) -> impl FnOnce(io::Error) -
 
 type Sink = BufWriter<TempSink>;
 
-#[derive(Clone, Copy)]
-struct ArmChannels {
-    angles: ChannelId,
-    torques: ChannelId,
-    comfort: ChannelId,
-    landmarks: ChannelId,
-    /// The ROS 2 profile's plot channels (angle, capacity, comfort, discomfort); see [`ros2`].
-    plots: Option<[ChannelId; 4]>,
-}
+/// An arm's frame channels, indexed like [`ArmPart::ALL`]; `None` where the profile has no
+/// such message.
+type ArmChannels = [Option<ChannelId>; ArmPart::ALL.len()];
 
 /// An MCAP file being written; appears at its final path only on
 /// [`finish`](Self::finish).
@@ -295,21 +294,17 @@ pub struct OutputWriter {
     partial_path: PathBuf,
     removed_partials: Vec<(PathBuf, u64)>,
     sequences: HashMap<u16, u32>,
-    /// Each arm's `/arm/*` channels by arm name (`None`: the one-arm topics), in order of
+    /// Each arm's frame channels by arm name (`None`: the one-arm topics), in order of
     /// first use; a linear search over one or two entries, no allocation per frame.
     arms: Vec<(Option<String>, ArmChannels)>,
+    /// The other per-arm channels (measured landmarks, marker errors), likewise.
+    arm_singles: Vec<(Kind, Option<String>, Option<ChannelId>)>,
     markers: Option<ChannelId>,
     markers_json: Option<ChannelId>,
-    marker_errors_channels: Vec<(Option<String>, ChannelId)>,
-    // Reused across frames so steady-state writing does not allocate.
+    /// For `/markers`; reused so steady-state writing does not allocate.
     buf: Vec<u8>,
-    angles: JointAngles,
-    torques: JointTorques,
-    comfort: Comfort,
-    landmarks: MarkerFrame,
-    marker_errors: MarkerErrors,
     profile: Profile,
-    cdr: ros2::Cdr,
+    enc: Box<dyn Encoder>,
 }
 
 impl OutputWriter {
@@ -357,17 +352,12 @@ impl OutputWriter {
             removed_partials,
             sequences: HashMap::new(),
             arms: Vec::new(),
+            arm_singles: Vec::new(),
             markers: None,
             markers_json: None,
-            marker_errors_channels: Vec::new(),
             buf: Vec::new(),
-            angles: JointAngles::default(),
-            torques: JointTorques::default(),
-            comfort: Comfort::default(),
-            landmarks: MarkerFrame::default(),
-            marker_errors: MarkerErrors::default(),
             profile: opts.profile,
-            cdr: ros2::Cdr::default(),
+            enc: encode::encoder(opts.profile),
         })
     }
 
@@ -489,36 +479,67 @@ impl OutputWriter {
         self.add_channel(topic, schema, "ros2msg", text.as_bytes(), "cdr")
     }
 
+    /// Registers `kind`'s channel, under `arm`'s topic, as the file's profile has it (`None`:
+    /// the profile has no such message).
+    pub(crate) fn register(
+        &mut self,
+        kind: Kind,
+        arm: Option<&str>,
+    ) -> Result<Option<ChannelId>, WriteError> {
+        let Some(s) = self.enc.channel(kind)? else {
+            return Ok(None);
+        };
+        let topic = topics::of_arm(s.topic, arm);
+        let ch = self.add_channel(
+            &topic,
+            &s.schema_name,
+            &s.schema_encoding,
+            &s.schema_data,
+            &s.message_encoding,
+        )?;
+        Ok(Some(ch))
+    }
+
+    /// Writes `msg` on `ch` encoded as the file's profile has it; nothing without a channel.
+    pub(crate) fn write_msg(
+        &mut self,
+        ch: Option<ChannelId>,
+        log_time: u64,
+        msg: Msg<'_>,
+    ) -> Result<(), WriteError> {
+        let Some(ch) = ch else {
+            return Ok(());
+        };
+        let Some(data) = self.enc.encode(msg)? else {
+            return Ok(());
+        };
+        emit(&mut self.records, &mut self.sequences, ch, log_time, data)
+    }
+
     fn arm_channels(&mut self, arm: Option<&str>) -> Result<ArmChannels, WriteError> {
         if let Some((_, ch)) = self.arms.iter().find(|(a, _)| a.as_deref() == arm) {
             return Ok(*ch);
         }
-        let topic = |t: &str| topics::of_arm(t, arm);
-        let ch = if self.profile == Profile::Ros2 {
-            ArmChannels {
-                angles: self
-                    .ros2_channel(&topic(topics::JOINT_ANGLES), ros2::names::JOINT_ANGLES)?,
-                torques: self
-                    .ros2_channel(&topic(topics::JOINT_TORQUES), ros2::names::JOINT_TORQUES)?,
-                comfort: self.ros2_channel(&topic(topics::COMFORT), ros2::names::COMFORT)?,
-                landmarks: self.ros2_channel(&topic(topics::LANDMARKS), ros2::names::LANDMARKS)?,
-                plots: Some([
-                    self.ros2_channel(&topic(topics::PLOT_ANGLE), ros2::names::JOINT_STATE)?,
-                    self.ros2_channel(&topic(topics::PLOT_CAPACITY), ros2::names::JOINT_STATE)?,
-                    self.ros2_channel(&topic(topics::PLOT_COMFORT), ros2::names::JOINT_STATE)?,
-                    self.ros2_channel(&topic(topics::PLOT_DISCOMFORT), ros2::names::JOINT_STATE)?,
-                ]),
-            }
-        } else {
-            ArmChannels {
-                angles: self.own_channel(&topic(topics::JOINT_ANGLES), names::JOINT_ANGLES)?,
-                torques: self.own_channel(&topic(topics::JOINT_TORQUES), names::JOINT_TORQUES)?,
-                comfort: self.own_channel(&topic(topics::COMFORT), names::COMFORT)?,
-                landmarks: self.own_channel(&topic(topics::LANDMARKS), names::MARKER_FRAME)?,
-                plots: None,
-            }
-        };
+        let mut ch = [None; ArmPart::ALL.len()];
+        for (c, part) in ch.iter_mut().zip(ArmPart::ALL) {
+            *c = self.register(Kind::Arm(part), arm)?;
+        }
         self.arms.push((arm.map(str::to_owned), ch));
+        Ok(ch)
+    }
+
+    /// `arm`'s channel of `kind`, registered on first use.
+    fn arm_single(
+        &mut self,
+        kind: Kind,
+        arm: Option<&str>,
+    ) -> Result<Option<ChannelId>, WriteError> {
+        let mut known = self.arm_singles.iter();
+        if let Some((.., ch)) = known.find(|(k, a, _)| *k == kind && a.as_deref() == arm) {
+            return Ok(*ch);
+        }
+        let ch = self.register(kind, arm)?;
+        self.arm_singles.push((kind, arm.map(str::to_owned), ch));
         Ok(ch)
     }
 
@@ -565,205 +586,53 @@ impl OutputWriter {
             });
         }
         let ch = self.arm_channels(arm)?;
-        if self.profile == Profile::Ros2 {
-            return self.write_arm_frame_cdr(&ch, frame);
+        for (part, ch) in ArmPart::ALL.into_iter().zip(ch) {
+            self.write_msg(ch, frame.log_time_ns, Msg::Arm(part, frame))?;
         }
-
-        let t = frame.log_time_ns;
-        let ts = Some(timestamp_from_nanos(t));
-        let names = frame.joint_names;
-
-        self.angles.timestamp = ts;
-        resize_default(&mut self.angles.joints, n);
-        for (i, j) in self.angles.joints.iter_mut().enumerate() {
-            set_str(&mut j.name, &names[i]);
-            j.angle = frame.q[i];
-            j.velocity = frame.qd[i];
-            j.acceleration = frame.qdd[i];
-        }
-
-        self.torques.timestamp = ts;
-        resize_default(&mut self.torques.joints, n);
-        for (i, j) in self.torques.joints.iter_mut().enumerate() {
-            set_str(&mut j.name, &names[i]);
-            j.torque = frame.tau[i];
-            j.max_torque = frame.tau_max[i];
-        }
-
-        self.comfort.timestamp = ts;
-        resize_default(&mut self.comfort.joints, n);
-        for (i, j) in self.comfort.joints.iter_mut().enumerate() {
-            set_str(&mut j.name, &names[i]);
-            j.comfort = frame.comfort[i];
-            j.discomfort = 1.0 - frame.comfort[i];
-        }
-        self.comfort.arm_discomfort = frame.arm_discomfort;
-        set_str(
-            &mut self.comfort.limiting_joint,
-            names.get(frame.limiting_joint).map_or("", String::as_str),
-        );
-        self.comfort.flags = frame.flags;
-
-        let lm = &mut self.landmarks;
-        lm.timestamp = ts;
-        set_str(&mut lm.frame_id, frame.frame_id);
-        resize_default(&mut lm.names, frame.landmark_names.len());
-        for (dst, src) in lm.names.iter_mut().zip(frame.landmark_names) {
-            set_str(dst, src);
-        }
-        lm.positions.clear();
-        lm.occluded.clear();
-        for p in frame.landmarks {
-            let ok = p.iter().all(|c| c.is_finite());
-            lm.positions
-                .extend_from_slice(if ok { p } else { &[0.0; 3] });
-            lm.occluded.push(!ok);
-        }
-
-        let w = &mut self.records;
-        let seqs = &mut self.sequences;
-        let buf = &mut self.buf;
-        encode_emit(
-            w,
-            seqs,
-            buf,
-            ch.angles,
-            t,
-            &self.angles,
-            names::JOINT_ANGLES,
-        )?;
-        encode_emit(
-            w,
-            seqs,
-            buf,
-            ch.torques,
-            t,
-            &self.torques,
-            names::JOINT_TORQUES,
-        )?;
-        encode_emit(w, seqs, buf, ch.comfort, t, &self.comfort, names::COMFORT)?;
-        encode_emit(
-            w,
-            seqs,
-            buf,
-            ch.landmarks,
-            t,
-            &self.landmarks,
-            names::MARKER_FRAME,
-        )?;
         Ok(())
     }
 
-    /// The `/arm/*` messages of one frame as `armcomfort_msgs` (CDR).
-    fn write_arm_frame_cdr(
+    /// Registers `arm`'s measured-landmarks channel (`/arm/measured_landmarks`, or
+    /// [`topics::of_arm`]'s), which [`write_measured_landmarks_of`](Self::write_measured_landmarks_of)
+    /// otherwise creates on first use: for a caller that wants it among the file's first
+    /// channels.
+    pub fn register_measured_landmarks_of(&mut self, arm: Option<&str>) -> Result<(), WriteError> {
+        self.arm_single(Kind::MeasuredLandmarks, arm).map(|_| ())
+    }
+
+    /// Writes one message of `arm`'s measured landmarks: `points[k]` (m, `None` = not
+    /// measured, written occluded at the origin) is the landmark `names[k]`, in `frame_id`.
+    /// The message is `armcomfort.MarkerFrame`, or `armcomfort_msgs/msg/Landmarks` in the
+    /// ROS 2 profile.
+    pub fn write_measured_landmarks_of(
         &mut self,
-        ch: &ArmChannels,
-        f: &ArmFrame<'_>,
+        arm: Option<&str>,
+        log_time_ns: u64,
+        frame_id: &str,
+        names: &[String],
+        points: &[Option<[f64; 3]>],
     ) -> Result<(), WriteError> {
-        let t = f.log_time_ns;
-        let c = &mut self.cdr;
-        c.start();
-        c.header(t, f.frame_id);
-        c.strings(f.joint_names);
-        c.f64s(f.q);
-        c.f64s(f.qd);
-        c.f64s(f.qdd);
-        emit(
-            &mut self.records,
-            &mut self.sequences,
-            ch.angles,
-            t,
-            c.bytes(),
-        )?;
-
-        c.start();
-        c.header(t, f.frame_id);
-        c.strings(f.joint_names);
-        c.f64s(f.tau);
-        c.f64s(f.tau_max);
-        emit(
-            &mut self.records,
-            &mut self.sequences,
-            ch.torques,
-            t,
-            c.bytes(),
-        )?;
-
-        c.start();
-        c.header(t, f.frame_id);
-        c.strings(f.joint_names);
-        c.f64s(f.comfort);
-        c.count(f.comfort.len());
-        for cl in f.comfort {
-            c.f64(1.0 - cl);
+        if points.len() != names.len() {
+            return Err(WriteError::FrameShape {
+                field: "points",
+                expected: names.len(),
+                actual: points.len(),
+            });
         }
-        c.f64(f.arm_discomfort);
-        c.string(
-            f.joint_names
-                .get(f.limiting_joint)
-                .map_or("", String::as_str),
-        );
-        c.u32(f.flags);
-        emit(
-            &mut self.records,
-            &mut self.sequences,
-            ch.comfort,
-            t,
-            c.bytes(),
-        )?;
-
-        ros2::landmarks(
-            c,
-            t,
-            f.frame_id,
-            f.landmark_names,
-            f.landmarks.iter().map(|p| Some(*p)),
-        );
-        emit(
-            &mut self.records,
-            &mut self.sequences,
-            ch.landmarks,
-            t,
-            c.bytes(),
-        )?;
-
-        let Some([angle, capacity, comfort, discomfort]) = ch.plots else {
-            return Ok(());
+        let ch = self.arm_single(Kind::MeasuredLandmarks, arm)?;
+        let msg = Msg::MeasuredLandmarks {
+            log_time_ns,
+            frame_id,
+            names,
+            points,
         };
-        let names = || f.joint_names.iter().map(String::as_str);
-        let q = f.q.iter().zip(f.qd).map(|(q, qd)| (*q, *qd));
-        ros2::angles_deg(c, t, names().zip(q).map(|(n, (q, qd))| (n, q, qd)));
-        emit(&mut self.records, &mut self.sequences, angle, t, c.bytes())?;
-        ros2::capacity(c, t, names().zip(f.tau_max.iter().copied()));
-        emit(
-            &mut self.records,
-            &mut self.sequences,
-            capacity,
-            t,
-            c.bytes(),
-        )?;
-        ros2::comfort(c, t, names().zip(f.comfort.iter().copied()));
-        emit(
-            &mut self.records,
-            &mut self.sequences,
-            comfort,
-            t,
-            c.bytes(),
-        )?;
-        let dcl = f.comfort.iter().map(|cl| 1.0 - cl);
-        ros2::discomfort(c, t, names().zip(dcl), f.arm_discomfort);
-        emit(
-            &mut self.records,
-            &mut self.sequences,
-            discomfort,
-            t,
-            c.bytes(),
-        )
+        self.write_msg(ch, log_time_ns, msg)
     }
 
     /// Writes one message on `/arm/marker_errors` (created on first use): for each landmark
     /// of `names`, the distance (m) from the solved to the measured point (`None` = not
-    /// measured) and whether it drove the solver, with their RMS and largest error.
+    /// measured) and whether it drove the solver, with their RMS and largest error. Nothing in
+    /// the ROS 2 profile (no ROS type yet).
     pub fn write_marker_errors(
         &mut self,
         log_time_ns: u64,
@@ -794,48 +663,14 @@ impl OutputWriter {
                 });
             }
         }
-        let mut known = self.marker_errors_channels.iter();
-        let ch = match known.find(|(a, _)| a.as_deref() == arm) {
-            Some((_, ch)) => *ch,
-            None => {
-                let topic = topics::of_arm(topics::MARKER_ERRORS, arm);
-                let ch = self.own_channel(&topic, names::MARKER_ERRORS)?;
-                self.marker_errors_channels
-                    .push((arm.map(str::to_owned), ch));
-                ch
-            }
-        };
-        let m = &mut self.marker_errors;
-        m.timestamp = Some(timestamp_from_nanos(log_time_ns));
-        resize_default(&mut m.landmarks, names.len());
-        let (mut sum, mut count, mut max) = (0.0, 0usize, 0.0_f64);
-        for (k, l) in m.landmarks.iter_mut().enumerate() {
-            set_str(&mut l.name, &names[k]);
-            let e = errors[k].filter(|e| e.is_finite());
-            l.error = e.unwrap_or(0.0);
-            l.measured = e.is_some();
-            l.tracked = tracked[k];
-            if let Some(e) = e {
-                sum += e * e;
-                count += 1;
-                max = max.max(e);
-            }
-        }
-        m.rms = if count > 0 {
-            (sum / count as f64).sqrt()
-        } else {
-            0.0
-        };
-        m.max = max;
-        encode_emit(
-            &mut self.records,
-            &mut self.sequences,
-            &mut self.buf,
-            ch,
+        let ch = self.arm_single(Kind::MarkerErrors, arm)?;
+        let msg = Msg::MarkerErrors {
             log_time_ns,
-            &self.marker_errors,
-            names::MARKER_ERRORS,
-        )
+            names,
+            errors,
+            tracked,
+        };
+        self.write_msg(ch, log_time_ns, msg)
     }
 
     /// Writes a marker frame on `/markers` (protobuf), as the import command
@@ -999,17 +834,4 @@ fn encode_emit(
     msg.encode(buf)
         .map_err(|error| WriteError::Encode { message, error })?;
     emit(w, sequences, channel, log_time, buf)
-}
-
-fn resize_default<T: Default>(v: &mut Vec<T>, n: usize) {
-    v.truncate(n);
-    v.resize_with(n, T::default);
-}
-
-// clear + push_str keeps the String's allocation.
-fn set_str(dst: &mut String, src: &str) {
-    if dst != src {
-        dst.clear();
-        dst.push_str(src);
-    }
 }

@@ -56,7 +56,6 @@ use std::ops::Range;
 use std::path::PathBuf;
 
 use armcomfort_solver::Model;
-use foxglove::Encode;
 use foxglove::bytes::{BufMut, Bytes, BytesMut};
 use foxglove::messages::packed_element_field::NumericType;
 use foxglove::messages::{
@@ -66,10 +65,11 @@ use foxglove::messages::{
 };
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
+use crate::encode::{Kind, Msg};
 use crate::urdf::{
     THORAX_LINK, WORLD_LINK, arm_layouts, arms_joint_names, arms_link_names, thorax_angles,
 };
-use crate::{ChannelId, OutputWriter, Profile, WriteError, ros2};
+use crate::{ChannelId, OutputWriter, WriteError};
 
 /// Name of the URDF attachment.
 pub const URDF_ATTACHMENT: &str = "arm.urdf";
@@ -146,14 +146,14 @@ pub struct VizFrame<'a> {
 }
 
 #[derive(Clone, Copy)]
+/// `None` where the profile has no such message (the ROS 2 one: no point cloud, no scene).
 struct Channels {
     robot_description: ChannelId,
-    tf: ChannelId,
-    tf_static: ChannelId,
-    /// Not in the ROS 2 profile (Foxglove schemas only).
+    tf: Option<ChannelId>,
+    tf_static: Option<ChannelId>,
     points: Option<ChannelId>,
     scene: Option<ChannelId>,
-    joint_states: ChannelId,
+    joint_states: Option<ChannelId>,
 }
 
 /// One arm's part of the kept messages.
@@ -179,7 +179,8 @@ pub struct VizWriter {
     robot_description: Vec<u8>,
     described: bool,
     arms: Vec<ArmViz>,
-    // Messages kept across frames: names are set once, values overwritten.
+    // Messages kept across frames: names are set once, values overwritten. The ROS 2
+    // profile's encoder writes its `TFMessage` and `JointState` from them too.
     tf: FrameTransforms,
     /// The landmark links' fixed transforms, written with the first frame.
     tf_static: FrameTransforms,
@@ -187,10 +188,6 @@ pub struct VizWriter {
     cloud_data: BytesMut,
     scene: SceneUpdate,
     joints: JointStates,
-    buf: Vec<u8>,
-    /// The file's profile is ROS 2: `/tf`, `/tf_static` and `/joint_states` as CDR.
-    ros2: bool,
-    cdr: ros2::Cdr,
 }
 
 impl VizWriter {
@@ -235,52 +232,7 @@ impl VizWriter {
                 ),
             });
         }
-        let layouts = arm_layouts(arms);
-
-        let transform = |parent: &str, child: &str, t: Vector3<f64>| FrameTransform {
-            timestamp: None,
-            parent_frame_id: parent.to_owned(),
-            child_frame_id: child.to_owned(),
-            translation: Some(fg_vec(&t)),
-            rotation: Some(IDENTITY),
-        };
-        let mut transforms = vec![transform(lab_frame, WORLD_LINK, Vector3::zeros())];
-        for k in 0..3 {
-            transforms.push(transform(&links[k], &links[k + 1], Vector3::zeros()));
-        }
-        let mut fixed = Vec::new();
-        let mut arm_viz = Vec::with_capacity(arms.len());
-        let mut js_joints = 3;
-        for ((prefix, model), layout) in arms.iter().zip(&layouts) {
-            let tf_mount = layout.mount.as_ref().map(|(_, base)| {
-                transforms.push(transform(THORAX_LINK, base, Vector3::zeros()));
-                transforms.len() - 1
-            });
-            let tf_joints = transforms.len();
-            for (i, j) in model.joints.iter().enumerate() {
-                transforms.push(transform(layout.arm_parent(i), layout.link(i), j.offset));
-            }
-            for (k, _, link) in &layout.landmarks {
-                let l = &model.landmarks[*k];
-                fixed.push(transform(layout.landmark_parent(l.joint), link, l.point));
-            }
-            let side = prefix.trim_end_matches('_');
-            arm_viz.push(ArmViz {
-                axes: model.joints.iter().map(|j| j.axis).collect(),
-                joint_names: model.joint_names(),
-                segment_joints: segment_joints(model),
-                tf_mount,
-                tf_joints,
-                js_joints,
-                label: match side.is_empty() {
-                    true => String::new(),
-                    false => format!("{side}: "),
-                },
-            });
-            js_joints += model.dof();
-        }
-        let ros2 = w.profile() == Profile::Ros2;
-
+        let (transforms, fixed, arm_viz) = kept_transforms(arms, &links, lab_frame);
         let ch = Channels {
             robot_description: w.add_channel(
                 topics::ROBOT_DESCRIPTION,
@@ -289,113 +241,14 @@ impl VizWriter {
                 b"string data",
                 "cdr",
             )?,
-            tf: match ros2 {
-                true => w.ros2_channel(topics::TF, ros2::names::TF_MESSAGE)?,
-                false => {
-                    foxglove_channel::<FrameTransforms>(w, topics::TF, "foxglove.FrameTransforms")?
-                }
-            },
-            tf_static: match ros2 {
-                true => w.ros2_channel(topics::TF_STATIC, ros2::names::TF_MESSAGE)?,
-                false => foxglove_channel::<FrameTransforms>(
-                    w,
-                    topics::TF_STATIC,
-                    "foxglove.FrameTransforms",
-                )?,
-            },
-            points: match ros2 {
-                true => None,
-                false => Some(foxglove_channel::<PointCloud>(
-                    w,
-                    topics::MARKER_POINTS,
-                    "foxglove.PointCloud",
-                )?),
-            },
-            scene: match ros2 {
-                true => None,
-                false => Some(foxglove_channel::<SceneUpdate>(
-                    w,
-                    topics::ARM_SCENE,
-                    "foxglove.SceneUpdate",
-                )?),
-            },
-            joint_states: match ros2 {
-                true => w.ros2_channel(topics::ROS2_JOINT_STATES, ros2::names::JOINT_STATE)?,
-                false => foxglove_channel::<JointStates>(
-                    w,
-                    topics::JOINT_STATES,
-                    "foxglove.JointStates",
-                )?,
-            },
+            tf: w.register(Kind::Tf, None)?,
+            tf_static: w.register(Kind::TfStatic, None)?,
+            points: w.register(Kind::PointCloud, None)?,
+            scene: w.register(Kind::Scene, None)?,
+            joint_states: w.register(Kind::JointStates, None)?,
         };
         w.attach(URDF_ATTACHMENT, URDF_MEDIA_TYPE, urdf.as_bytes())?;
-
         let robot_description = cdr_string(urdf)?;
-
-        // URDF joint names: the thorax joints, then each arm's own (prefixed) names.
-        let joints = JointStates {
-            timestamp: None,
-            joints: arms_joint_names(arms)
-                .into_iter()
-                .map(|name| JointState {
-                    name,
-                    position: Some(0.0),
-                    velocity: Some(0.0),
-                    acceleration: Some(0.0),
-                    effort: Some(0.0),
-                })
-                .collect(),
-        };
-
-        let cloud = PointCloud {
-            timestamp: None,
-            frame_id: lab_frame.to_owned(),
-            pose: Some(Pose {
-                position: Some(fg_vec(&Vector3::zeros())),
-                orientation: Some(IDENTITY),
-            }),
-            point_stride: 12,
-            fields: ["x", "y", "z"]
-                .iter()
-                .zip(0u32..)
-                .map(|(name, k)| PackedElementField {
-                    name: (*name).to_owned(),
-                    offset: 4 * k,
-                    r#type: NumericType::Float32 as i32,
-                })
-                .collect(),
-            data: Bytes::new(),
-        };
-
-        let scene = SceneUpdate {
-            deletions: Vec::new(),
-            entities: arms
-                .iter()
-                .map(|(prefix, _)| SceneEntity {
-                    timestamp: None,
-                    frame_id: lab_frame.to_owned(),
-                    id: format!("{prefix}{SCENE_ENTITY_ID}"),
-                    lifetime: None,
-                    frame_locked: false,
-                    metadata: Vec::new(),
-                    arrows: Vec::new(),
-                    cubes: Vec::new(),
-                    spheres: Vec::with_capacity(4),
-                    cylinders: Vec::with_capacity(3),
-                    lines: Vec::new(),
-                    triangles: Vec::new(),
-                    texts: vec![TextPrimitive {
-                        pose: None,
-                        billboard: true,
-                        font_size: TEXT_PX,
-                        scale_invariant: true,
-                        color: Some(rgba(TEXT_RGBA)),
-                        text: String::with_capacity(64),
-                    }],
-                    models: Vec::new(),
-                })
-                .collect(),
-        };
 
         Ok(VizWriter {
             ch,
@@ -404,13 +257,10 @@ impl VizWriter {
             arms: arm_viz,
             tf: FrameTransforms { transforms },
             tf_static: FrameTransforms { transforms: fixed },
-            cloud,
+            cloud: point_cloud(lab_frame),
             cloud_data: BytesMut::new(),
-            scene,
-            joints,
-            buf: Vec::new(),
-            ros2,
-            cdr: ros2::Cdr::default(),
+            scene: scene(arms, lab_frame),
+            joints: joint_states(arms),
         })
     }
 
@@ -432,6 +282,41 @@ impl VizWriter {
         w: &mut OutputWriter,
         frames: &[VizFrame<'_>],
     ) -> Result<(), WriteError> {
+        self.check(frames)?;
+        let f0 = &frames[0];
+        let t = f0.log_time_ns;
+        let ts = Some(timestamp(t));
+
+        if !self.described {
+            w.write_raw(self.ch.robot_description, t, &self.robot_description)?;
+            for x in self.tf_static.transforms.iter_mut() {
+                x.timestamp = ts;
+            }
+            w.write_msg(self.ch.tf_static, t, Msg::Transforms(t, &self.tf_static))?;
+            self.described = true;
+        }
+
+        let up = unit_or_z(f0.up);
+        let thorax = self.fill_tf(frames, ts, &up);
+        w.write_msg(self.ch.tf, t, Msg::Transforms(t, &self.tf))?;
+
+        if let Some(ch) = self.ch.points {
+            self.write_cloud(w, ch, f0, ts)?;
+        }
+
+        if self.ch.scene.is_some() {
+            for ((arm, f), e) in self.arms.iter().zip(frames).zip(&mut self.scene.entities) {
+                scene_entity(e, arm, f, ts, &up);
+            }
+            w.write_msg(self.ch.scene, t, Msg::Scene(&self.scene))?;
+        }
+
+        self.fill_joint_states(frames, ts, thorax);
+        w.write_msg(self.ch.joint_states, t, Msg::JointStates(t, &self.joints))
+    }
+
+    /// One frame per arm, each with a value per joint, and a name per marker.
+    fn check(&self, frames: &[VizFrame<'_>]) -> Result<(), WriteError> {
         if frames.len() != self.arms.len() {
             return Err(WriteError::FrameShape {
                 field: "frames",
@@ -465,25 +350,23 @@ impl VizWriter {
                 actual: f0.markers.len(),
             });
         }
-        let t = f0.log_time_ns;
-        let ts = Some(timestamp(t));
+        Ok(())
+    }
 
-        if !self.described {
-            w.write_raw(self.ch.robot_description, t, &self.robot_description)?;
-            for x in self.tf_static.transforms.iter_mut() {
-                x.timestamp = ts;
-            }
-            self.encode(w, self.ch.tf_static, t, Msg::TfStatic)?;
-            self.described = true;
-        }
-
-        // /tf
-        let up = unit_or_z(f0.up);
-        let lab_from_world = z_onto(&up);
+    /// The `/tf` values of `frames` (see the module docs); returns the thorax yaw, pitch and
+    /// roll.
+    fn fill_tf(
+        &mut self,
+        frames: &[VizFrame<'_>],
+        ts: Option<Timestamp>,
+        up: &Vector3<f64>,
+    ) -> [f64; 3] {
+        let f0 = &frames[0];
+        let lab_from_world = z_onto(up);
         let lab_from_thorax = matrix(&f0.base_rotation);
         let world_from_thorax =
             lab_from_world.to_rotation_matrix().into_inner().transpose() * lab_from_thorax;
-        let [yaw, pitch, roll] = thorax_angles(&world_from_thorax);
+        let angles = thorax_angles(&world_from_thorax);
         // The world origin: the shoulder, or the shoulders' midpoint.
         let mid = match frames {
             [f] => Vector3::from(f.shoulder),
@@ -501,7 +384,7 @@ impl VizWriter {
         }
         tf[0].translation = Some(fg_vec(&mid));
         tf[0].rotation = Some(fg_quat(&lab_from_world));
-        for (k, angle) in [yaw, pitch, roll].into_iter().enumerate() {
+        for (k, angle) in angles.into_iter().enumerate() {
             tf[1 + k].rotation = Some(axis_quat(&THORAX_AXES[k], angle));
         }
         for (arm, f) in self.arms.iter().zip(frames) {
@@ -520,9 +403,17 @@ impl VizWriter {
                 tf[arm.tf_joints + i].rotation = Some(axis_quat(axis, f.q[i]));
             }
         }
-        self.encode(w, self.ch.tf, t, Msg::Tf)?;
+        angles
+    }
 
-        // /markers/points
+    /// `/markers/points`: the first frame's finite markers.
+    fn write_cloud(
+        &mut self,
+        w: &mut OutputWriter,
+        ch: ChannelId,
+        f0: &VizFrame<'_>,
+        ts: Option<Timestamp>,
+    ) -> Result<(), WriteError> {
         let present = || {
             f0.markers
                 .iter()
@@ -538,25 +429,21 @@ impl VizWriter {
         }
         self.cloud.timestamp = ts;
         self.cloud.data = self.cloud_data.split().freeze();
-        let sent = match self.ch.points {
-            Some(ch) => self.encode(w, ch, t, Msg::Cloud),
-            None => Ok(()),
-        };
+        let sent = w.write_msg(Some(ch), f0.log_time_ns, Msg::PointCloud(&self.cloud));
         self.cloud.data = Bytes::new();
-        sent?;
+        sent
+    }
 
-        // /arm/scene
-        for ((arm, f), e) in self.arms.iter().zip(frames).zip(&mut self.scene.entities) {
-            scene_entity(e, arm, f, ts, &up);
-        }
-        if let Some(ch) = self.ch.scene {
-            self.encode(w, ch, t, Msg::Scene)?;
-        }
-
-        // /arm/joint_states
+    /// `/arm/joint_states`: the thorax angles, then every arm's joints.
+    fn fill_joint_states(
+        &mut self,
+        frames: &[VizFrame<'_>],
+        ts: Option<Timestamp>,
+        thorax: [f64; 3],
+    ) {
         self.joints.timestamp = ts;
         let js = &mut self.joints.joints;
-        for (k, angle) in [yaw, pitch, roll].into_iter().enumerate() {
+        for (k, angle) in thorax.into_iter().enumerate() {
             js[k].position = Some(angle);
         }
         for (arm, f) in self.arms.iter().zip(frames) {
@@ -568,84 +455,132 @@ impl VizWriter {
                 j.effort = Some(f.tau[i]);
             }
         }
-        self.encode(w, self.ch.joint_states, t, Msg::JointStates)
-    }
-
-    fn encode(
-        &mut self,
-        w: &mut OutputWriter,
-        ch: ChannelId,
-        t: u64,
-        msg: Msg,
-    ) -> Result<(), WriteError> {
-        if self.ros2 {
-            return self.encode_cdr(w, ch, t, msg);
-        }
-        self.buf.clear();
-        let buf = &mut self.buf;
-        let (message, res) = match msg {
-            Msg::Tf => ("foxglove.FrameTransforms", self.tf.encode(buf)),
-            Msg::TfStatic => ("foxglove.FrameTransforms", self.tf_static.encode(buf)),
-            Msg::Cloud => ("foxglove.PointCloud", self.cloud.encode(buf)),
-            Msg::Scene => ("foxglove.SceneUpdate", self.scene.encode(buf)),
-            Msg::JointStates => ("foxglove.JointStates", self.joints.encode(buf)),
-        };
-        res.map_err(|error| WriteError::Encode { message, error })?;
-        w.write_raw(ch, t, &self.buf)
     }
 }
 
-impl VizWriter {
-    /// The ROS 2 profile's `TFMessage` and `JointState` from the same kept messages.
-    fn encode_cdr(
-        &mut self,
-        w: &mut OutputWriter,
-        ch: ChannelId,
-        t: u64,
-        msg: Msg,
-    ) -> Result<(), WriteError> {
-        let c = &mut self.cdr;
-        c.start();
-        match msg {
-            Msg::Tf | Msg::TfStatic => {
-                let tf = match msg {
-                    Msg::Tf => &self.tf,
-                    _ => &self.tf_static,
-                };
-                c.count(tf.transforms.len());
-                for x in &tf.transforms {
-                    c.header(t, &x.parent_frame_id);
-                    c.string(&x.child_frame_id);
-                    let v = x.translation.unwrap_or_default();
-                    let q = x.rotation.unwrap_or(IDENTITY);
-                    for v in [v.x, v.y, v.z, q.x, q.y, q.z, q.w] {
-                        c.f64(v);
-                    }
-                }
-            }
-            Msg::JointStates => {
-                let js = &self.joints.joints;
-                c.header(t, "");
-                c.count(js.len());
-                for j in js {
-                    c.string(&j.name);
-                }
-                for part in [0, 1, 2] {
-                    c.count(js.len());
-                    for j in js {
-                        let v = match part {
-                            0 => j.position,
-                            1 => j.velocity,
-                            _ => j.effort,
-                        };
-                        c.f64(v.unwrap_or(0.0));
-                    }
-                }
-            }
-            // Not written in the ROS 2 profile (no channel).
-            Msg::Cloud | Msg::Scene => return Ok(()),
+/// The kept `/tf` transforms (values zero until a frame fills them), the `/tf_static` ones
+/// and each arm's indices into them.
+fn kept_transforms(
+    arms: &[(&str, &Model)],
+    links: &[String],
+    lab_frame: &str,
+) -> (Vec<FrameTransform>, Vec<FrameTransform>, Vec<ArmViz>) {
+    let transform = |parent: &str, child: &str, t: Vector3<f64>| FrameTransform {
+        timestamp: None,
+        parent_frame_id: parent.to_owned(),
+        child_frame_id: child.to_owned(),
+        translation: Some(fg_vec(&t)),
+        rotation: Some(IDENTITY),
+    };
+    let mut transforms = vec![transform(lab_frame, WORLD_LINK, Vector3::zeros())];
+    for k in 0..3 {
+        transforms.push(transform(&links[k], &links[k + 1], Vector3::zeros()));
+    }
+    let mut fixed = Vec::new();
+    let mut arm_viz = Vec::with_capacity(arms.len());
+    let mut js_joints = 3;
+    for ((prefix, model), layout) in arms.iter().zip(&arm_layouts(arms)) {
+        let tf_mount = layout.mount.as_ref().map(|(_, base)| {
+            transforms.push(transform(THORAX_LINK, base, Vector3::zeros()));
+            transforms.len() - 1
+        });
+        let tf_joints = transforms.len();
+        for (i, j) in model.joints.iter().enumerate() {
+            transforms.push(transform(layout.arm_parent(i), layout.link(i), j.offset));
         }
-        w.write_raw(ch, t, c.bytes())
+        for (k, _, link) in &layout.landmarks {
+            let l = &model.landmarks[*k];
+            fixed.push(transform(layout.landmark_parent(l.joint), link, l.point));
+        }
+        let side = prefix.trim_end_matches('_');
+        arm_viz.push(ArmViz {
+            axes: model.joints.iter().map(|j| j.axis).collect(),
+            joint_names: model.joint_names(),
+            segment_joints: segment_joints(model),
+            tf_mount,
+            tf_joints,
+            js_joints,
+            label: match side.is_empty() {
+                true => String::new(),
+                false => format!("{side}: "),
+            },
+        });
+        js_joints += model.dof();
+    }
+    (transforms, fixed, arm_viz)
+}
+
+/// The kept joint states: the URDF joint names, the thorax joints then each arm's own
+/// (prefixed) names.
+fn joint_states(arms: &[(&str, &Model)]) -> JointStates {
+    JointStates {
+        timestamp: None,
+        joints: arms_joint_names(arms)
+            .into_iter()
+            .map(|name| JointState {
+                name,
+                position: Some(0.0),
+                velocity: Some(0.0),
+                acceleration: Some(0.0),
+                effort: Some(0.0),
+            })
+            .collect(),
+    }
+}
+
+/// The kept point cloud: x, y, z as f32 in the lab frame.
+fn point_cloud(lab_frame: &str) -> PointCloud {
+    PointCloud {
+        timestamp: None,
+        frame_id: lab_frame.to_owned(),
+        pose: Some(Pose {
+            position: Some(fg_vec(&Vector3::zeros())),
+            orientation: Some(IDENTITY),
+        }),
+        point_stride: 12,
+        fields: ["x", "y", "z"]
+            .iter()
+            .zip(0u32..)
+            .map(|(name, k)| PackedElementField {
+                name: (*name).to_owned(),
+                offset: 4 * k,
+                r#type: NumericType::Float32 as i32,
+            })
+            .collect(),
+        data: Bytes::new(),
+    }
+}
+
+/// The kept scene: one entity per arm, its primitives' room reserved.
+fn scene(arms: &[(&str, &Model)], lab_frame: &str) -> SceneUpdate {
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: arms
+            .iter()
+            .map(|(prefix, _)| SceneEntity {
+                timestamp: None,
+                frame_id: lab_frame.to_owned(),
+                id: format!("{prefix}{SCENE_ENTITY_ID}"),
+                lifetime: None,
+                frame_locked: false,
+                metadata: Vec::new(),
+                arrows: Vec::new(),
+                cubes: Vec::new(),
+                spheres: Vec::with_capacity(4),
+                cylinders: Vec::with_capacity(3),
+                lines: Vec::new(),
+                triangles: Vec::new(),
+                texts: vec![TextPrimitive {
+                    pose: None,
+                    billboard: true,
+                    font_size: TEXT_PX,
+                    scale_invariant: true,
+                    color: Some(rgba(TEXT_RGBA)),
+                    text: String::with_capacity(64),
+                }],
+                models: Vec::new(),
+            })
+            .collect(),
     }
 }
 
@@ -712,15 +647,6 @@ fn matrix(r: &[[f64; 3]; 3]) -> Matrix3<f64> {
     )
 }
 
-#[derive(Clone, Copy)]
-enum Msg {
-    Tf,
-    TfStatic,
-    Cloud,
-    Scene,
-    JointStates,
-}
-
 const THORAX_AXES: [Vector3<f64>; 3] = [
     Vector3::new(0.0, 0.0, 1.0),
     Vector3::new(0.0, 1.0, 0.0),
@@ -733,21 +659,6 @@ const IDENTITY: Quaternion = Quaternion {
     z: 0.0,
     w: 1.0,
 };
-
-fn foxglove_channel<T: Encode>(
-    w: &mut OutputWriter,
-    topic: &str,
-    name: &'static str,
-) -> Result<ChannelId, WriteError> {
-    let schema = T::get_schema().ok_or(WriteError::MissingSchema(name))?;
-    w.add_channel(
-        topic,
-        &schema.name,
-        &schema.encoding,
-        &schema.data,
-        &T::get_message_encoding(),
-    )
-}
 
 /// CDR (little-endian) `std_msgs/msg/String`: encapsulation header, u32 length including
 /// the NUL, the bytes, NUL.

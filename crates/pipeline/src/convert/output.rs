@@ -33,8 +33,8 @@ type Drawn = (ArmOutput, [[f64; 3]; 4]);
 /// One arm's channels and buffers on the writer thread.
 struct ArmOut {
     setup: ArmWriterSetup,
-    measured_ch: ChannelId,
-    measured_msg: armcomfort_schemas::MarkerFrame,
+    /// [`LANDMARK_NAMES`], the measured and the solved landmarks' names.
+    landmark_names: Vec<String>,
     /// The solved landmarks of the frame being written.
     landmarks: Vec<[f64; 3]>,
     /// Solved frames waiting for the other arms' frames of the same time (the viewer channels
@@ -46,10 +46,7 @@ struct ArmOut {
 struct Output<'a> {
     w: OutputWriter,
     input: &'a Path,
-    out_name: String,
     ros2: bool,
-    cdr: armcomfort_writer::ros2::Cdr,
-    encoded: Vec<u8>,
     arms: Vec<ArmOut>,
     channels: HashMap<u16, ChannelId>,
     // Copied messages wait until the solved frames catch up, so the output stays in log-time
@@ -106,35 +103,17 @@ impl<'a> Output<'a> {
         setup: WriterSetup,
         input: &'a Path,
     ) -> Result<Self, PipelineError> {
-        let out_name = w.final_path().display().to_string();
-        let schema = armcomfort_schemas::schema_data(armcomfort_schemas::names::MARKER_FRAME)
-            .ok_or_else(|| PipelineError::file(&out_name, "internal: no MarkerFrame schema"))?;
-        // The ROS 2 profile is all ros2msg/CDR: the measured landmarks as armcomfort_msgs, no
-        // marker errors (no ROS type yet), and only the input's own ROS 2 channels copied.
+        // The ROS 2 profile is all ros2msg/CDR: no marker errors (no ROS type yet), and only
+        // the input's own ROS 2 channels copied.
         let ros2 = w.profile() == armcomfort_writer::Profile::Ros2;
         let landmark_names: Vec<String> = LANDMARK_NAMES.map(String::from).to_vec();
         let mut arms = Vec::with_capacity(setup.arms.len());
         for a in setup.arms {
-            let topic = topics::of_arm(MEASURED_TOPIC, a.side.as_deref());
-            let measured_ch = match ros2 {
-                true => w.ros2_channel(&topic, armcomfort_writer::ros2::names::LANDMARKS)?,
-                false => w.add_channel(
-                    &topic,
-                    armcomfort_schemas::names::MARKER_FRAME,
-                    "protobuf",
-                    &schema,
-                    "protobuf",
-                )?,
-            };
+            // The measured channels first, before any copied channel, as they always were.
+            w.register_measured_landmarks_of(a.side.as_deref())?;
             arms.push(ArmOut {
                 setup: a,
-                measured_ch,
-                measured_msg: armcomfort_schemas::MarkerFrame {
-                    names: landmark_names.clone(),
-                    positions: vec![0.0; 3 * landmark_names.len()],
-                    occluded: vec![false; landmark_names.len()],
-                    ..Default::default()
-                },
+                landmark_names: landmark_names.clone(),
                 landmarks: vec![[0.0; 3]; landmark_names.len()],
                 pending: VecDeque::new(),
             });
@@ -142,10 +121,7 @@ impl<'a> Output<'a> {
         Ok(Output {
             w,
             input,
-            out_name,
             ros2,
-            cdr: armcomfort_writer::ros2::Cdr::default(),
-            encoded: Vec::with_capacity(256),
             arms,
             channels: HashMap::new(),
             queue: CopyQueue::default(),
@@ -252,7 +228,7 @@ impl<'a> Output<'a> {
                 arm_discomfort: s.comfort.dcl_star,
                 limiting_joint: s.comfort.limiting,
                 flags: s.flags,
-                landmark_names: &arm.measured_msg.names,
+                landmark_names: &arm.landmark_names,
                 landmarks: &arm.landmarks,
                 frame_id,
             },
@@ -261,7 +237,7 @@ impl<'a> Output<'a> {
             self.w.write_marker_errors_of(
                 side,
                 o.log_time_ns,
-                &arm.measured_msg.names,
+                &arm.landmark_names,
                 &o.marker_errors,
                 &o.tracked,
             )?;
@@ -279,33 +255,14 @@ impl<'a> Output<'a> {
 
     /// The measured landmarks of arm `k`'s frame, on its measured-landmarks channel.
     fn measured(&mut self, k: usize, o: &ArmOutput, frame_id: &str) -> Result<(), PipelineError> {
-        let arm = &mut self.arms[k];
-        if self.ros2 {
-            armcomfort_writer::ros2::landmarks(
-                &mut self.cdr,
-                o.log_time_ns,
-                frame_id,
-                &arm.measured_msg.names,
-                o.measured.iter().copied(),
-            );
-            self.w
-                .write_raw(arm.measured_ch, o.log_time_ns, self.cdr.bytes())?;
-        }
-        let msg = &mut arm.measured_msg;
-        msg.timestamp = Some(armcomfort_schemas::timestamp_from_nanos(o.log_time_ns));
-        msg.frame_id.clear();
-        msg.frame_id.push_str(frame_id);
-        for (j, m) in o.measured.iter().enumerate() {
-            msg.positions[3 * j..3 * j + 3].copy_from_slice(&m.unwrap_or([0.0; 3]));
-            msg.occluded[j] = m.is_none();
-        }
-        if !self.ros2 {
-            self.encoded.clear();
-            prost::Message::encode(&*msg, &mut self.encoded)
-                .map_err(|e| PipelineError::file(&self.out_name, e.to_string()))?;
-            self.w
-                .write_raw(arm.measured_ch, o.log_time_ns, &self.encoded)?;
-        }
+        let arm = &self.arms[k];
+        self.w.write_measured_landmarks_of(
+            arm.setup.side.as_deref(),
+            o.log_time_ns,
+            frame_id,
+            &arm.landmark_names,
+            &o.measured,
+        )?;
         Ok(())
     }
 
