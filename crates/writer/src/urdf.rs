@@ -353,12 +353,11 @@ fn arm_links(o: &mut String, model: &Model, layout: &ArmLayout) {
     macro_rules! w {
         ($($arg:tt)*) => { let _ = writeln!(o, $($arg)*); };
     }
-    let prefix = &layout.prefix;
     if let Some((joint, link)) = &layout.mount {
         w!(
             "  <!-- The {} arm's base frame, origin at its shoulder: floating, as the shoulders \
              move against each other and against the trunk. -->",
-            comment(prefix.trim_end_matches('_'))
+            comment(layout.prefix.trim_end_matches('_'))
         );
         w!(r#"  <joint name="{}" type="floating">"#, esc(joint));
         w!(r#"    <parent link="{THORAX_LINK}"/>"#);
@@ -388,69 +387,7 @@ fn arm_links(o: &mut String, model: &Model, layout: &ArmLayout) {
             num(VELOCITY_LIMIT)
         );
         w!("  </joint>");
-        let body = model.bodies.get(i).filter(|b| b.mass > 0.0);
-        if body.is_none() && !model.segments.iter().any(|s| s.joint == i) {
-            w!(r#"  <link name="{}"/>"#, esc(link));
-            continue;
-        }
-        w!(r#"  <link name="{}">"#, esc(link));
-        if let Some(b) = body {
-            let t = &b.inertia;
-            w!("    <inertial>");
-            w!(r#"      <origin xyz="{}" rpy="0 0 0"/>"#, vec3(&b.com));
-            w!(r#"      <mass value="{}"/>"#, num(b.mass));
-            w!(
-                r#"      <inertia ixx="{}" ixy="{}" ixz="{}" iyy="{}" iyz="{}" izz="{}"/>"#,
-                num(t[(0, 0)]),
-                num(t[(0, 1)]),
-                num(t[(0, 2)]),
-                num(t[(1, 1)]),
-                num(t[(1, 2)]),
-                num(t[(2, 2)])
-            );
-            w!("    </inertial>");
-        }
-        let mut first = true;
-        for s in model.segments.iter().filter(|s| s.joint == i) {
-            let radius = SEGMENT_RADII
-                .iter()
-                .find(|(n, _)| *n == s.name)
-                .map_or(DEFAULT_RADIUS, |(_, r)| *r);
-            let [roll, pitch, yaw] = z_onto(&s.direction);
-            // Material names are global in some parsers (urdfdom): prefixed per arm.
-            let bone = esc(&format!("{prefix}{}_bone", s.name));
-            w!(r#"    <visual name="{bone}">"#);
-            w!(
-                r#"      <origin xyz="{}" rpy="{} {} {}"/>"#,
-                vec3(&(s.direction * (s.length / 2.0))),
-                num(roll),
-                num(pitch),
-                num(yaw)
-            );
-            w!(
-                r#"      <geometry><cylinder radius="{}" length="{}"/></geometry>"#,
-                num(radius),
-                num(s.length)
-            );
-            w!(r#"      <material name="{bone}"><color rgba="{BONE_RGBA}"/></material>"#);
-            w!("    </visual>");
-            // The joint centre at the segment's proximal end, once per link.
-            if first {
-                first = false;
-                w!(r#"    <visual name="{}">"#, esc(&format!("{link}_joint")));
-                w!(r#"      <origin xyz="0 0 0" rpy="0 0 0"/>"#);
-                w!(
-                    r#"      <geometry><sphere radius="{}"/></geometry>"#,
-                    num(JOINT_SPHERE_RADIUS)
-                );
-                w!(
-                    r#"      <material name="{}"><color rgba="{JOINT_RGBA}"/></material>"#,
-                    esc(&format!("{link}_joint"))
-                );
-                w!("    </visual>");
-            }
-        }
-        w!("  </link>");
+        joint_link(o, model, &layout.prefix, i, link);
     }
 
     w!("  <!-- Landmarks: fixed links at the model's landmark points. -->");
@@ -465,6 +402,85 @@ fn arm_links(o: &mut String, model: &Model, layout: &ArmLayout) {
         w!(r#"    <origin xyz="{}" rpy="0 0 0"/>"#, vec3(&l.point));
         w!("  </joint>");
         w!(r#"  <link name="{}"/>"#, esc(link));
+    }
+}
+
+/// The child link of model joint `i`: its body's inertia (if it has mass) and its segments.
+fn joint_link(o: &mut String, model: &Model, prefix: &str, i: usize, link: &str) {
+    macro_rules! w {
+        ($($arg:tt)*) => { let _ = writeln!(o, $($arg)*); };
+    }
+    let body = model.bodies.get(i).filter(|b| b.mass > 0.0);
+    if body.is_none() && !model.segments.iter().any(|s| s.joint == i) {
+        w!(r#"  <link name="{}"/>"#, esc(link));
+        return;
+    }
+    w!(r#"  <link name="{}">"#, esc(link));
+    if let Some(b) = body {
+        let t = &b.inertia;
+        w!("    <inertial>");
+        w!(r#"      <origin xyz="{}" rpy="0 0 0"/>"#, vec3(&b.com));
+        w!(r#"      <mass value="{}"/>"#, num(b.mass));
+        w!(
+            r#"      <inertia ixx="{}" ixy="{}" ixz="{}" iyy="{}" iyz="{}" izz="{}"/>"#,
+            num(t[(0, 0)]),
+            num(t[(0, 1)]),
+            num(t[(0, 2)]),
+            num(t[(1, 1)]),
+            num(t[(1, 2)]),
+            num(t[(2, 2)])
+        );
+        w!("    </inertial>");
+    }
+    segment_visuals(o, model, prefix, i, link);
+    w!("  </link>");
+}
+
+/// Each segment carried by joint `i`'s link as a bone cylinder, and the joint centre as a
+/// sphere once.
+fn segment_visuals(o: &mut String, model: &Model, prefix: &str, i: usize, link: &str) {
+    macro_rules! w {
+        ($($arg:tt)*) => { let _ = writeln!(o, $($arg)*); };
+    }
+    let mut first = true;
+    for s in model.segments.iter().filter(|s| s.joint == i) {
+        let radius = SEGMENT_RADII
+            .iter()
+            .find(|(n, _)| *n == s.name)
+            .map_or(DEFAULT_RADIUS, |(_, r)| *r);
+        let [roll, pitch, yaw] = z_onto(&s.direction);
+        // Material names are global in some parsers (urdfdom): prefixed per arm.
+        let bone = esc(&format!("{prefix}{}_bone", s.name));
+        w!(r#"    <visual name="{bone}">"#);
+        w!(
+            r#"      <origin xyz="{}" rpy="{} {} {}"/>"#,
+            vec3(&(s.direction * (s.length / 2.0))),
+            num(roll),
+            num(pitch),
+            num(yaw)
+        );
+        w!(
+            r#"      <geometry><cylinder radius="{}" length="{}"/></geometry>"#,
+            num(radius),
+            num(s.length)
+        );
+        w!(r#"      <material name="{bone}"><color rgba="{BONE_RGBA}"/></material>"#);
+        w!("    </visual>");
+        // The joint centre at the segment's proximal end, once per link.
+        if first {
+            first = false;
+            w!(r#"    <visual name="{}">"#, esc(&format!("{link}_joint")));
+            w!(r#"      <origin xyz="0 0 0" rpy="0 0 0"/>"#);
+            w!(
+                r#"      <geometry><sphere radius="{}"/></geometry>"#,
+                num(JOINT_SPHERE_RADIUS)
+            );
+            w!(
+                r#"      <material name="{}"><color rgba="{JOINT_RGBA}"/></material>"#,
+                esc(&format!("{link}_joint"))
+            );
+            w!("    </visual>");
+        }
     }
 }
 
