@@ -6,7 +6,7 @@ use std::path::Path;
 use armcomfort_names::{flags, topics};
 use armcomfort_schemas::{MarkerFrame, marker_frame_from_json, timestamp_from_nanos};
 use armcomfort_writer::{
-    ChannelId, Compression, OutputWriter, WriteError, WriteOptions, check_output_path,
+    ChannelId, Compression, OutputWriter, Profile, WriteError, WriteOptions, check_output_path,
 };
 use common::*;
 use prost_reflect::Value;
@@ -661,4 +661,86 @@ fn output_is_not_private_to_owner() {
     let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
     // Same mode as any file created normally (0666 minus umask), not 0600.
     assert_eq!(mode(&path), mode(&reference));
+}
+
+#[test]
+fn measured_landmarks_are_written_per_arm_in_each_profiles_encoding() {
+    let names: Vec<String> = ["shoulder", "elbow"].map(String::from).to_vec();
+    let points = [Some([0.25, -0.5, 1.5]), None];
+    let dir = tempfile::tempdir().unwrap();
+    for profile in [Profile::Protobuf, Profile::Ros2] {
+        let path = dir.path().join(format!("{profile:?}.mcap"));
+        let opts = WriteOptions {
+            profile,
+            ..WriteOptions::default()
+        };
+        let mut w = OutputWriter::create(&path, &[], &opts).unwrap();
+        // Registered first, it keeps the first channel id whatever is written before it.
+        w.register_measured_landmarks_of(Some("left")).unwrap();
+        w.write_arm_frame(&FrameData::new(0).frame()).unwrap();
+        w.write_measured_landmarks_of(Some("left"), 7_000_000_001, "lab", &names, &points)
+            .unwrap();
+        let err = w
+            .write_measured_landmarks_of(None, 1, "lab", &names, &points[..1])
+            .unwrap_err();
+        assert!(matches!(
+            err,
+            WriteError::FrameShape {
+                field: "points",
+                expected: 2,
+                actual: 1
+            }
+        ));
+        w.finish().unwrap();
+
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::read::Summary::read(&bytes).unwrap().unwrap();
+        let first = summary.channels.values().min_by_key(|c| c.id).unwrap();
+        assert_eq!(first.topic, "/arm/left/measured_landmarks", "{profile:?}");
+        let msgs: Vec<_> = read_messages(&path)
+            .into_iter()
+            .filter(|m| m.topic == "/arm/left/measured_landmarks")
+            .collect();
+        assert_eq!(msgs.len(), 1);
+        assert_eq!(msgs[0].log_time, 7_000_000_001);
+        if profile == Profile::Ros2 {
+            assert_eq!(
+                (
+                    msgs[0].schema_name.as_str(),
+                    msgs[0].message_encoding.as_str()
+                ),
+                ("armcomfort_msgs/msg/Landmarks", "cdr")
+            );
+            // header (sec 7, nanosec 1, "lab"), names, 2 x 3 doubles (the absent point at the
+            // origin), 2 occlusion flags.
+            let mut want = vec![0, 1, 0, 0, 7, 0, 0, 0, 1, 0, 0, 0, 4, 0, 0, 0];
+            want.extend_from_slice(b"lab\0");
+            want.extend_from_slice(&[2, 0, 0, 0, 9, 0, 0, 0]);
+            want.extend_from_slice(b"shoulder\0\0\0\0");
+            want.extend_from_slice(&[6, 0, 0, 0]);
+            want.extend_from_slice(b"elbow\0\0\0");
+            // The count, then padding: doubles align to 8 from the encapsulation header's end.
+            want.extend_from_slice(&[2, 0, 0, 0, 0, 0, 0, 0]);
+            for c in [0.25f64, -0.5, 1.5, 0.0, 0.0, 0.0] {
+                want.extend_from_slice(&c.to_le_bytes());
+            }
+            want.extend_from_slice(&[2, 0, 0, 0, 0, 1]);
+            assert_eq!(msgs[0].data, want);
+        } else {
+            let decoded = decode_protobuf(&path);
+            let (t, m) = &decoded["/arm/left/measured_landmarks"][0];
+            assert_eq!((*t, timestamp_of(m)), (7_000_000_001, 7_000_000_001));
+            assert_eq!(str_of(m, "frame_id"), "lab");
+            let f64s: Vec<f64> = list_of(m, "positions")
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            assert_eq!(f64s, [0.25, -0.5, 1.5, 0.0, 0.0, 0.0]);
+            let occluded: Vec<bool> = list_of(m, "occluded")
+                .iter()
+                .map(|v| v.as_bool().unwrap())
+                .collect();
+            assert_eq!(occluded, [false, true]);
+        }
+    }
 }
