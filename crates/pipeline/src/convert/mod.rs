@@ -82,9 +82,6 @@ pub struct ConvertOptions {
     pub interrupt: Option<Arc<AtomicUsize>>,
 }
 
-/// The measured landmarks the solver was given (after gap filling and filtering).
-pub const MEASURED_TOPIC: &str = topics::MEASURED_LANDMARKS;
-
 /// The signal that asked the conversion to stop, if one did.
 fn interrupted(opts: &ConvertOptions) -> Option<usize> {
     opts.interrupt

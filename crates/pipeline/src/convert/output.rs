@@ -233,15 +233,14 @@ impl<'a> Output<'a> {
                 frame_id,
             },
         )?;
-        if !self.ros2 {
-            self.w.write_marker_errors_of(
-                side,
-                o.log_time_ns,
-                &arm.landmark_names,
-                &o.marker_errors,
-                &o.tracked,
-            )?;
-        }
+        // The ros2 profile has no marker-error message: the writer writes nothing there.
+        self.w.write_marker_errors_of(
+            side,
+            o.log_time_ns,
+            &arm.landmark_names,
+            &o.marker_errors,
+            &o.tracked,
+        )?;
         if self.viz_period_ns.is_none() {
             return Ok(());
         }
