@@ -3,14 +3,14 @@
 //! Python object per frame); the GIL is released while a file is read, solved or written;
 //! every error, and a panic, comes back as an `armcomfort.Error` exception.
 
-use armcomfort_pipeline::arm::ArmOutput;
-use armcomfort_pipeline::channel::marker_channel;
-use armcomfort_pipeline::convert::{ConvertOptions, ConvertSummary, convert};
+use armcomfort_pipeline::commands::convert::{ConvertOptions, ConvertSummary, convert};
+use armcomfort_pipeline::commands::import::{ImportOptions, import_file};
+use armcomfort_pipeline::commands::memory::{MarkerInput, SolveInfo, StreamSolver, solve_markers};
 use armcomfort_pipeline::error::PipelineError;
-use armcomfort_pipeline::import::{ImportOptions, import_file};
-use armcomfort_pipeline::marker_frames::{FrameDecoder, MarkerFrames};
-use armcomfort_pipeline::memory::{MarkerInput, SolveInfo, StreamSolver, solve_markers};
-use armcomfort_pipeline::options::{self, SetupRequest, Units};
+use armcomfort_pipeline::input::channel::marker_channel;
+use armcomfort_pipeline::input::marker_frames::{FrameDecoder, MarkerFrames};
+use armcomfort_pipeline::setup::options::{self, SetupRequest, Units};
+use armcomfort_pipeline::stages::arm::ArmOutput;
 use armcomfort_reader::mcap_input::ReadOptions;
 use armcomfort_solver::{MAX_LANDMARKS, Objective, Side, Track};
 use armcomfort_writer::{Compression, Profile, WriteOptions};

@@ -19,7 +19,7 @@ ADL_TRC = DATA / "ue_adl" / "ADL001FR1.trc"
 ADL_ROS2 = DATA / "ros2" / "ADL001FR1_mocap4r2.mcap"
 BOX_MCAP = SAMPLES / "box_transfer.mcap"
 TENNIS_MCAP = SAMPLES / "tennis_serve.mcap"
-# The UE_ADL corpus' landmark map (crates/pipeline/src/corpus.rs, `ue_adl_map`).
+# The UE_ADL corpus' landmark map (crates/pipeline/src/commands/corpus.rs, `ue_adl_map`).
 ADL_MAP = (
     "shoulder=SHOULDER,elbow=ELBOW_LAT,wrist=WRIST_RAD+WRIST_ULN,hand=HAND,ij=STERNUM,"
     "elbow_axis=ELBOW_LAT+ELBOW_MED,wrist_axis=WRIST_RAD+WRIST_ULN,"

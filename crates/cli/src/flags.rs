@@ -4,7 +4,7 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
-use armcomfort_pipeline::options::{self, Units};
+use armcomfort_pipeline::setup::options::{self, Units};
 use armcomfort_solver::{Objective, Side, Track};
 use armcomfort_writer::{Compression, Profile};
 
@@ -199,7 +199,7 @@ pub(crate) enum SideArg {
 }
 
 // The library's types by their command-line names, both ways: to the library for the options,
-// from it for the defaults clap shows (defined once, in `armcomfort_pipeline::options`).
+// from it for the defaults clap shows (defined once, in `armcomfort_pipeline::setup::options`).
 macro_rules! same_enum {
     ($arg:ident <-> $lib:ident { $($v:ident = $w:ident),* $(,)? }) => {
         impl From<$arg> for $lib {

@@ -1,10 +1,10 @@
 //! Arguments converted once into the library's options (ripgrep's `HiArgs`). The loading of
-//! files, the checks and the defaults are the library's (`armcomfort_pipeline::options`); this
+//! files, the checks and the defaults are the library's (`armcomfort_pipeline::setup::options`); this
 //! module only says which argument is which option.
 
 use anyhow::Result;
-use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::options::{self, SetupRequest};
+use armcomfort_pipeline::commands::convert::ConvertOptions;
+use armcomfort_pipeline::setup::options::{self, SetupRequest};
 use armcomfort_solver::Track;
 use armcomfort_writer::WriteOptions;
 

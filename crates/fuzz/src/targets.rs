@@ -8,8 +8,8 @@ use std::collections::HashMap;
 use std::io::Cursor;
 use std::sync::OnceLock;
 
-use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::convert::first_pass_bytes;
+use armcomfort_pipeline::commands::convert::ConvertOptions;
+use armcomfort_pipeline::commands::convert::first_pass_bytes;
 use armcomfort_reader::mcap_input::{InputMessage, ReadOptions};
 use armcomfort_reader::{
     MarkerDecoder, MessageReader, Recording, marker_channel_stats, read_c3d, read_trc, scan,

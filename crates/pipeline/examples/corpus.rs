@@ -30,15 +30,15 @@
 //! the eight trials in tests/data/ue_adl work too.
 
 use armcomfort_names::topics;
-use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::convert::convert;
-use armcomfort_pipeline::corpus::{
+use armcomfort_pipeline::commands::convert::ConvertOptions;
+use armcomfort_pipeline::commands::convert::convert;
+use armcomfort_pipeline::commands::corpus::{
     TASKS, TrackingResult, Trial, convert_trial, evaluate_trial, prediction_table, tracking_table,
     trial_options, trials,
 };
-use armcomfort_pipeline::evaluate::headline;
-use armcomfort_pipeline::import::{ImportOptions, write_recording};
-use armcomfort_pipeline::stats::mean_sd;
+use armcomfort_pipeline::commands::evaluate::headline;
+use armcomfort_pipeline::commands::import::{ImportOptions, write_recording};
+use armcomfort_pipeline::setup::stats::mean_sd;
 use armcomfort_reader::MessageReader;
 use armcomfort_reader::mcap_input::InputMessage;
 use armcomfort_schemas::{JointAngles, MarkerFrame};
@@ -372,7 +372,7 @@ fn frame_study(
             with_static(&mut o, t)?;
             o.setup.up = None;
             o.setup.forward = None;
-            let mcap = armcomfort_pipeline::corpus::import_trial(t, work)?;
+            let mcap = armcomfort_pipeline::commands::corpus::import_trial(t, work)?;
             let out = work.join(format!("{}_frame.mcap", t.name));
             let s = convert(&mcap, &out, &o, &|_, _| {})?;
             n += 1;
@@ -398,7 +398,7 @@ static STATIC: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
 
 fn with_static(o: &mut ConvertOptions, t: &Trial) -> Result<(), Box<dyn std::error::Error>> {
     if STATIC.get().copied().unwrap_or(false) {
-        o.setup.static_pose = Some(armcomfort_pipeline::corpus::static_pose(t)?);
+        o.setup.static_pose = Some(armcomfort_pipeline::commands::corpus::static_pose(t)?);
     }
     Ok(())
 }

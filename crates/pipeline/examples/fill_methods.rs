@@ -8,9 +8,9 @@
 //!
 //! `PER=method` prints each trial's figure for that method on stderr.
 
-use armcomfort_pipeline::corpus::{TASKS, trials};
-use armcomfort_pipeline::occlusion::{ArmPoints, Filled, fill};
-use armcomfort_pipeline::stats::mean_sd;
+use armcomfort_pipeline::commands::corpus::{TASKS, trials};
+use armcomfort_pipeline::setup::stats::mean_sd;
+use armcomfort_pipeline::stages::occlusion::{ArmPoints, Filled, fill};
 use armcomfort_solver::learned::{ElbowRegression, FirstFrame, Normalisation};
 use armcomfort_solver::swivel::ElbowCircle;
 use nalgebra::{Matrix3, Vector3};

@@ -18,10 +18,10 @@
 //! subject's mean signed residual on the reaches when left out, and the error on a subject
 //! left out against how many of the others the fit saw.
 
-use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::corpus::{TASKS, Trial, import_trial, trial_options, trials};
-use armcomfort_pipeline::evaluate::solve_file;
-use armcomfort_pipeline::stats::mean_sd;
+use armcomfort_pipeline::commands::convert::ConvertOptions;
+use armcomfort_pipeline::commands::corpus::{TASKS, Trial, import_trial, trial_options, trials};
+use armcomfort_pipeline::commands::evaluate::solve_file;
+use armcomfort_pipeline::setup::stats::mean_sd;
 use armcomfort_solver::learned::{
     ElbowRegression, Features, FirstFrame, NormalEquations, Normalisation, POSE_FEATURES,
     POSITION_FEATURES, SideFit, features, fit, target,

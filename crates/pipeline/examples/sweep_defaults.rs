@@ -7,8 +7,8 @@
 //!
 //!     cargo run --release -p armcomfort-pipeline --example sweep_defaults
 
-use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::evaluate::{FileEvaluation, evaluate_file, mean_over_files};
+use armcomfort_pipeline::commands::convert::ConvertOptions;
+use armcomfort_pipeline::commands::evaluate::{FileEvaluation, evaluate_file, mean_over_files};
 use armcomfort_solver::{Objective, Settings};
 use std::path::PathBuf;
 

@@ -1,8 +1,11 @@
-//! The commands as library calls: [`import`], [`convert`], [`inspect`], [`evaluate`], the
-//! Rerun-ready copy of a converted file ([`rerun`]); and what
-//! runs between the reader and the solver: marker names to arm landmarks ([`landmarks`]),
-//! short-gap filling ([`gaps`]), zero-lag low-pass filtering ([`filter`]), the first pass's
-//! measurements ([`stats`], [`setup`]) and the streaming arm pipeline ([`arm`]).
+//! The commands as library calls ([`commands`]: [`commands::import`], [`commands::convert`],
+//! [`commands::inspect`], [`commands::evaluate`], the corpus runner and the in-memory solve);
+//! what sets a recording up ([`setup`]: the options, the marker sets and maps, the recording's
+//! frame, the first pass's measurements, the static trial); how its markers are read
+//! ([`input`]); the stages between the reader and the solver ([`stages`]: the streaming arm
+//! pipeline, short-gap filling, long-occlusion filling, the hand's frame; zero-lag low-pass
+//! filtering is [`filter`]); and what a converted file gets beside the convert's own output
+//! ([`output`]: the calibrated model for its URDF, the Rerun-ready copy).
 //!
 //! The gap filler and the filter are streaming: frames are pushed one at a time and come out
 //! after a fixed delay, with memory fixed at construction (nothing grows with the input and
@@ -17,27 +20,11 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
-pub mod arm;
-pub mod calibrated;
-pub mod channel;
-pub mod convert;
-pub mod corpus;
+pub mod commands;
 pub mod error;
-pub mod evaluate;
 /// The zero-lag low-pass filter (its own crate: the solver filters joint angles with it).
 pub use armcomfort_filter as filter;
-pub mod frame;
-pub mod gaps;
-pub mod hand_frame;
-pub mod import;
-pub mod inspect;
-pub mod landmarks;
-pub mod marker_frames;
-pub mod memory;
-pub mod occlusion;
-pub mod options;
-pub mod presets;
-pub mod rerun;
+pub mod input;
+pub mod output;
 pub mod setup;
-pub mod static_pose;
-pub mod stats;
+pub mod stages;

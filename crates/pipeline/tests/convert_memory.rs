@@ -3,7 +3,7 @@
 //! camera channel, say), 290 MiB copied through, converted with the heap's peak measured by a
 //! global allocator. One test in this binary, so no other test allocates meanwhile.
 
-use armcomfort_pipeline::convert::{ConvertOptions, convert};
+use armcomfort_pipeline::commands::convert::{ConvertOptions, convert};
 use std::path::Path;
 
 #[global_allocator]

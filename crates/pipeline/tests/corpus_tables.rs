@@ -2,8 +2,8 @@
 //! (`examples/corpus.rs`) prints for them: tracking with the defaults, and the prediction from
 //! the hand alone for every objective and the first-frame floor.
 
-use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::corpus::{
+use armcomfort_pipeline::commands::convert::ConvertOptions;
+use armcomfort_pipeline::commands::corpus::{
     TrackingResult, convert_trial, evaluate_trial, prediction_table, tracking_table, trials,
 };
 use armcomfort_solver::Objective;
@@ -88,7 +88,7 @@ fn the_readme_prediction_table_is_what_the_corpus_runner_prints() {
             e.methods
                 .iter()
                 .find(|x| x.method == m)
-                .map(|x| armcomfort_pipeline::evaluate::headline(x).2)
+                .map(|x| armcomfort_pipeline::commands::evaluate::headline(x).2)
                 .unwrap()
         };
         for other in [

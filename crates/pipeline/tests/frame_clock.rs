@@ -4,7 +4,7 @@
 //! 10 ms frame intervals would come out of the finite differences as torque noise.
 
 use armcomfort_names::topics;
-use armcomfort_pipeline::convert::{ConvertOptions, convert};
+use armcomfort_pipeline::commands::convert::{ConvertOptions, convert};
 use armcomfort_schemas::{JointTorques, MarkerFrame};
 use prost::Message;
 use std::path::Path;

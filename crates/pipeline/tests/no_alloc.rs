@@ -2,10 +2,10 @@
 //! this binary so no other thread allocates while counting.
 
 use armcomfort_pipeline::filter::{Biquad, ZeroLagFilter};
-use armcomfort_pipeline::gaps::GapFiller;
-use armcomfort_pipeline::hand_frame::HandFrameTracker;
-use armcomfort_pipeline::landmarks::resolve;
-use armcomfort_pipeline::presets::Preset;
+use armcomfort_pipeline::setup::landmarks::resolve;
+use armcomfort_pipeline::setup::presets::Preset;
+use armcomfort_pipeline::stages::gaps::GapFiller;
+use armcomfort_pipeline::stages::hand_frame::HandFrameTracker;
 
 #[global_allocator]
 static A: armcomfort_alloc_probe::Probe = armcomfort_alloc_probe::Probe;

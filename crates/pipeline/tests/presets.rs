@@ -2,10 +2,10 @@
 //! found solves exactly as the map a user would write for those names (the same joint angles,
 //! frame by frame), with subject prefixes and mixed case; a near miss says what to write; the
 //! shipped two-armed trial is found with both arms.
-use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::landmarks::{MarkerMap, Side};
-use armcomfort_pipeline::memory::{MarkerInput, solve_markers};
-use armcomfort_pipeline::presets::Preset;
+use armcomfort_pipeline::commands::convert::ConvertOptions;
+use armcomfort_pipeline::commands::memory::{MarkerInput, solve_markers};
+use armcomfort_pipeline::setup::landmarks::{MarkerMap, Side};
+use armcomfort_pipeline::setup::presets::Preset;
 use armcomfort_reader::{Recording, import_path};
 use std::path::PathBuf;
 

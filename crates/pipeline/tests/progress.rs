@@ -1,7 +1,7 @@
 //! What `convert` tells its progress callback: the end of the first pass first (done = 0, the
 //! total known), so a bar can take its ETA from the solve alone, then counts that only grow.
 
-use armcomfort_pipeline::convert::{ConvertOptions, convert};
+use armcomfort_pipeline::commands::convert::{ConvertOptions, convert};
 use std::path::Path;
 use std::sync::Mutex;
 

@@ -7,11 +7,11 @@
 use std::path::Path;
 
 use armcomfort_pipeline::filter::{Biquad, DEFAULT_CUTOFF_HZ, ZeroLagFilter, filtfilt_points};
-use armcomfort_pipeline::gaps::{
+use armcomfort_pipeline::setup::landmarks::{MarkerRole, Side, resolve};
+use armcomfort_pipeline::setup::presets::Preset;
+use armcomfort_pipeline::stages::gaps::{
     DEFAULT_MAX_GAP_S, GapFiller, fill_gaps_reference, max_gap_frames,
 };
-use armcomfort_pipeline::landmarks::{MarkerRole, Side, resolve};
-use armcomfort_pipeline::presets::Preset;
 use armcomfort_reader::{Recording, import_path};
 
 const BOX: &str = "pyomeca_markers_analogs_box_transfer.c3d";
@@ -189,7 +189,7 @@ fn box_transfer_gaps_filled_and_reported() {
     let mut gf = GapFiller::new(channels, max).unwrap();
     let mut out: Vec<Vec<Option<[f64; 3]>>> = vec![Vec::new(); channels];
     let mut filled: Vec<Vec<bool>> = vec![Vec::new(); channels];
-    let mut keep = |f: armcomfort_pipeline::gaps::FilledFrame<'_>| {
+    let mut keep = |f: armcomfort_pipeline::stages::gaps::FilledFrame<'_>| {
         for ch in 0..channels {
             out[ch].push(f.points[ch]);
             filled[ch].push(f.filled[ch]);

@@ -2,7 +2,7 @@
 //! `rerun_copy` streams an ~80 MB file stays a small fraction of the file, counted with a
 //! global allocator. One test in this binary, so no other test allocates while measuring.
 
-use armcomfort_pipeline::rerun::{RerunInput, rerun_copy, rerun_input};
+use armcomfort_pipeline::output::rerun::{RerunInput, rerun_copy, rerun_input};
 use armcomfort_writer::{ArmFrame, OutputWriter, WriteOptions};
 
 #[global_allocator]
@@ -68,7 +68,7 @@ fn a_large_converted_file_is_copied_for_rerun_in_a_small_fraction_of_its_size() 
     assert_eq!(s.copied_messages, 4_000 * 5);
     assert_eq!(
         s.added_messages,
-        4_000 * armcomfort_pipeline::rerun::ADDED_TOPICS.len() as u64
+        4_000 * armcomfort_pipeline::output::rerun::ADDED_TOPICS.len() as u64
     );
     assert_eq!(s.copied_side_records, 1);
     assert!(s.bytes as usize > size, "{} bytes", s.bytes);

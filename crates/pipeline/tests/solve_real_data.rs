@@ -1,11 +1,11 @@
 //! The solver with its default settings on the two real recordings in `tests/data`, through landmarks, gap
 //! filling and the zero-lag filter (no MCAP: the recordings are read from their C3D files).
 use armcomfort_names::flags;
-use armcomfort_pipeline::arm::{ArmOutput, ArmPipeline};
-use armcomfort_pipeline::landmarks::{RoleFrame, resolve};
-use armcomfort_pipeline::presets::Preset;
+use armcomfort_pipeline::setup::landmarks::{RoleFrame, resolve};
+use armcomfort_pipeline::setup::presets::Preset;
+use armcomfort_pipeline::setup::stats::RecordingStats;
 use armcomfort_pipeline::setup::{SetupOptions, prepare};
-use armcomfort_pipeline::stats::RecordingStats;
+use armcomfort_pipeline::stages::arm::{ArmOutput, ArmPipeline};
 use armcomfort_solver::{Objective, Settings, Side, StrengthProfile, Subject, Track};
 use std::path::PathBuf;
 
@@ -40,7 +40,7 @@ fn run(
             ..Settings::for_objective(objective)
         },
         max_gap_s: 0.1,
-        max_fill_s: armcomfort_pipeline::occlusion::DEFAULT_MAX_FILL_S,
+        max_fill_s: armcomfort_pipeline::stages::occlusion::DEFAULT_MAX_FILL_S,
         cutoff_hz: Some(6.0),
         up: Some(up),
         forward: None,

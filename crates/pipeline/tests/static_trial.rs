@@ -1,22 +1,22 @@
 //! `convert --static`: the shipped corpus trials calibrated on their subjects' static trials
 //! (`tests/data/ue_adl/static`), and a static trial that does not fit the recording refused.
-use armcomfort_pipeline::convert::ConvertOptions;
-use armcomfort_pipeline::corpus::{convert_trial, static_pose, trials, ue_adl_map};
-use armcomfort_pipeline::static_pose::read_static;
+use armcomfort_pipeline::commands::convert::ConvertOptions;
+use armcomfort_pipeline::commands::corpus::{convert_trial, static_pose, trials, ue_adl_map};
+use armcomfort_pipeline::setup::static_pose::read_static;
 
 fn shipped() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/ue_adl")
 }
 
 /// Frames at either end of `joint`'s range.
-fn at_range_end(s: &armcomfort_pipeline::convert::ConvertSummary, joint: &str) -> u64 {
+fn at_range_end(s: &armcomfort_pipeline::commands::convert::ConvertSummary, joint: &str) -> u64 {
     s.joint_limits
         .iter()
         .find(|j| j.0 == joint)
         .map_or(0, |j| j.1 + j.2)
 }
 
-fn rms_mm(s: &armcomfort_pipeline::convert::ConvertSummary, landmark: &str) -> f64 {
+fn rms_mm(s: &armcomfort_pipeline::commands::convert::ConvertSummary, landmark: &str) -> f64 {
     s.marker_errors
         .iter()
         .find(|m| m.landmark == landmark)

@@ -1,7 +1,7 @@
 //! `armcomfort convert`.
 
 use anyhow::{Context, Result, bail};
-use armcomfort_pipeline::convert::{ConvertSummary, convert};
+use armcomfort_pipeline::commands::convert::{ConvertSummary, convert};
 use armcomfort_writer::AtomicFile;
 use rayon::prelude::*;
 use std::io::IsTerminal;

@@ -10,14 +10,14 @@ use crate::hiargs::*;
 pub(crate) fn run_evaluate(a: EvaluateArgs) -> Result<ExitCode> {
     let opts = evaluate_options(&a)?;
     let objectives: Vec<Objective> = match a.objective {
-        EvalObjective::All => armcomfort_pipeline::evaluate::EVERY_OBJECTIVE.to_vec(),
+        EvalObjective::All => armcomfort_pipeline::commands::evaluate::EVERY_OBJECTIVE.to_vec(),
         EvalObjective::Comfort => vec![Objective::Comfort],
         EvalObjective::MinTorque => vec![Objective::MinTorque],
         EvalObjective::MinNorm => vec![Objective::MinNorm],
         EvalObjective::Manipulability => vec![Objective::Manipulability],
         EvalObjective::Learned => vec![Objective::Learned],
     };
-    use armcomfort_pipeline::evaluate::{
+    use armcomfort_pipeline::commands::evaluate::{
         evaluate_arms, format_markdown, format_table, mean_over_files,
     };
     let mut all = Vec::new();

@@ -1,7 +1,7 @@
 //! `armcomfort import`.
 
 use anyhow::Result;
-use armcomfort_pipeline::import::{ImportOptions, import_file};
+use armcomfort_pipeline::commands::import::{ImportOptions, import_file};
 use armcomfort_writer::WriteOptions;
 use std::process::ExitCode;
 

@@ -1,8 +1,8 @@
 //! `armcomfort inspect`.
 
 use anyhow::Result;
-use armcomfort_pipeline::inspect::inspect;
-use armcomfort_pipeline::landmarks::MarkerMap;
+use armcomfort_pipeline::commands::inspect::inspect;
+use armcomfort_pipeline::setup::landmarks::MarkerMap;
 use std::process::ExitCode;
 
 use crate::flags::*;

@@ -1,7 +1,7 @@
 //! One module per command; each calls a library function and prints its result.
 
 use anyhow::{Context, Result};
-use armcomfort_pipeline::rerun::{RerunInput, rerun_copy, rerun_input};
+use armcomfort_pipeline::output::rerun::{RerunInput, rerun_copy, rerun_input};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -77,7 +77,7 @@ pub(crate) struct RerunFile {
 
 impl RerunFile {
     /// `mcap` as it is when known to be `ready`; else it is checked, and copied unless it is
-    /// ready (see [`armcomfort_pipeline::rerun`]).
+    /// ready (see [`armcomfort_pipeline::output::rerun`]).
     pub(crate) fn prepare(mcap: &Path, ready: bool) -> Result<RerunFile> {
         let as_is = || RerunFile {
             path: mcap.to_path_buf(),

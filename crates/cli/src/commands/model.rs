@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use crate::flags::*;
 
 pub(crate) fn run_model(a: ModelArgs) -> Result<ExitCode> {
-    let model = armcomfort_pipeline::options::arm_model(
+    let model = armcomfort_pipeline::setup::options::arm_model(
         a.subject.as_deref(),
         a.strength.as_deref(),
         a.model.as_deref(),

@@ -23,7 +23,7 @@
 //! how to get them.
 
 use anyhow::{Context, Result, bail};
-use armcomfort_pipeline::rerun::{RecordingFacts, of_arm, recording_facts};
+use armcomfort_pipeline::output::rerun::{RecordingFacts, of_arm, recording_facts};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -1,7 +1,7 @@
 //! Long occlusions of the elbow or the wrist filled from the recording's own motion around the
 //! gap, before the solver (issue 24 item 3).
 //!
-//! A landmark missing for longer than `--max-gap` (which [`crate::gaps`] interpolates) but
+//! A landmark missing for longer than `--max-gap` (which [`crate::stages::gaps`] interpolates) but
 //! seen before and after the gap is put on the circle of points at its end distances from its
 //! two neighbours (the elbow between the shoulder and the wrist, the wrist between the elbow
 //! and the hand), and the angle about that line, the swivel, is interpolated:

@@ -1,8 +1,8 @@
 //! `armcomfort inspect`: what an MCAP holds and what `convert` would make of it.
 
 use crate::error::PipelineError;
-use crate::landmarks::{MarkerMap, MarkerRole, resolve, side_name};
-use crate::presets::{Detection, Preset};
+use crate::setup::landmarks::{MarkerMap, MarkerRole, resolve, side_name};
+use crate::setup::presets::{Detection, Preset};
 use armcomfort_reader::mcap_input::MarkerSupport;
 use armcomfort_reader::{marker_channel_stats, scan};
 use std::fmt::Write as _;
@@ -56,7 +56,7 @@ pub fn inspect(path: &Path, map: Option<&MarkerMap>) -> Result<String, PipelineE
     for c in &ov.channels {
         let ch = &c.channel;
         let kind = match &c.marker {
-            MarkerSupport::Supported(_) if crate::channel::is_output_topic(&ch.topic) => {
+            MarkerSupport::Supported(_) if crate::input::channel::is_output_topic(&ch.topic) => {
                 "armcomfort output (solved or measured landmarks, not a recording)".to_string()
             }
             MarkerSupport::Supported(e) => format!("marker channel ({e:?})"),
@@ -82,7 +82,7 @@ pub fn inspect(path: &Path, map: Option<&MarkerMap>) -> Result<String, PipelineE
     }
     let markers: Vec<_> = ov
         .marker_channels()
-        .filter(|c| !crate::channel::is_output_topic(&c.channel.topic))
+        .filter(|c| !crate::input::channel::is_output_topic(&c.channel.topic))
         .map(|c| (c.channel.id, c.channel.topic.clone(), c.message_count))
         .collect();
     if markers.is_empty() {
@@ -134,7 +134,7 @@ pub fn inspect(path: &Path, map: Option<&MarkerMap>) -> Result<String, PipelineE
             );
         }
         // The map of each arm convert would solve: both where the set was found for both.
-        let arms: Result<Vec<(crate::landmarks::MarkerMap, String)>, _> = match map {
+        let arms: Result<Vec<(crate::setup::landmarks::MarkerMap, String)>, _> = match map {
             Some(m) => Ok(vec![(m.clone(), "--map".to_string())]),
             None => Preset::detect(&st.names).map(|d| {
                 describe_detection(&mut out, &d);
@@ -175,7 +175,12 @@ pub fn inspect(path: &Path, map: Option<&MarkerMap>) -> Result<String, PipelineE
 }
 
 /// The landmarks of map `m` as convert would use them on `names`, under `label`.
-fn describe_map(out: &mut String, m: &crate::landmarks::MarkerMap, label: &str, names: &[String]) {
+fn describe_map(
+    out: &mut String,
+    m: &crate::setup::landmarks::MarkerMap,
+    label: &str,
+    names: &[String],
+) {
     match resolve(m, names) {
         Ok(r) => {
             let _ = writeln!(out, "landmarks convert would use ({label}):");

@@ -10,10 +10,10 @@
 //! solves one of them ([`Detection::arm`]: the one `--side` names).
 //!
 //! The maps built here name the recording's own labels (their case and, where a bare name is
-//! not unique, their subject prefix), so [`crate::landmarks::resolve`], which is
+//! not unique, their subject prefix), so [`crate::setup::landmarks::resolve`], which is
 //! case-sensitive for hand-written maps, finds them as detected.
 
-use crate::landmarks::{
+use crate::setup::landmarks::{
     Labels, LandmarkError, MarkerMap, MarkerRole, Side, side_name, strip_prefix,
 };
 use std::fmt;
@@ -677,7 +677,7 @@ pub fn choose_map<S: AsRef<str>>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::landmarks::resolve;
+    use crate::setup::landmarks::resolve;
 
     fn labels(names: &[&str]) -> Vec<String> {
         names.iter().map(|s| s.to_string()).collect()

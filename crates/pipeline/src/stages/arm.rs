@@ -3,10 +3,10 @@
 //! feeds it from an MCAP file and writes what it emits.
 
 use crate::filter::{Biquad, ZeroLagFilter};
-use crate::gaps::{GapFiller, max_gap_frames};
-use crate::hand_frame::HandFrameTracker;
-use crate::landmarks::{ResolvedMap, RoleFrame};
-use crate::occlusion::{FillStats, OcclusionFiller, Slots};
+use crate::setup::landmarks::{ResolvedMap, RoleFrame};
+use crate::stages::gaps::{GapFiller, max_gap_frames};
+use crate::stages::hand_frame::HandFrameTracker;
+use crate::stages::occlusion::{FillStats, OcclusionFiller, Slots};
 use armcomfort_names::flags;
 use armcomfort_solver::comfort::{ComfortLevels, comfort};
 use armcomfort_solver::ik::LIMIT_MARGIN;
@@ -57,7 +57,7 @@ pub struct ArmSetup {
     /// Track the hand's orientation (the 6-D task) from the hand-frame markers (any 3+ present).
     pub hand_orientation: bool,
     /// The static calibration trial's pose, calibrated before the first frame.
-    pub static_pose: Option<std::sync::Arc<crate::static_pose::StaticPose>>,
+    pub static_pose: Option<std::sync::Arc<crate::setup::static_pose::StaticPose>>,
 }
 
 /// One finished frame.
@@ -225,12 +225,12 @@ impl ArmPipeline {
         let gap = GapFiller::new(used.len(), max_gap).map_err(|e| e.to_string())?;
         let channels = HAND_FRAME
             + resolved
-                .indices(crate::landmarks::MarkerRole::HandFrame)
+                .indices(crate::setup::landmarks::MarkerRole::HandFrame)
                 .map_or(0, <[usize]>::len);
         let max_fill = max_gap_frames(setup.max_fill_s, setup.rate_hz)
             .map_err(|e| format!("--max-fill: {e}"))?;
         let wrist_axis = resolved
-            .indices(crate::landmarks::MarkerRole::WristAxis)
+            .indices(crate::setup::landmarks::MarkerRole::WristAxis)
             .is_some_and(|i| i.len() == 2)
             .then_some(POINT_LANDMARKS + 1);
         let slots = Slots {
@@ -453,8 +453,8 @@ impl ArmPipeline {
                 })
         };
         let partly_seen = [
-            partly(crate::landmarks::MarkerRole::Elbow, self.frame.elbow),
-            partly(crate::landmarks::MarkerRole::Wrist, self.frame.wrist),
+            partly(crate::setup::landmarks::MarkerRole::Elbow, self.frame.elbow),
+            partly(crate::setup::landmarks::MarkerRole::Wrist, self.frame.wrist),
         ];
         self.occlusion
             .push(time_s, filled, &self.lm_buf, partly_seen);

@@ -331,7 +331,11 @@ impl<'a> Output<'a> {
             .flatten()
             .zip(&self.arms)
             .map(|((o, _), a)| {
-                crate::calibrated::calibrated_model(&a.setup.model, &o.state, &o.base_rotation)
+                crate::output::calibrated::calibrated_model(
+                    &a.setup.model,
+                    &o.state,
+                    &o.base_rotation,
+                )
             })
             .collect();
         let prefixes: Vec<String> = self

@@ -83,7 +83,7 @@ fn first_pass_in(
         FrameDecoder::new(name, channel, None, opts.setup.units_m)?,
     );
     // Per arm: its pass, and its landmarks of the frame at hand.
-    let mut arms: Vec<(ArmPass, crate::landmarks::RoleFrame)> = Vec::new();
+    let mut arms: Vec<(ArmPass, crate::setup::landmarks::RoleFrame)> = Vec::new();
     let mut notes = Vec::new();
     while let Some(f) = frames.next_frame()? {
         if arms.is_empty() {
@@ -165,7 +165,7 @@ pub(crate) fn resolve_map(
     // Both arms of a two-armed set are detected; today one is solved: `--side`'s (the right
     // by default, as before).
     let (map, label) =
-        crate::presets::choose_map(opts.map.as_ref(), opts.preset, opts.setup.side, names)
+        crate::setup::presets::choose_map(opts.map.as_ref(), opts.preset, opts.setup.side, names)
             .map_err(|e| PipelineError::file(name, format!("{topic}: {e}")))?;
     let r = resolve(&map, names).map_err(|e| PipelineError::file(name, format!("{topic}: {e}")))?;
     Ok((r, label))

@@ -13,7 +13,7 @@
 //! more than [`SNAP_DEG`] from every axis, or one that contradicts `--up`/`--forward` by more
 //! than [`CONTRADICTION_DEG`], gives a warning naming it.
 
-use crate::landmarks::RoleFrame;
+use crate::setup::landmarks::RoleFrame;
 use armcomfort_solver::Side;
 use nalgebra::Vector3;
 

@@ -3,12 +3,12 @@
 //! arm), through the same import and convert a user runs, and the tables that report them:
 //! the numbers behind the defaults are means over subjects and tasks, never one file's.
 
-use crate::convert::{ConvertOptions, ConvertSummary, convert};
+use crate::commands::convert::{ConvertOptions, ConvertSummary, convert};
+use crate::commands::evaluate::{FileEvaluation, MethodResult, evaluate_file, headline};
+use crate::commands::import::{ImportOptions, import_file};
 use crate::error::PipelineError;
-use crate::evaluate::{FileEvaluation, MethodResult, evaluate_file, headline};
-use crate::import::{ImportOptions, import_file};
-use crate::landmarks::MarkerMap;
-use crate::stats::mean_sd;
+use crate::setup::landmarks::MarkerMap;
+use crate::setup::stats::mean_sd;
 use armcomfort_solver::Side;
 use std::path::{Path, PathBuf};
 
@@ -121,7 +121,7 @@ pub fn trial_options(trial: &Trial, base: &ConvertOptions) -> ConvertOptions {
 /// the trials), read under the corpus map.
 pub fn static_pose(
     trial: &Trial,
-) -> Result<std::sync::Arc<crate::static_pose::StaticPose>, PipelineError> {
+) -> Result<std::sync::Arc<crate::setup::static_pose::StaticPose>, PipelineError> {
     let side = match trial.side {
         Side::Right => "R",
         Side::Left => "L",
@@ -130,7 +130,7 @@ pub fn static_pose(
     let path = dir
         .join("static")
         .join(format!("ADL{:03}_static_{side}.trc", trial.subject));
-    crate::static_pose::read_static(&path, Some(&ue_adl_map()), 1.0).map(std::sync::Arc::new)
+    crate::setup::static_pose::read_static(&path, Some(&ue_adl_map()), 1.0).map(std::sync::Arc::new)
 }
 
 /// Imports a trial into `work` (once) and returns the MCAP's path.
@@ -333,10 +333,14 @@ mod tests {
     fn the_corpus_map_parses() {
         let m = ue_adl_map();
         assert_eq!(
-            m.markers(crate::landmarks::MarkerRole::Wrist),
+            m.markers(crate::setup::landmarks::MarkerRole::Wrist),
             ["WRIST_RAD", "WRIST_ULN"]
         );
-        assert_eq!(m.markers(crate::landmarks::MarkerRole::HandFrame).len(), 4);
+        assert_eq!(
+            m.markers(crate::setup::landmarks::MarkerRole::HandFrame)
+                .len(),
+            4
+        );
     }
 
     #[test]

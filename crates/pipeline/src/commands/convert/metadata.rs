@@ -183,7 +183,7 @@ pub(super) fn file_metadata(
     let per_arm: Vec<(Option<&'static str>, BTreeMap<String, String>)> = arms
         .iter()
         .map(|a| {
-            let side = a.choice.side.map(crate::landmarks::side_name);
+            let side = a.choice.side.map(crate::setup::landmarks::side_name);
             let m = metadata(
                 name,
                 &a.prepared,

@@ -220,7 +220,7 @@ pub fn rerun_input(mut source: impl Read + Seek, file: &str) -> Result<RerunInpu
 ///
 /// ```
 /// use std::fs::File;
-/// use armcomfort_pipeline::rerun::{RerunInput, rerun_copy, rerun_input};
+/// use armcomfort_pipeline::output::rerun::{RerunInput, rerun_copy, rerun_input};
 /// use armcomfort_writer::{ArmFrame, OutputWriter, WriteOptions};
 ///
 /// // A one-frame protobuf-profile output, as `armcomfort convert` writes it.
@@ -273,7 +273,7 @@ pub fn rerun_copy(
         out,
         &[],
         &WriteOptions {
-            compression: crate::options::DEFAULT_CONVERT_COMPRESSION,
+            compression: crate::setup::options::DEFAULT_CONVERT_COMPRESSION,
             chunk_size: None,
             force,
             profile: Profile::Protobuf,
@@ -442,7 +442,7 @@ pub fn recording_facts(
         .unwrap_or_else(|| stem.to_string());
     // A subject file names the subject; the built-in defaults name nobody.
     let subject = get("subject_source")
-        .filter(|s| *s != crate::options::DEFAULT_SUBJECT_SOURCE)
+        .filter(|s| *s != crate::setup::options::DEFAULT_SUBJECT_SOURCE)
         .and_then(stem_of);
     let recording_name = match subject {
         Some(s) => format!("{application_id} ({s})"),
@@ -1262,8 +1262,11 @@ mod tests {
             },
         )
         .unwrap();
-        w.write_metadata("armcomfort", meta(crate::options::DEFAULT_SUBJECT_SOURCE))
-            .unwrap();
+        w.write_metadata(
+            "armcomfort",
+            meta(crate::setup::options::DEFAULT_SUBJECT_SOURCE),
+        )
+        .unwrap();
         w.finish().unwrap();
         let f = recording_facts(mem(&std::fs::read(&path).unwrap()), "out.mcap", "out").unwrap();
         assert_eq!(f.recording_name, "box_transfer");

@@ -2,7 +2,7 @@
 //! landmark distances, SPEC section 2), the frame rate, and the subject's heading; and the
 //! mean and spread every table reports.
 
-use crate::landmarks::RoleFrame;
+use crate::setup::landmarks::RoleFrame;
 
 /// Mean and sample standard deviation; (NaN, NaN) for no values.
 pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
@@ -114,7 +114,7 @@ pub struct RecordingStats {
     /// Wrist to hand distances.
     pub hand: DistanceHistogram,
     /// What the markers say of the up axis and the heading (`frame.rs`).
-    pub cues: crate::frame::FrameCues,
+    pub cues: crate::setup::frame::FrameCues,
     /// The first `MAX_INTERVALS` frame intervals (bounded memory; rates are steady in practice).
     intervals: Vec<f64>,
     last_time: Option<f64>,

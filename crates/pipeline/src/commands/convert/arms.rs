@@ -3,8 +3,8 @@
 //! the options a one-arm conversion of that side would run with.
 
 use crate::error::PipelineError;
-use crate::landmarks::{MarkerMap, Side, side_name};
-use crate::presets::{Preset, choose_map};
+use crate::setup::landmarks::{MarkerMap, Side, side_name};
+use crate::setup::presets::{Preset, choose_map};
 
 use super::ConvertOptions;
 
@@ -35,7 +35,7 @@ fn model_note(other: Side) -> String {
 pub(crate) fn choose_arms(
     opts: &ConvertOptions,
     names: &[String],
-) -> Result<(Vec<ArmChoice>, Vec<String>), crate::landmarks::LandmarkError> {
+) -> Result<(Vec<ArmChoice>, Vec<String>), crate::setup::landmarks::LandmarkError> {
     let side = opts.setup.side;
     let one = |map: MarkerMap, label: String| ArmChoice {
         side: None,
@@ -86,7 +86,7 @@ pub(crate) fn choose_arms(
 fn arms_of_maps(
     opts: &ConvertOptions,
     other: Side,
-) -> Result<(Vec<ArmChoice>, Vec<String>), crate::landmarks::LandmarkError> {
+) -> Result<(Vec<ArmChoice>, Vec<String>), crate::setup::landmarks::LandmarkError> {
     let side = opts.setup.side;
     let both = !opts.only_side && opts.setup.spec.is_none();
     if both {
@@ -110,7 +110,7 @@ fn arms_of_maps(
         .iter()
         .find(|(s, _)| *s == side)
         .map(|(_, m)| m.clone())
-        .ok_or(crate::landmarks::LandmarkError::OtherArmOnly {
+        .ok_or(crate::setup::landmarks::LandmarkError::OtherArmOnly {
             preset: "--map".to_string(),
             wanted: side,
             found: opts.arm_maps.iter().map(|(s, _)| *s).collect(),
@@ -147,7 +147,7 @@ pub(crate) fn arm_options(
             .iter()
             .find(|(s, _)| *s == side)
             .map(|(_, m)| m);
-        let pose = crate::static_pose::read_static_for(
+        let pose = crate::setup::static_pose::read_static_for(
             path,
             user_map,
             opts.preset,
@@ -156,7 +156,7 @@ pub(crate) fn arm_options(
         )
         .map_err(|e| {
             PipelineError::file(
-                crate::channel::file_name(path),
+                crate::input::channel::file_name(path),
                 format!(
                     "the static trial for the {} arm: {e} (the recording has both arms: give \
                      --side to convert one)",

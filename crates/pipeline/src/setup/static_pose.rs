@@ -4,12 +4,12 @@
 //! (`Solver::calibrate_static`), and the segment lengths measured in it, as OpenSim's Scale
 //! tool takes both from a static trial.
 
-use crate::channel::{file_name, marker_channel};
 use crate::error::PipelineError;
-use crate::landmarks::{MarkerMap, MarkerRole, RoleFrame, Side, resolve};
-use crate::marker_frames::{FrameDecoder, MarkerFrames};
-use crate::presets::Preset;
-use crate::stats::RecordingStats;
+use crate::input::channel::{file_name, marker_channel};
+use crate::input::marker_frames::{FrameDecoder, MarkerFrames};
+use crate::setup::landmarks::{MarkerMap, MarkerRole, RoleFrame, Side, resolve};
+use crate::setup::presets::Preset;
+use crate::setup::stats::RecordingStats;
 use armcomfort_reader::mcap_input::{MessageReader, ReadOptions};
 use std::path::Path;
 
@@ -96,7 +96,7 @@ pub fn pose_of(
     preset: Option<Preset>,
     side: Side,
 ) -> Result<StaticPose, PipelineError> {
-    let (map, _) = crate::presets::choose_map(map, preset, side, names)
+    let (map, _) = crate::setup::presets::choose_map(map, preset, side, names)
         .map_err(|e| PipelineError::file(name, format!("static trial: {e}")))?;
     let resolved = resolve(&map, names)
         .map_err(|e| PipelineError::file(name, format!("static trial: {e}")))?;

@@ -1,8 +1,15 @@
 //! From a first pass's measurements and the user's options to the solver's set-up: segment
 //! lengths (measured unless the subject gives them), the model, and the chain's base axes.
 
-use crate::arm::ArmSetup;
-use crate::stats::{LengthStat, RecordingStats};
+pub mod frame;
+pub mod landmarks;
+pub mod options;
+pub mod presets;
+pub mod static_pose;
+pub mod stats;
+
+use crate::setup::stats::{LengthStat, RecordingStats};
+use crate::stages::arm::ArmSetup;
 use armcomfort_solver::{Model, ModelSpec, Settings, Side, StrengthProfile, Subject};
 use nalgebra::{Matrix3, Vector3};
 
@@ -39,7 +46,7 @@ pub struct SetupOptions {
     /// The subject's static calibration trial (`--static`): the markers' places on the arm
     /// in its neutral posture, and the segment lengths the recording cannot measure
     /// (`static_pose.rs`).
-    pub static_pose: Option<std::sync::Arc<crate::static_pose::StaticPose>>,
+    pub static_pose: Option<std::sync::Arc<crate::setup::static_pose::StaticPose>>,
 }
 
 /// Where a segment length came from.
@@ -295,7 +302,7 @@ pub fn prepare(stats: &RecordingStats, opts: &SetupOptions) -> Result<Prepared, 
             l.length = s.length;
         }
     }
-    let frame = crate::frame::choose(&stats.cues, opts.side, opts.up, opts.forward)?;
+    let frame = crate::setup::frame::choose(&stats.cues, opts.side, opts.up, opts.forward)?;
     warnings.extend(frame.warnings.iter().cloned());
     let base_rotation = base_axes(frame.forward, frame.up)?;
     let mut settings = opts.settings;

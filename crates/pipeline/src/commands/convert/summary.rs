@@ -272,7 +272,7 @@ impl ConvertSummary {
 
 pub(super) fn marker_error_summary(
     names: &[String],
-    t: &crate::arm::ArmTotals,
+    t: &crate::stages::arm::ArmTotals,
 ) -> Vec<MarkerErrorSummary> {
     names
         .iter()
@@ -390,7 +390,7 @@ fn arm_summary(a: &ArmRun, stats: &RecordingStats) -> ConvertSummary {
         side: a
             .choice
             .side
-            .map(|s| crate::landmarks::side_name(s).to_string()),
+            .map(|s| crate::setup::landmarks::side_name(s).to_string()),
         map: a.choice.label.clone(),
         frames: t.frames,
         hand_error_mean: if t.tracked > 0 {

@@ -19,14 +19,14 @@ pub(crate) use first_pass::{FirstPass, first_pass, resolve_map};
 pub(crate) use summary::static_line;
 pub use summary::{ConvertSummary, LongGaps, MarkerErrorSummary};
 
-use crate::arm::{ArmOutput, ArmPipeline};
-use crate::channel::{file_name, marker_channel, marker_channel_in};
 use crate::error::PipelineError;
-use crate::landmarks::{MarkerMap, ResolvedMap, resolve};
-use crate::marker_frames::{Clock, FrameDecoder, MarkerFrames};
-use crate::presets::Preset;
+use crate::input::channel::{file_name, marker_channel, marker_channel_in};
+use crate::input::marker_frames::{Clock, FrameDecoder, MarkerFrames};
+use crate::setup::landmarks::{MarkerMap, ResolvedMap, resolve};
+use crate::setup::presets::Preset;
+use crate::setup::stats::RecordingStats;
 use crate::setup::{Prepared, SetupOptions, prepare};
-use crate::stats::RecordingStats;
+use crate::stages::arm::{ArmOutput, ArmPipeline};
 use armcomfort_names::topics;
 use armcomfort_reader::MessageReader;
 use armcomfort_reader::mcap_input::{ChannelInfo, ReadOptions};
@@ -47,13 +47,13 @@ use summary::{marker_error_summary, summarize};
 
 #[derive(Clone, Debug)]
 /// Everything a conversion (and an evaluation) runs with; built from a user's choices by
-/// [`crate::options::SetupRequest::options`].
+/// [`crate::setup::options::SetupRequest::options`].
 pub struct ConvertOptions {
     /// Landmark map; `None` detects a preset from the marker names.
     pub map: Option<MarkerMap>,
     /// A map naming both arms (`MarkerMap::parse_arms`), one per side; `map` is then the
     /// `setup.side` arm's.
-    pub arm_maps: Vec<(crate::landmarks::Side, MarkerMap)>,
+    pub arm_maps: Vec<(crate::setup::landmarks::Side, MarkerMap)>,
     /// Solve only `setup.side`'s arm where both are mapped (`--side` given).
     pub only_side: bool,
     /// The static trial's file (`setup.static_pose` is `setup.side`'s arm read from it): read
@@ -110,9 +110,9 @@ pub(crate) fn marker_frames(
 pub fn frame_line(p: &crate::setup::Prepared) -> String {
     format!(
         "up {} ({}), forward {} ({})",
-        crate::frame::axis_name(p.up),
+        crate::setup::frame::axis_name(p.up),
         p.up_source,
-        crate::frame::axis_name(p.forward),
+        crate::setup::frame::axis_name(p.forward),
         p.heading_source
     )
 }
@@ -138,7 +138,11 @@ pub fn convert(
     let dir = tempfile::tempdir()
         .map_err(|e| PipelineError::file(&name, format!("cannot make a temporary folder: {e}")))?;
     let imported = dir.path().join(&name);
-    crate::import::import_file(input, &imported, &crate::import::ImportOptions::default())?;
+    crate::commands::import::import_file(
+        input,
+        &imported,
+        &crate::commands::import::ImportOptions::default(),
+    )?;
     let mut summary = convert_mcap(&imported, output, opts, progress)?;
     summary.input = input.display().to_string();
     Ok(summary)
@@ -164,7 +168,7 @@ impl ArmRun {
     fn tag(&self) -> String {
         self.choice
             .side
-            .map(|s| format!("{} arm: ", crate::landmarks::side_name(s)))
+            .map(|s| format!("{} arm: ", crate::setup::landmarks::side_name(s)))
             .unwrap_or_default()
     }
 }
@@ -268,7 +272,7 @@ fn convert_mcap(
                     side: a
                         .choice
                         .side
-                        .map(|s| crate::landmarks::side_name(s).to_string()),
+                        .map(|s| crate::setup::landmarks::side_name(s).to_string()),
                     joint_names: model.joint_names(),
                     landmark_idx: landmark_indices(&model, &name)?,
                     model,

@@ -10,7 +10,7 @@
 //! match `RSHO`), because marker sets use case to tell markers apart (`STYLr` / `STYLR`-style
 //! names exist); a near miss by case is pointed out in the error. Landmark keys in a map
 //! (`shoulder`, `hand_frame`, ...) are case-insensitive. The built-in presets
-//! ([`crate::presets`]) match ignoring case, and give maps in the recording's own labels.
+//! ([`crate::setup::presets`]) match ignoring case, and give maps in the recording's own labels.
 
 use std::collections::BTreeSet;
 use std::fmt;

@@ -3,10 +3,10 @@
 //! validated, once. The defaults are defined here and nowhere else: the binary's help shows
 //! these constants and the library falls back on them.
 
-use crate::convert::ConvertOptions;
-use crate::landmarks::MarkerMap;
-use crate::presets::Preset;
+use crate::commands::convert::ConvertOptions;
 use crate::setup::SetupOptions;
+use crate::setup::landmarks::MarkerMap;
+use crate::setup::presets::Preset;
 use armcomfort_solver::{
     Model, ModelError, ModelSpec, Objective, Settings, Side, StrengthProfile, Subject, Track,
 };
@@ -14,9 +14,9 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// Longest gap filled by interpolation (s).
-pub const DEFAULT_MAX_GAP_S: f64 = crate::gaps::DEFAULT_MAX_GAP_S;
+pub const DEFAULT_MAX_GAP_S: f64 = crate::stages::gaps::DEFAULT_MAX_GAP_S;
 /// Default longest elbow or wrist gap filled from the recording (s).
-pub const DEFAULT_MAX_FILL_S: f64 = crate::occlusion::DEFAULT_MAX_FILL_S;
+pub const DEFAULT_MAX_FILL_S: f64 = crate::stages::occlusion::DEFAULT_MAX_FILL_S;
 /// Low-pass cutoff (Hz) of the zero-lag Butterworth filter.
 pub const DEFAULT_CUTOFF_HZ: f64 = crate::filter::DEFAULT_CUTOFF_HZ;
 /// The arm solved when none is named.
@@ -427,9 +427,9 @@ impl SetupRequest {
                     return Err(invalid(format!(
                         "--preset {p} names the {} arm but --side is {}: give --side {} \
                          (or --preset {preset})",
-                        crate::landmarks::side_name(s),
-                        crate::landmarks::side_name(self.side),
-                        crate::landmarks::side_name(s)
+                        crate::setup::landmarks::side_name(s),
+                        crate::setup::landmarks::side_name(self.side),
+                        crate::setup::landmarks::side_name(s)
                     )));
                 }
                 Some(preset)
@@ -465,7 +465,7 @@ impl SetupRequest {
             .static_trial
             .as_deref()
             .map(|p| {
-                crate::static_pose::read_static_for(
+                crate::setup::static_pose::read_static_for(
                     p,
                     map.as_ref(),
                     preset,

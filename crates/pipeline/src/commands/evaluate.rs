@@ -3,12 +3,12 @@
 //! frame. Only the hand (and the shoulder the chain hangs from) drives the solver after the
 //! first frame's posture fit; the measured elbow and wrist are read here, never by the solver.
 
-use crate::arm::{ArmOutput, ArmPipeline};
-use crate::channel::{file_name, marker_channel};
-use crate::convert::{ConvertOptions, FirstPass, first_pass, marker_frames};
+use crate::commands::convert::{ConvertOptions, FirstPass, first_pass, marker_frames};
 use crate::error::PipelineError;
+use crate::input::channel::{file_name, marker_channel};
 use crate::setup::prepare;
-use crate::stats::mean_sd;
+use crate::setup::stats::mean_sd;
+use crate::stages::arm::{ArmOutput, ArmPipeline};
 use armcomfort_solver::Objective;
 use armcomfort_solver::swivel::ElbowCircle;
 use nalgebra::Vector3;
@@ -254,13 +254,17 @@ pub fn evaluate_arms(
     alpha: Option<f64>,
 ) -> Result<Vec<FileEvaluation>, PipelineError> {
     let name = file_name(input);
-    if crate::convert::is_marker_file(input) {
+    if crate::commands::convert::is_marker_file(input) {
         // Under the input's own file name, so the evaluation and its messages name it.
         let dir = tempfile::tempdir().map_err(|e| {
             PipelineError::file(&name, format!("cannot make a temporary folder: {e}"))
         })?;
         let imported = dir.path().join(&name);
-        crate::import::import_file(input, &imported, &crate::import::ImportOptions::default())?;
+        crate::commands::import::import_file(
+            input,
+            &imported,
+            &crate::commands::import::ImportOptions::default(),
+        )?;
         return evaluate_arms_in(&imported, opts, objectives, alpha);
     }
     evaluate_arms_in(input, opts, objectives, alpha)
@@ -278,10 +282,10 @@ fn evaluate_arms_in(
     let first = first_pass(input, &name, &channel, opts)?;
     let mut out = Vec::new();
     for arm in &first.arms {
-        let o = crate::convert::arm_options(opts, &arm.choice)?;
+        let o = crate::commands::convert::arm_options(opts, &arm.choice)?;
         let mut e = evaluate_file(input, &o, objectives, alpha)?;
         if let Some(s) = arm.choice.side {
-            e.file = format!("{} ({} arm)", e.file, crate::landmarks::side_name(s));
+            e.file = format!("{} ({} arm)", e.file, crate::setup::landmarks::side_name(s));
         }
         out.push(e);
     }
@@ -462,7 +466,7 @@ pub fn evaluate_file(
         file: file_name(input),
         frames: measured.len(),
         task: format!("--track hand (predicted from the hand alone), {task}"),
-        frame: crate::convert::frame_line(&prepared),
+        frame: crate::commands::convert::frame_line(&prepared),
         segments,
         methods,
     })

@@ -1,18 +1,18 @@
 //! Convert's solve over marker frames already in memory (the Python package's `solve` and
 //! its streaming solver): the same first pass (landmark map, rate, segment lengths, heading),
-//! set-up and arm pipeline as [`crate::convert::convert`], with no file read or written.
+//! set-up and arm pipeline as [`crate::commands::convert::convert`], with no file read or written.
 //! The positions go through convert's own remapping (the `units` scale, a sample exactly at
 //! the origin taken as occluded, absurd coordinates refused), so a recording imported to MCAP
 //! and converted solves to the same numbers. One difference: convert's first pass samples
 //! files of more than 12,000 messages, this one measures every frame.
 
-use crate::arm::{ArmOutput, ArmPipeline};
-use crate::convert::{ConvertOptions, frame_line, resolve_map};
+use crate::commands::convert::{ConvertOptions, frame_line, resolve_map};
 use crate::error::PipelineError;
-use crate::landmarks::ResolvedMap;
-use crate::marker_frames::Remap;
+use crate::input::marker_frames::Remap;
+use crate::setup::landmarks::ResolvedMap;
+use crate::setup::stats::RecordingStats;
 use crate::setup::{Prepared, prepare};
-use crate::stats::RecordingStats;
+use crate::stages::arm::{ArmOutput, ArmPipeline};
 
 /// Marker frames in memory: `points[k * markers.len() + i]` is marker `i` of frame `k`, in the
 /// input's unit (`units_m` of the options scales it), `None` where occluded.

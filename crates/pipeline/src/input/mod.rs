@@ -1,0 +1,4 @@
+//! Reading a recording's marker channel.
+
+pub mod channel;
+pub mod marker_frames;
