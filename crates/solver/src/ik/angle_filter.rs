@@ -3,7 +3,6 @@
 //! Butterworth, each derivative segment on its own.
 
 use super::Solver;
-use super::emit::Kinematics;
 use crate::error::SolveError;
 use crate::model::MAX_DOF;
 
@@ -63,9 +62,7 @@ impl Solver {
         // Frames wait in `buf` for the filter: room for all of them from the start.
         let need = filter.delay() as usize + 8;
         self.buf.reserve(need.saturating_sub(self.buf.len()));
-        if self.kin.len() < need {
-            self.kin = vec![Kinematics::NONE; need];
-        }
+        self.reserve_kinematics(need);
         self.angle_filter = Some(AngleFilter {
             filter,
             done: 0,

@@ -90,6 +90,14 @@ impl Kinematics {
 }
 
 impl Solver {
+    /// Room in the kinematics cache for `need` frames waiting to be finished (the angle
+    /// filter's delay and a margin), so the per-frame path never grows it.
+    pub(super) fn reserve_kinematics(&mut self, need: usize) {
+        if self.kin.len() < need {
+            self.kin = vec![Kinematics::NONE; need];
+        }
+    }
+
     /// The oldest frame whose neighbours are known, finished: rates by zero-lag differences,
     /// inverse dynamics (SPEC section 4) and comfort (section 5) in `finalize`.
     pub(super) fn emit_ready(&mut self) -> Option<FrameState> {
