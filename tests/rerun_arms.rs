@@ -14,21 +14,6 @@ const SIDES: [&str; 2] = ["right", "left"];
 const TRIAL: &str = "ue_adl/both_arms/ADL001CL1_both.trc";
 const FRAMES: usize = 608;
 
-/// The Python with Rerun's SDK, when `rerun` and the SDK are installed (else the test skips).
-fn rerun_and_its_sdk() -> Option<String> {
-    let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
-    (tool_available(
-        "rerun",
-        Command::new("rerun").arg("--version"),
-        "pip install rerun-sdk",
-    ) && tool_available(
-        "the Rerun SDK (python: rerun.chunk)",
-        Command::new(&python).args(["-c", "import rerun.chunk"]),
-        "pip install rerun-sdk",
-    ))
-    .then_some(python)
-}
-
 /// The trial converted once per profile with `--rrd`, shared by the tests: (profile, MCAP,
 /// recording).
 fn converted() -> &'static [(&'static str, PathBuf, PathBuf); 2] {
@@ -381,47 +366,13 @@ fn a_two_arm_recording_opens_with_both_arms_in_3d_and_each_arms_plots_named_afte
 #[cfg(unix)]
 #[test]
 fn view_of_a_two_arm_file_hands_the_viewer_the_layout_of_convert_rrd() {
-    use std::os::unix::fs::PermissionsExt;
     let Some(python) = rerun_and_its_sdk() else {
         return;
     };
-    let Some(real) = std::env::var_os("PATH").and_then(|p| {
-        std::env::split_paths(&p)
-            .map(|d| d.join("rerun"))
-            .find(|f| f.is_file())
-    }) else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((viewed, path)) = rerun_that_keeps_what_it_views(dir.path()) else {
         return;
     };
-    let shebang = std::fs::read_to_string(&real)
-        .unwrap()
-        .lines()
-        .next()
-        .unwrap()
-        .to_string();
-    assert!(
-        shebang.starts_with("#!"),
-        "{}: not the pip script",
-        real.display()
-    );
-    let dir = tempfile::tempdir().unwrap();
-    let bin = dir.path().join("bin");
-    std::fs::create_dir(&bin).unwrap();
-    let viewed = dir.path().join("viewed.rrd");
-    std::fs::write(
-        bin.join("rerun"),
-        format!(
-            "{shebang}\nimport os, shutil, sys\nfrom rerun_cli.__main__ import main\n\
-             if len(sys.argv) == 2 and os.path.isfile(sys.argv[1]):\n    \
-             shutil.copy(sys.argv[1], {:?})\n    sys.exit(0)\n\
-             sys.argv[0] = 'rerun'\nsys.exit(main())\n",
-            viewed.display().to_string()
-        ),
-    )
-    .unwrap();
-    std::fs::set_permissions(bin.join("rerun"), std::fs::Permissions::from_mode(0o755)).unwrap();
-    let mut path = std::ffi::OsString::from(bin.as_os_str());
-    path.push(":");
-    path.push(std::env::var_os("PATH").unwrap_or_default());
 
     let [(_, mcap, rrd), _] = converted();
     let o = Command::new(BIN)

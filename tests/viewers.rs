@@ -550,21 +550,6 @@ const RERUN_PLOTS: [(&str, &str, &str); 6] = [
     ),
 ];
 
-/// The Python with Rerun's SDK, when `rerun` and the SDK are installed (else the test skips).
-fn rerun_and_its_sdk() -> Option<String> {
-    let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
-    (tool_available(
-        "rerun",
-        Command::new("rerun").arg("--version"),
-        "pip install rerun-sdk",
-    ) && tool_available(
-        "the Rerun SDK (python: rerun.chunk)",
-        Command::new(&python).args(["-c", "import rerun.chunk"]),
-        "pip install rerun-sdk",
-    ))
-    .then_some(python)
-}
-
 #[test]
 fn rerun_plots_every_joints_angle_velocity_torque_capacity_comfort_and_dcl_star_in_both_profiles() {
     let Some(python) = rerun_and_its_sdk() else {
@@ -1192,51 +1177,17 @@ fn the_rerun_recording_opens_with_the_arm_layout_named_after_the_input_on_a_time
 #[cfg(unix)]
 #[test]
 fn view_hands_the_viewer_the_same_layout_and_scene_as_convert_rrd() {
-    use std::os::unix::fs::PermissionsExt;
     let Some(python) = rerun_and_its_sdk() else {
         return;
     };
-    let Some(real) = std::env::var_os("PATH").and_then(|p| {
-        std::env::split_paths(&p)
-            .map(|d| d.join("rerun"))
-            .find(|f| f.is_file())
-    }) else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((viewed, path)) = rerun_that_keeps_what_it_views(dir.path()) else {
         return;
     };
-    let shebang = std::fs::read_to_string(&real)
-        .unwrap()
-        .lines()
-        .next()
-        .unwrap()
-        .to_string();
-    assert!(
-        shebang.starts_with("#!"),
-        "{}: not the pip script",
-        real.display()
-    );
-    let dir = tempfile::tempdir().unwrap();
-    let bin = dir.path().join("bin");
-    std::fs::create_dir(&bin).unwrap();
-    let viewed = dir.path().join("viewed.rrd");
-    std::fs::write(
-        bin.join("rerun"),
-        format!(
-            "{shebang}\nimport os, shutil, sys\nfrom rerun_cli.__main__ import main\n\
-             if len(sys.argv) == 2 and os.path.isfile(sys.argv[1]):\n    \
-             shutil.copy(sys.argv[1], {:?})\n    sys.exit(0)\n\
-             sys.argv[0] = 'rerun'\nsys.exit(main())\n",
-            viewed.display().to_string()
-        ),
-    )
-    .unwrap();
-    std::fs::set_permissions(bin.join("rerun"), std::fs::Permissions::from_mode(0o755)).unwrap();
 
     let out = dir.path().join("box.mcap");
     let rrd = dir.path().join("box.rrd");
     convert("box_transfer.mcap", &out, &["--rrd", rrd.to_str().unwrap()]);
-    let mut path = std::ffi::OsString::from(bin.as_os_str());
-    path.push(":");
-    path.push(std::env::var_os("PATH").unwrap_or_default());
     let r = view_with(&out, &path, None);
     assert_eq!(r.status, 0, "{}{}", r.stdout, r.stderr);
     let (a, b) = (rerun_layout(&python, &viewed), rerun_layout(&python, &rrd));

@@ -365,3 +365,60 @@ pub fn tool_available(what: &str, check: &mut Command, install: &str) -> bool {
     }
     ok
 }
+
+/// The Python with Rerun's SDK, when `rerun` and the SDK are installed (else the test skips).
+pub fn rerun_and_its_sdk() -> Option<String> {
+    let python = std::env::var("ARMCOMFORT_PYTHON").unwrap_or_else(|_| "python3".into());
+    (tool_available(
+        "rerun",
+        Command::new("rerun").arg("--version"),
+        "pip install rerun-sdk",
+    ) && tool_available(
+        "the Rerun SDK (python: rerun.chunk)",
+        Command::new(&python).args(["-c", "import rerun.chunk"]),
+        "pip install rerun-sdk",
+    ))
+    .then_some(python)
+}
+
+/// A `rerun` in `dir/bin` that is the pip script but for one thing: asked to open a recording
+/// file, it copies it to `dir/viewed.rrd` instead of opening a window. Returns that path and
+/// a PATH with `dir/bin` first; `None` without a pip `rerun` on the PATH.
+#[cfg(unix)]
+pub fn rerun_that_keeps_what_it_views(dir: &Path) -> Option<(PathBuf, std::ffi::OsString)> {
+    use std::os::unix::fs::PermissionsExt;
+    let real = std::env::var_os("PATH").and_then(|p| {
+        std::env::split_paths(&p)
+            .map(|d| d.join("rerun"))
+            .find(|f| f.is_file())
+    })?;
+    let shebang = std::fs::read_to_string(&real)
+        .ok()?
+        .lines()
+        .next()?
+        .to_string();
+    assert!(
+        shebang.starts_with("#!"),
+        "{}: not the pip script",
+        real.display()
+    );
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let viewed = dir.join("viewed.rrd");
+    std::fs::write(
+        bin.join("rerun"),
+        format!(
+            "{shebang}\nimport os, shutil, sys\nfrom rerun_cli.__main__ import main\n\
+             if len(sys.argv) == 2 and os.path.isfile(sys.argv[1]):\n    \
+             shutil.copy(sys.argv[1], {:?})\n    sys.exit(0)\n\
+             sys.argv[0] = 'rerun'\nsys.exit(main())\n",
+            viewed.display().to_string()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(bin.join("rerun"), std::fs::Permissions::from_mode(0o755)).unwrap();
+    let mut path = std::ffi::OsString::from(bin.as_os_str());
+    path.push(":");
+    path.push(std::env::var_os("PATH").unwrap_or_default());
+    Some((viewed, path))
+}

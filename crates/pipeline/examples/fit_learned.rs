@@ -23,8 +23,8 @@ use armcomfort_pipeline::commands::corpus::{TASKS, Trial, import_trial, trial_op
 use armcomfort_pipeline::commands::evaluate::solve_file;
 use armcomfort_pipeline::setup::stats::mean_sd;
 use armcomfort_solver::learned::{
-    ElbowRegression, Features, FirstFrame, NormalEquations, Normalisation, POSE_FEATURES,
-    POSITION_FEATURES, SideFit, features, fit, target,
+    ElbowRegression, Features, FirstFrame, Normalisation, POSE_FEATURES, POSITION_FEATURES,
+    RidgeSums, SideFit, features, fit, target,
 };
 use armcomfort_solver::{Objective, Track};
 use nalgebra::Vector3;
@@ -266,13 +266,13 @@ fn print_study(
         for r in &s.rows {
             parts
                 .entry((s.trial.subject, r.0.left))
-                .or_insert_with(|| NormalEquations::new(POSE_FEATURES))
+                .or_insert_with(|| RidgeSums::new(POSE_FEATURES))
                 .add(&r.0, &r.2);
         }
     }
     let fit_on = |with: &[u32]| -> Result<(SideFit, SideFit), Box<dyn std::error::Error>> {
         let side = |left: bool| -> Result<SideFit, Box<dyn std::error::Error>> {
-            let mut n = NormalEquations::new(POSE_FEATURES);
+            let mut n = RidgeSums::new(POSE_FEATURES);
             for s in with {
                 if let Some(p) = parts.get(&(*s, left)) {
                     n.merge(p);

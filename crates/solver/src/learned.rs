@@ -355,19 +355,22 @@ pub fn gradient(
 /// (the intercept): one row of weights per feature. `None` without samples of the one length
 /// or when the normal equations are singular.
 pub fn fit(samples: &[(Features, Vector3<f64>)], len: usize, ridge: f64) -> Option<Vec<[f64; 3]>> {
-    let mut n = NormalEquations::new(len);
+    let mut n = RidgeSums::new(len);
     for (f, y) in samples {
         n.add(f, y);
     }
     n.solve(ridge)
 }
 
-/// The normal equations `A^T A`, `A^T b` of [`fit`], summed sample by sample, so that fits on
-/// unions of sample sets (a subject left out, a subset of subjects) add their parts instead of
-/// revisiting every frame.
+/// The sums `A^T A`, `A^T b` of [`fit`]'s ridge regression, added sample by sample, so that
+/// fits on unions of sample sets (a subject left out, a subset of subjects) add their parts
+/// instead of revisiting every frame. (Not the tracking step's
+/// [`crate::tracking::NormalEquations`]: those are a fixed-size weighted system over the joints,
+/// rebuilt and solved with an active set every frame; these a dense feature regression with
+/// three right-hand sides, solved once per fit.)
 ///
 /// ```
-/// use armcomfort_solver::learned::{Features, NormalEquations, POSE_FEATURES, POSITION_FEATURES};
+/// use armcomfort_solver::learned::{Features, RidgeSums, POSE_FEATURES, POSITION_FEATURES};
 /// use nalgebra::Vector3;
 ///
 /// let row = |x: f64| {
@@ -377,7 +380,7 @@ pub fn fit(samples: &[(Features, Vector3<f64>)], len: usize, ridge: f64) -> Opti
 ///     Features { v, len: POSITION_FEATURES, left: false }
 /// };
 /// // The samples of y = 0.5 + 2 x in two halves, summed: the fit of all of them.
-/// let (mut a, mut b) = (NormalEquations::new(POSITION_FEATURES), NormalEquations::new(POSITION_FEATURES));
+/// let (mut a, mut b) = (RidgeSums::new(POSITION_FEATURES), RidgeSums::new(POSITION_FEATURES));
 /// let mut all = Vec::new();
 /// for i in 0..40 {
 ///     let x = i as f64 / 10.0;
@@ -395,16 +398,16 @@ pub fn fit(samples: &[(Features, Vector3<f64>)], len: usize, ridge: f64) -> Opti
 /// # Ok::<(), &str>(())
 /// ```
 #[derive(Clone, Debug)]
-pub struct NormalEquations {
+pub struct RidgeSums {
     ata: DMatrix<f64>,
     atb: DMatrix<f64>,
     samples: usize,
 }
 
-impl NormalEquations {
+impl RidgeSums {
     /// Empty equations for features of length `len`.
-    pub fn new(len: usize) -> NormalEquations {
-        NormalEquations {
+    pub fn new(len: usize) -> RidgeSums {
+        RidgeSums {
             ata: DMatrix::zeros(len, len),
             atb: DMatrix::zeros(len, 3),
             samples: 0,
@@ -435,7 +438,7 @@ impl NormalEquations {
     }
 
     /// Adds another set's equations (of the same length; others are skipped).
-    pub fn merge(&mut self, other: &NormalEquations) {
+    pub fn merge(&mut self, other: &RidgeSums) {
         if other.ata.nrows() != self.ata.nrows() {
             return;
         }
