@@ -1,6 +1,7 @@
 //! `armcomfort convert`: marker channels of an MCAP in, joint angles, torques and comfort out,
 //! every input message copied unchanged. Two streaming passes over the input: the first
-//! measures segment lengths, the rate and the heading; the second solves and writes. Memory
+//! measures segment lengths, the rate and the heading; the second solves and writes, each arm
+//! the map gives (one, or both into one file: `arms.rs`) from the same frames. Memory
 //! is bounded by the stages' delays, not by the input's length, and copied messages beyond a
 //! few MiB wait for their solved frames in a temporary file (`CopyQueue`).
 
