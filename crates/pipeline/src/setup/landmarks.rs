@@ -327,7 +327,13 @@ impl MarkerMap {
         let mut prefixed = false;
         for raw in spec.split(',') {
             let item = raw.trim();
-            match (item.strip_prefix("right."), item.strip_prefix("left.")) {
+            // Keys are case-insensitive, so are their side prefixes (`Right.shoulder`).
+            let strip = |prefix: &str| {
+                item.get(..prefix.len())
+                    .filter(|p| p.eq_ignore_ascii_case(prefix))
+                    .map(|_| &item[prefix.len()..])
+            };
+            match (strip("right."), strip("left.")) {
                 (Some(rest), _) => {
                     sides[0].push(rest);
                     prefixed = true;
@@ -728,6 +734,34 @@ fn mean(points: &[Option<[f64; 3]>], idx: &[usize]) -> Option<[f64; 3]> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_map_naming_both_arms_gives_each_arm_its_keys_and_the_shared_trunk() {
+        let arms = MarkerMap::parse_arms(
+            "Right.shoulder=RSHO,right.elbow=RELB,right.wrist=RWRA+RWRB,right.hand=RFIN,\
+             LEFT.shoulder=LSHO,left.elbow=LELB,left.wrist=LWRA+LWRB,left.hand=LFIN,ij=CLAV",
+        )
+        .unwrap();
+        assert_eq!(arms.len(), 2);
+        let (r, l) = (&arms[0], &arms[1]);
+        assert_eq!((r.0, l.0), (Some(Side::Right), Some(Side::Left)));
+        assert_eq!(r.1.markers(MarkerRole::Wrist), ["RWRA", "RWRB"]);
+        assert_eq!(l.1.markers(MarkerRole::Shoulder), ["LSHO"]);
+        for (_, m) in &arms {
+            assert_eq!(m.markers(MarkerRole::Ij), ["CLAV"]);
+        }
+        // Without a side prefix: one map, no side.
+        let one = MarkerMap::parse_arms("shoulder=A,elbow=B,wrist=C,hand=D").unwrap();
+        assert_eq!(one.len(), 1);
+        assert_eq!(one[0].0, None);
+        // An arm lacking a required landmark is named.
+        let e = MarkerMap::parse_arms(
+            "right.shoulder=A,right.elbow=B,right.wrist=C,right.hand=D,left.shoulder=E",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("the left arm has no `left.elbow`"), "{e}");
+    }
     use super::*;
 
     fn labels(names: &[&str]) -> Vec<String> {
