@@ -189,27 +189,6 @@ fn each_arms_plots_hold_that_arms_own_angles_torques_comfort_and_dcl_star_in_bot
     }
 }
 
-/// Whether `entity` is in a view's contents query (`/a/**` a subtree, `- ` excluding).
-fn in_view(query: &[Value], entity: &str) -> bool {
-    let mut inside = false;
-    for q in query.iter().filter_map(|q| q.as_str()) {
-        let (keep, pattern) = match q.strip_prefix("- ") {
-            Some(p) => (false, p),
-            None => (true, q.strip_prefix("+ ").unwrap_or(q)),
-        };
-        let hit = match pattern.strip_suffix("/**") {
-            Some(root) => {
-                entity == root || entity.starts_with(&format!("{root}/")) || root.is_empty()
-            }
-            None => entity == pattern,
-        };
-        if hit {
-            inside = keep;
-        }
-    }
-    inside
-}
-
 /// The views a two-arm recording opens with, sorted by class and name.
 fn two_arm_titles() -> Vec<(String, String)> {
     let mut t = vec![(
@@ -257,8 +236,13 @@ fn a_two_arm_recording_opens_with_both_arms_in_3d_and_each_arms_plots_named_afte
         let entities = v["entities"].as_object().unwrap();
         let rows = |e: &str, c: &str| entities.get(e).and_then(|x| x[c].as_u64()).unwrap_or(0);
         for w in views {
-            let query = w["query"].as_array().unwrap();
-            let inside: Vec<&String> = entities.keys().filter(|e| in_view(query, e)).collect();
+            let query: Vec<&str> = w["query"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|q| q.as_str())
+                .collect();
+            let inside: Vec<&String> = entities.keys().filter(|e| in_view(&query, e)).collect();
             let name = w["name"].as_str().unwrap();
             if w["class"] == "TimeSeries" {
                 // An arm's plot shows that arm's series only, at every frame.

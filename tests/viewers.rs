@@ -913,27 +913,6 @@ fn rerun_layout(python: &str, rrd: &Path) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
-/// Whether `entity` is in a view's contents query (`/a/**` a subtree, `- ` excluding).
-fn in_view(query: &[serde_json::Value], entity: &str) -> bool {
-    let mut inside = false;
-    for q in query.iter().filter_map(|q| q.as_str()) {
-        let (keep, pattern) = match q.strip_prefix("- ") {
-            Some(p) => (false, p),
-            None => (true, q.strip_prefix("+ ").unwrap_or(q)),
-        };
-        let hit = match pattern.strip_suffix("/**") {
-            Some(root) => {
-                entity == root || entity.starts_with(&format!("{root}/")) || root.is_empty()
-            }
-            None => entity == pattern,
-        };
-        if hit {
-            inside = keep;
-        }
-    }
-    inside
-}
-
 #[test]
 fn the_rerun_recording_opens_with_the_arm_layout_named_after_the_input_on_a_timeline_from_0_s() {
     let Some(python) = rerun_and_its_sdk() else {
@@ -1062,8 +1041,13 @@ fn the_rerun_recording_opens_with_the_arm_layout_named_after_the_input_on_a_time
         let entities = v["entities"].as_object().unwrap();
         let rows = |e: &str, component: &str| entities[e][component].as_u64().unwrap_or(0);
         for w in views {
-            let query = w["query"].as_array().unwrap();
-            let inside: Vec<&String> = entities.keys().filter(|e| in_view(query, e)).collect();
+            let query: Vec<&str> = w["query"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|q| q.as_str())
+                .collect();
+            let inside: Vec<&String> = entities.keys().filter(|e| in_view(&query, e)).collect();
             if w["class"] == "TimeSeries" {
                 assert!(!inside.is_empty(), "{name}: {w}");
                 for e in &inside {

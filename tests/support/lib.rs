@@ -422,3 +422,25 @@ pub fn rerun_that_keeps_what_it_views(dir: &Path) -> Option<(PathBuf, std::ffi::
     path.push(std::env::var_os("PATH").unwrap_or_default());
     Some((viewed, path))
 }
+
+/// Whether `entity` is in a Rerun view's contents query, its lines in order (`/a/**` a subtree,
+/// `+ ` including, `- ` excluding; the last line that matches decides).
+pub fn in_view(query: &[&str], entity: &str) -> bool {
+    let mut inside = false;
+    for q in query {
+        let (keep, pattern) = match q.strip_prefix("- ") {
+            Some(p) => (false, p),
+            None => (true, q.strip_prefix("+ ").unwrap_or(q)),
+        };
+        let hit = match pattern.strip_suffix("/**") {
+            Some(root) => {
+                entity == root || entity.starts_with(&format!("{root}/")) || root.is_empty()
+            }
+            None => entity == pattern,
+        };
+        if hit {
+            inside = keep;
+        }
+    }
+    inside
+}
