@@ -407,6 +407,13 @@ fn the_urdf_landmark_links_sit_on_the_written_landmarks() {
         let f = read_mcap(&out);
         let mut tf = BTreeMap::new();
         transforms(&f.channels["/tf_static"].decoded()[0], &mut tf);
+        // Tracking keeps the elbow and wrist markers as the joint centres' proxies, so their
+        // links sit exactly on the joints: the solver's calibrated points as they are (one
+        // rebuilt from a solved frame would carry its rounding, 1e-17 m).
+        for lm in ["elbow", "wrist"] {
+            let link = format!("{lm}_landmark");
+            assert_eq!(tf[&link].1.t, [0.0; 3], "{name}: {link}");
+        }
         let frames = f.channels["/tf"].decoded();
         let lms = f.channels["/arm/landmarks"].decoded();
         assert_eq!(frames.len(), lms.len());

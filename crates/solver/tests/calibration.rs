@@ -148,6 +148,13 @@ fn a_static_hand_marker_further_out_keeps_its_direction_at_the_recordings_hand_l
         "{} against {length}",
         local.norm()
     );
+    // The model a URDF is written from carries those points as they are.
+    let calibrated = s.calibrated_model();
+    assert_eq!(calibrated.landmarks[m.hand].point, local);
+    assert!((local - m.landmarks[m.hand].point).norm() > 1e-3);
+    for (l, p) in calibrated.landmarks.iter().zip(s.calibrated_points()) {
+        assert_eq!(l.point, *p, "{}", l.name);
+    }
     let err = wrist_error(&mut s, &m, &mk);
     assert!(err < 0.7, "wrist off by {err:.2} deg");
 }

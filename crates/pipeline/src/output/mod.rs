@@ -1,4 +1,3 @@
 //! What a converted file gets beside the conversion's own channels.
 
-pub mod calibrated;
 pub mod rerun;

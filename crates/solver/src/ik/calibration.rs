@@ -102,6 +102,17 @@ impl Solver {
         self.static_fit.as_ref()
     }
 
+    /// The model with its landmarks at their calibrated points (`Solver::calibrated_points`):
+    /// where the solved frames' landmarks sit on the arm, for a URDF that meets them. Before
+    /// the first frame (or a static trial) calibrates, the model as given.
+    pub fn calibrated_model(&self) -> crate::Model {
+        let mut model = self.model.clone();
+        for (l, p) in model.landmarks.iter_mut().zip(self.calibrated_points()) {
+            l.point = *p;
+        }
+        model
+    }
+
     /// The first frame's posture: after a static calibration, fitted with its offsets (the
     /// calibrated hand point and axes, and the hand's orientation, which the offset makes the
     /// anatomical one); otherwise fitted to the landmarks with the offsets calibrated here.

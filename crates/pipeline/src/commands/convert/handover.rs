@@ -98,6 +98,9 @@ pub(super) enum Cmd {
         publish_time: u64,
         data: Vec<u8>,
     },
+    /// Arm `.0`'s model with its landmarks where the solver calibrated them, sent once, ahead
+    /// of that arm's first frame: the URDF the viewer channels start with.
+    Calibrated(usize, armcomfort_solver::Model),
     /// A solved frame of arm `.0` (its index among the conversion's arms), in the frame `.2`.
     Frame(usize, ArmOutput, Arc<str>),
     /// The measured markers of an input frame (in the first frame's marker order), for the

@@ -268,15 +268,14 @@ fn convert_mcap(
         arms: arms
             .iter()
             .map(|a| {
-                let model = a.prepared.setup.model.clone();
+                let model = &a.prepared.setup.model;
                 Ok(ArmWriterSetup {
                     side: a
                         .choice
                         .side
                         .map(|s| crate::setup::landmarks::side_name(s).to_string()),
                     joint_names: model.joint_names(),
-                    landmark_idx: landmark_indices(&model, &name)?,
-                    model,
+                    landmark_idx: landmark_indices(model, &name)?,
                     up: a.prepared.up,
                 })
             })

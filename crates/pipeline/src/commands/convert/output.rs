@@ -22,7 +22,6 @@ pub(super) struct ArmWriterSetup {
     pub(super) joint_names: Vec<String>,
     /// The model's shoulder, elbow, wrist and hand landmarks.
     pub(super) landmark_idx: Vec<usize>,
-    pub(super) model: armcomfort_solver::Model,
     pub(super) up: [f64; 3],
 }
 
@@ -40,6 +39,10 @@ struct ArmOut {
     /// Solved frames waiting for the other arms' frames of the same time (the viewer channels
     /// draw every arm in one message); with one arm, written at once.
     pending: VecDeque<Drawn>,
+    /// The model with its landmarks where the solver calibrated them (`Cmd::Calibrated`,
+    /// ahead of the arm's first frame), for the URDF: its landmark links then sit where
+    /// `/arm/landmarks` puts the landmarks (the hand marker's offset from the hand's axis).
+    calibrated: Option<armcomfort_solver::Model>,
 }
 
 /// The writer thread's state.
@@ -84,6 +87,11 @@ pub(super) fn write_output(
                     publish_time,
                     data,
                 } => out.copy(&channel, sequence, log_time, publish_time, data)?,
+                Cmd::Calibrated(k, model) => {
+                    if let Some(a) = out.arms.get_mut(k) {
+                        a.calibrated = Some(model);
+                    }
+                }
                 Cmd::Frame(k, o, frame_id) => out.frame(k, o, &frame_id)?,
                 Cmd::Markers(t, p) => out.markers.push_back((t, p)),
                 Cmd::Metadata(m) => out.meta = Some(m),
@@ -116,6 +124,7 @@ impl<'a> Output<'a> {
                 landmark_names: landmark_names.clone(),
                 landmarks: vec![[0.0; 3]; landmark_names.len()],
                 pending: VecDeque::new(),
+                calibrated: None,
             });
         }
         Ok(Output {
@@ -291,7 +300,7 @@ impl<'a> Output<'a> {
         }
         self.last_viz = Some(t);
         if self.viz.is_none() {
-            self.viz = Some(self.start_viz(&popped, frame_id)?);
+            self.viz = Some(self.start_viz(frame_id)?);
         }
         let raw = self
             .markers
@@ -319,25 +328,20 @@ impl<'a> Output<'a> {
         Ok(())
     }
 
-    /// The viewer channels' writer, from each arm's first frame: the landmarks as calibrated,
-    /// so the URDF arm meets `/arm/landmarks`.
-    fn start_viz(
-        &mut self,
-        frames: &[Option<Drawn>],
-        frame_id: &str,
-    ) -> Result<VizWriter, PipelineError> {
-        let models: Vec<armcomfort_solver::Model> = frames
-            .iter()
-            .flatten()
-            .zip(&self.arms)
-            .map(|((o, _), a)| {
-                crate::output::calibrated::calibrated_model(
-                    &a.setup.model,
-                    &o.state,
-                    &o.base_rotation,
+    /// The viewer channels' writer, with each arm's calibrated model, so the URDF arm meets
+    /// `/arm/landmarks`.
+    fn start_viz(&mut self, frame_id: &str) -> Result<VizWriter, PipelineError> {
+        let mut models: Vec<armcomfort_solver::Model> = Vec::with_capacity(self.arms.len());
+        for (k, a) in self.arms.iter().enumerate() {
+            // The reading side sends it ahead of the arm's first frame.
+            let m = a.calibrated.clone().ok_or_else(|| {
+                PipelineError::file(
+                    &file_name(self.input),
+                    format!("internal error: arm {k}'s calibration did not reach the writer"),
                 )
-            })
-            .collect();
+            })?;
+            models.push(m);
+        }
         let prefixes: Vec<String> = self
             .arms
             .iter()

@@ -57,6 +57,7 @@ pub(super) fn solve_loop(
         copied: 0,
         own_topics_skipped: false,
         joint_states_skipped: false,
+        calibrated: vec![false; arms.len()],
     };
     std::thread::scope(|scope| {
         let handle = scope.spawn(move || write_output(writer, rx, back_tx, setup, input));
@@ -97,6 +98,8 @@ struct LoopState {
     copied: u64,
     own_topics_skipped: bool,
     joint_states_skipped: bool,
+    /// Per arm: whether its calibrated model has gone to the writer.
+    calibrated: Vec<bool>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -156,17 +159,63 @@ fn read_and_solve(
             out.push(Cmd::Markers(f.log_time, p)).map_err(fail)?;
         }
         for (k, arm) in arms.iter_mut().enumerate() {
-            let fid = Arc::clone(&st.frame_id);
-            let mut emit = |o: &ArmOutput| out.push(Cmd::Frame(k, o.clone(), Arc::clone(&fid)));
-            arm.pipeline
-                .push(f.log_time, f.time, f.points, &mut emit)
-                .map_err(fail)?;
+            let calibrated = &mut st.calibrated[k];
+            hand_over(
+                k,
+                &mut arm.pipeline,
+                calibrated,
+                out,
+                &st.frame_id,
+                |p, emit| p.push(f.log_time, f.time, f.points, emit),
+            )
+            .map_err(fail)?;
         }
     }
     for (k, arm) in arms.iter_mut().enumerate() {
-        let fid = Arc::clone(&st.frame_id);
-        let mut emit = |o: &ArmOutput| out.push(Cmd::Frame(k, o.clone(), Arc::clone(&fid)));
-        arm.pipeline.finish(&mut emit).map_err(fail)?;
+        let calibrated = &mut st.calibrated[k];
+        hand_over(
+            k,
+            &mut arm.pipeline,
+            calibrated,
+            out,
+            &st.frame_id,
+            |p, emit| p.finish(emit),
+        )
+        .map_err(fail)?;
+    }
+    Ok(())
+}
+
+/// Runs `step` on arm `k`'s pipeline and hands the frames it emits to the writer. The frames
+/// of the step that emits first wait for it to return, so that the arm's calibrated model
+/// (`Cmd::Calibrated`) is queued ahead of them: the solver calibrates on its first frame.
+fn hand_over(
+    k: usize,
+    pipeline: &mut ArmPipeline,
+    calibrated: &mut bool,
+    out: &mut ToWriter,
+    frame_id: &Arc<str>,
+    step: impl FnOnce(
+        &mut ArmPipeline,
+        &mut dyn FnMut(&ArmOutput) -> Result<(), String>,
+    ) -> Result<(), String>,
+) -> Result<(), String> {
+    if *calibrated {
+        let mut emit = |o: &ArmOutput| out.push(Cmd::Frame(k, o.clone(), Arc::clone(frame_id)));
+        return step(pipeline, &mut emit);
+    }
+    let mut first = Vec::new();
+    step(pipeline, &mut |o| {
+        first.push(o.clone());
+        Ok(())
+    })?;
+    if first.is_empty() {
+        return Ok(());
+    }
+    out.push(Cmd::Calibrated(k, pipeline.solver().calibrated_model()))?;
+    *calibrated = true;
+    for o in first {
+        out.push(Cmd::Frame(k, o, Arc::clone(frame_id)))?;
     }
     Ok(())
 }
