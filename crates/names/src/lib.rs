@@ -114,6 +114,19 @@ pub mod topics {
         }
     }
 
+    /// The conversion's channels written once per file whatever its arms (the viewer
+    /// channels all arms share); with [`PER_ARM`] and the ros2 profile's
+    /// [`ROS2_JOINT_STATES`] (a channel a recording may have of its own), every topic a
+    /// conversion writes.
+    pub const SHARED: [&str; 6] = [
+        ROBOT_DESCRIPTION,
+        TF,
+        TF_STATIC,
+        MARKER_POINTS,
+        ARM_SCENE,
+        JOINT_STATES,
+    ];
+
     /// Each arm's topics in a file with both arms, by [`of_arm`].
     pub const PER_ARM: [&str; 10] = [
         JOINT_ANGLES,

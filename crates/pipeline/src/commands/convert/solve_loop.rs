@@ -15,15 +15,7 @@ pub(super) struct Solved {
 /// Whether an input channel on `topic` is an earlier conversion's own output, written afresh
 /// rather than copied: a converted file converted again.
 fn is_own_topic(topic: &str) -> bool {
-    const SHARED: [&str; 6] = [
-        topics::ROBOT_DESCRIPTION,
-        topics::TF,
-        topics::TF_STATIC,
-        topics::MARKER_POINTS,
-        topics::ARM_SCENE,
-        topics::JOINT_STATES,
-    ];
-    SHARED.contains(&topic)
+    topics::SHARED.contains(&topic)
         || [None, Some("right"), Some("left")].iter().any(|side| {
             topics::PER_ARM
                 .iter()
