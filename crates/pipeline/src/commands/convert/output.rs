@@ -336,7 +336,7 @@ impl<'a> Output<'a> {
             // The reading side sends it ahead of the arm's first frame.
             let m = a.calibrated.clone().ok_or_else(|| {
                 PipelineError::file(
-                    &file_name(self.input),
+                    file_name(self.input),
                     format!("internal error: arm {k}'s calibration did not reach the writer"),
                 )
             })?;

@@ -150,19 +150,25 @@ fn read_and_solve(
             let p = out.points_of(f.points);
             out.push(Cmd::Markers(f.log_time, p)).map_err(fail)?;
         }
-        for (k, arm) in arms.iter_mut().enumerate() {
-            let calibrated = &mut st.calibrated[k];
-            hand_over(
-                k,
-                &mut arm.pipeline,
-                calibrated,
-                out,
-                &st.frame_id,
-                |p, emit| p.push(f.log_time, f.time, f.points, emit),
-            )
-            .map_err(fail)?;
-        }
+        each_arm(arms, st, out, |p, emit| {
+            p.push(f.log_time, f.time, f.points, emit)
+        })
+        .map_err(fail)?;
     }
+    each_arm(arms, st, out, |p, emit| p.finish(emit)).map_err(fail)
+}
+
+/// Where an arm's pipeline puts the frames it finishes.
+type Emit<'a> = &'a mut dyn FnMut(&ArmOutput) -> Result<(), String>;
+
+/// Runs `step` (a frame pushed, or the input finished) on every arm's pipeline in turn, its
+/// frames handed over (`hand_over`).
+fn each_arm(
+    arms: &mut [ArmRun],
+    st: &mut LoopState,
+    out: &mut ToWriter,
+    mut step: impl FnMut(&mut ArmPipeline, Emit) -> Result<(), String>,
+) -> Result<(), String> {
     for (k, arm) in arms.iter_mut().enumerate() {
         let calibrated = &mut st.calibrated[k];
         hand_over(
@@ -171,9 +177,8 @@ fn read_and_solve(
             calibrated,
             out,
             &st.frame_id,
-            |p, emit| p.finish(emit),
-        )
-        .map_err(fail)?;
+            &mut step,
+        )?;
     }
     Ok(())
 }
@@ -187,10 +192,7 @@ fn hand_over(
     calibrated: &mut bool,
     out: &mut ToWriter,
     frame_id: &Arc<str>,
-    step: impl FnOnce(
-        &mut ArmPipeline,
-        &mut dyn FnMut(&ArmOutput) -> Result<(), String>,
-    ) -> Result<(), String>,
+    step: impl FnOnce(&mut ArmPipeline, Emit) -> Result<(), String>,
 ) -> Result<(), String> {
     if *calibrated {
         let mut emit = |o: &ArmOutput| out.push(Cmd::Frame(k, o.clone(), Arc::clone(frame_id)));
