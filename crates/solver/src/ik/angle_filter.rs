@@ -61,9 +61,10 @@ impl Solver {
             armcomfort_filter::ZeroLagFilter::new(ANGLE_CHANNELS, coeffs, ANGLE_FILTER_BLOCK)?;
         // Frames wait in `buf` for the filter: room for all of them from the start.
         let need = filter.delay() as usize + 8;
-        self.buf.reserve(need.saturating_sub(self.buf.len()));
+        let buf = &mut self.queue.buf;
+        buf.reserve(need.saturating_sub(buf.len()));
         self.reserve_kinematics(need);
-        self.angle_filter = Some(AngleFilter {
+        self.queue.angle_filter = Some(AngleFilter {
             filter,
             done: 0,
             segment: None,
@@ -74,12 +75,18 @@ impl Solver {
     /// Frames between a push and its output beyond the derivative stencil's 2 (0 without an
     /// angle filter).
     pub fn angle_filter_delay(&self) -> u64 {
-        self.angle_filter.as_ref().map_or(0, |f| f.filter.delay())
+        self.queue
+            .angle_filter
+            .as_ref()
+            .map_or(0, |f| f.filter.delay())
     }
 
     /// Feeds the newest solved frame to the angle filter and stores what comes out.
     pub(super) fn filter_angles(&mut self) -> Result<(), SolveError> {
-        let (Some(af), Some(s)) = (self.angle_filter.as_mut(), self.buf.back().copied()) else {
+        let (Some(af), Some(s)) = (
+            self.queue.angle_filter.as_mut(),
+            self.queue.buf.back().copied(),
+        ) else {
             return Ok(());
         };
         if !s.held && af.segment.is_some_and(|g| g != s.segment) {
@@ -104,10 +111,10 @@ impl Solver {
     }
 
     pub(super) fn store_filtered(&mut self, index: usize, p: [Option<[f64; 3]>; ANGLE_CHANNELS]) {
-        if let Some(af) = self.angle_filter.as_mut() {
+        if let Some(af) = self.queue.angle_filter.as_mut() {
             af.done = index + 1;
         }
-        let Some(s) = self.buf.iter_mut().find(|s| s.index == index) else {
+        let Some(s) = self.queue.buf.iter_mut().find(|s| s.index == index) else {
             return;
         };
         s.qf = if p.iter().all(Option::is_some) {

@@ -13,11 +13,12 @@
 //! frame calibrates: the posture fitted to the landmarks alone (the wrist free), and the
 //! offsets taken there (`Solver::initialise`).
 
-use super::{FrameInput, Solver, Track, check_input};
+use super::{FrameInput, LIMIT_MARGIN, Solver, Track, check_input};
 use crate::error::SolveError;
 use crate::fit::{FitDirection, FitOptions, FitResult, FitTarget, fit_posture};
 use crate::kinematics::{forward_kinematics, hand_rotation};
-use crate::model::{MAX_AXES, MAX_DOF, MAX_LANDMARKS};
+use crate::learned::FirstFrame;
+use crate::model::{MAX_AXES, MAX_DOF, MAX_LANDMARKS, Model};
 use nalgebra::{Matrix3, Vector3};
 
 /// Joints a static calibration holds at zero: the wrist, neutral in the calibration pose.
@@ -36,6 +37,70 @@ pub struct StaticFit {
     pub rms: f64,
     /// Whether the hand frame's offset was calibrated (the static pose had the hand frame).
     pub hand_frame: bool,
+}
+
+/// What the first frame or a static trial fixes for the whole recording: the markers' places
+/// on the arm, the ranges, and the first frame's pose for `Objective::Learned`. Before it, the
+/// model's own.
+pub(super) struct Calibration {
+    /// Each landmark's point (m) in its joint's frame (the base frame for one on no joint),
+    /// by model landmark index: the model's, then calibrated (`place_points`).
+    pub(super) points: [Vector3<f64>; MAX_LANDMARKS],
+    /// The tracked hand frame's fixed rotation in the model's hand frame (tracked = hand *
+    /// offset); `None` until a frame with the hand's orientation calibrates it.
+    pub(super) orientation_offset: Option<Matrix3<f64>>,
+    /// The measured axes' unit directions in their joint frames (the base frame for an axis on
+    /// no joint), by model axis index: the model's own, then calibrated (`place_axes`; a real
+    /// epicondyle axis is not square to the shoulder-to-epicondyle line the model's humerus
+    /// runs along).
+    pub(super) axis_vectors: [Vector3<f64>; MAX_AXES],
+    /// Joint ranges (rad) less `LIMIT_MARGIN`; the paper's mode widens
+    /// `RANGE_FROM_FIRST_FRAME`'s by the first frame's fitted angle (`calibration_fit`).
+    pub(super) limits: [(f64, f64); MAX_DOF],
+    /// RMS residual (m) of the posture fit: the static pose's, then the first frame's.
+    pub(super) initial_fit_rms: f64,
+    /// The static trial's calibration, when the offsets came from one.
+    pub(super) static_fit: Option<StaticFit>,
+    /// What the first frame's fit gave `Objective::Learned` (base frame, `learned.rs`).
+    pub(super) first: Option<FirstFrame>,
+    /// The first frame's base offset (base frame, m): with the shoulder marker, the origin of
+    /// `first` and of the fit's coordinates, which the floating base of later frames must not
+    /// carry along.
+    pub(super) first_offset: Vector3<f64>,
+}
+
+impl Calibration {
+    /// The model's points, axes and margined ranges, nothing calibrated yet.
+    pub(super) fn new(model: &Model) -> Calibration {
+        let mut points = [Vector3::zeros(); MAX_LANDMARKS];
+        for (i, l) in model.landmarks.iter().take(MAX_LANDMARKS).enumerate() {
+            points[i] = l.point;
+        }
+        let mut axis_vectors = [Vector3::zeros(); MAX_AXES];
+        for (k, a) in model.axes.iter().enumerate().take(MAX_AXES) {
+            axis_vectors[k] = a.vector.normalize();
+        }
+        Calibration {
+            points,
+            orientation_offset: None,
+            axis_vectors,
+            limits: margined_limits(model),
+            initial_fit_rms: 0.0,
+            static_fit: None,
+            first: None,
+            first_offset: Vector3::zeros(),
+        }
+    }
+}
+
+/// The model's joint ranges less `LIMIT_MARGIN` (a quarter of a range at most).
+fn margined_limits(model: &Model) -> [(f64, f64); MAX_DOF] {
+    let mut limits = [(0.0, 0.0); MAX_DOF];
+    for (l, j) in limits.iter_mut().zip(&model.joints) {
+        let m = LIMIT_MARGIN.min(0.25 * (j.upper - j.lower));
+        *l = (j.lower + m, j.upper - m);
+    }
+    limits
 }
 
 /// Which offsets a calibration sets.
@@ -77,7 +142,7 @@ impl Solver {
     /// ```
     pub fn calibrate_static(&mut self, input: &FrameInput) -> Result<StaticFit, SolveError> {
         check_input(input)?;
-        if let Some(time) = self.last_time {
+        if let Some(time) = self.run.last_time {
             return Err(SolveError::CalibrationAfterStart { time });
         }
         let Some(hand) = input.hand else {
@@ -89,17 +154,17 @@ impl Solver {
         let hand_base = rot_t * (hand - input.base_position);
         self.calibrate(input, &hand_base, &rot_t, Source::Static);
         let fit = StaticFit {
-            q: self.q,
-            rms: self.initial_fit_rms,
-            hand_frame: self.orientation_offset.is_some(),
+            q: self.run.q,
+            rms: self.cal.initial_fit_rms,
+            hand_frame: self.cal.orientation_offset.is_some(),
         };
-        self.static_fit = Some(fit);
+        self.cal.static_fit = Some(fit);
         Ok(fit)
     }
 
     /// The static calibration, when one was made.
     pub fn static_fit(&self) -> Option<&StaticFit> {
-        self.static_fit.as_ref()
+        self.cal.static_fit.as_ref()
     }
 
     /// The model with its landmarks at their calibrated points (`Solver::calibrated_points`):
@@ -122,7 +187,7 @@ impl Solver {
         hand_base: &Vector3<f64>,
         rot_t: &Matrix3<f64>,
     ) {
-        if self.static_fit.is_none() {
+        if self.cal.static_fit.is_none() {
             self.calibrate(input, hand_base, rot_t, Source::FirstFrame);
             return;
         }
@@ -136,13 +201,13 @@ impl Solver {
             orientation.as_ref(),
             &opts,
         );
-        self.initial_fit_rms = fit.rms;
+        self.cal.initial_fit_rms = fit.rms;
         self.set_posture(fit.q);
-        if self.orientation_offset.is_none()
+        if self.cal.orientation_offset.is_none()
             && let Some(r) = input.hand_orientation
         {
             // A static pose without the hand frame: its offset is the first frame's.
-            self.orientation_offset =
+            self.cal.orientation_offset =
                 Some(hand_rotation(&self.model, &self.data).transpose() * rot_t * r);
         }
     }
@@ -157,7 +222,7 @@ impl Solver {
         calibrated: bool,
     ) -> (Vec<FitTarget>, Vec<FitDirection>) {
         let model = &self.model;
-        let local = |l: usize| calibrated.then(|| self.points[l]);
+        let local = |l: usize| calibrated.then(|| self.cal.points[l]);
         let mut targets = Vec::with_capacity(MAX_LANDMARKS);
         for (l, x) in input
             .landmarks
@@ -196,7 +261,7 @@ impl Solver {
                 directions.push(FitDirection {
                     joint: axis.joint,
                     vector: if calibrated && k < MAX_AXES {
-                        self.axis_vectors[k]
+                        self.cal.axis_vectors[k]
                     } else {
                         axis.vector
                     },
@@ -211,13 +276,14 @@ impl Solver {
     /// `q` (clamped to the ranges) as the current posture, with its kinematics.
     fn set_posture(&mut self, q: [f64; MAX_DOF]) {
         let mut q0 = q;
-        for (q, (lo, hi)) in q0.iter_mut().zip(self.limits.iter()).take(self.model.dof()) {
+        let limits = self.cal.limits.iter();
+        for (q, (lo, hi)) in q0.iter_mut().zip(limits).take(self.model.dof()) {
             *q = q.clamp(*lo, *hi);
         }
-        self.q = q0;
+        self.run.q = q0;
         let n = self.model.dof();
-        forward_kinematics(&self.model, &mut self.data, &self.q[..n]);
-        self.fk_q = Some(self.q);
+        forward_kinematics(&self.model, &mut self.data, &self.run.q[..n]);
+        self.fk_q = Some(self.run.q);
     }
 
     /// Fits the posture to `input` and calibrates the offsets there.
@@ -230,7 +296,7 @@ impl Solver {
     ) {
         let (targets, directions) = self.fit_targets(input, hand_base, rot_t, false);
         let fit = self.calibration_fit(&targets, &directions, source);
-        self.initial_fit_rms = fit.rms;
+        self.cal.initial_fit_rms = fit.rms;
         self.set_posture(fit.q);
         if self.settings.calibrate_offsets {
             self.place_points(&targets, source);
@@ -240,7 +306,8 @@ impl Solver {
         // offset below and must not pull the posture toward it.
         if let Some(r) = input.hand_orientation.map(|r| rot_t * r) {
             // The fixed rotation between the model's hand frame and the tracked one.
-            self.orientation_offset = Some(hand_rotation(&self.model, &self.data).transpose() * r);
+            self.cal.orientation_offset =
+                Some(hand_rotation(&self.model, &self.data).transpose() * r);
         }
     }
 
@@ -306,8 +373,8 @@ impl Solver {
         // may be the marker's offset, not the wrist.
         for (i, j) in model.joints.iter().enumerate().take(MAX_DOF) {
             if RANGE_FROM_FIRST_FRAME.contains(&j.name.as_str()) {
-                let (lo, hi) = self.limits[i];
-                self.limits[i] = (lo.min(lo + fit.q[i]), hi.max(hi + fit.q[i]));
+                let (lo, hi) = self.cal.limits[i];
+                self.cal.limits[i] = (lo.min(lo + fit.q[i]), hi.max(hi + fit.q[i]));
             }
         }
         fit
@@ -343,7 +410,7 @@ impl Solver {
                     local = local.normalize() * length;
                 }
             }
-            self.points[t.landmark] = local;
+            self.cal.points[t.landmark] = local;
         }
     }
 
@@ -358,7 +425,7 @@ impl Solver {
                 && k < MAX_AXES
             {
                 let rot = d.joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]);
-                self.axis_vectors[k] = rot.transpose() * d.direction;
+                self.cal.axis_vectors[k] = rot.transpose() * d.direction;
             }
         }
     }

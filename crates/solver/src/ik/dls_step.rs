@@ -88,7 +88,7 @@ impl Solver {
         let h = self.model.hand;
         let hand_joint = self.model.landmarks[h].joint;
         self.ensure_fk();
-        let p = point_position(&self.data, hand_joint, &self.points[h]);
+        let p = point_position(&self.data, hand_joint, &self.cal.points[h]);
         let mut lin = [Vector3::zeros(); MAX_DOF];
         let mut ang = [Vector3::zeros(); MAX_DOF];
         point_jacobian(&self.data, hand_joint, &p, &mut lin);
@@ -160,7 +160,7 @@ impl Solver {
                 let active = locked.map(|l| !l);
                 let mut ang_d = task.ang;
                 if s.orientation_distal {
-                    ang_d[..self.distal_from.min(n)].fill(Vector3::zeros());
+                    ang_d[..self.setup.distal_from.min(n)].fill(Vector3::zeros());
                 }
                 resolve_prioritized(
                     &task.lin,
@@ -217,12 +217,12 @@ impl Solver {
             if locked[j] {
                 continue;
             }
-            let qn = self.q[j] + dq[j];
-            let (lo, hi) = self.limits[j];
+            let qn = self.run.q[j] + dq[j];
+            let (lo, hi) = self.cal.limits[j];
             if qn < lo || qn > hi {
                 locked[j] = true;
                 newly = true;
-                self.q[j] = qn.clamp(lo, hi);
+                self.run.q[j] = qn.clamp(lo, hi);
                 *flags |= flags::AT_JOINT_LIMIT;
             }
         }
@@ -233,7 +233,7 @@ impl Solver {
     fn integrate(&mut self, dq: &[f64; MAX_DOF], locked: &[bool; MAX_DOF]) {
         for j in 0..self.model.dof() {
             if !locked[j] {
-                self.q[j] += dq[j];
+                self.run.q[j] += dq[j];
             }
         }
     }

@@ -3,7 +3,7 @@
 //! world frame.
 
 use super::Solver;
-use super::angle_filter::channels;
+use super::angle_filter::{AngleFilter, channels};
 use crate::comfort::{ComfortLevels, comfort};
 use crate::kinematics::{Data, forward_kinematics, point_position};
 use crate::model::{MAX_DOF, MAX_LANDMARKS, Model};
@@ -89,28 +89,63 @@ impl Kinematics {
     };
 }
 
+/// The solved frames waiting for their neighbours (and the angle filter) before they are
+/// finished, oldest first.
+pub(super) struct EmitQueue {
+    /// Solved frames from two before the next to finish to the newest.
+    pub(super) buf: VecDeque<Solved>,
+    /// The solved frames' kinematics (base frame) by frame index modulo its length (as many
+    /// as `buf` holds).
+    pub(super) kin: Vec<Kinematics>,
+    /// Frames pushed: the next frame's index.
+    pub(super) count: usize,
+    /// Index of the next frame to finish.
+    pub(super) next_emit: usize,
+    /// The joint-angle low-pass (`with_angle_filter`).
+    pub(super) angle_filter: Option<AngleFilter>,
+}
+
+impl EmitQueue {
+    /// Empty, with room for the derivative stencil's frames (`with_angle_filter` adds its
+    /// delay's), so the per-frame path allocates nothing.
+    pub(super) fn new() -> EmitQueue {
+        EmitQueue {
+            buf: VecDeque::with_capacity(8),
+            kin: vec![Kinematics::NONE; 8],
+            count: 0,
+            next_emit: 0,
+            angle_filter: None,
+        }
+    }
+}
+
 impl Solver {
     /// Room in the kinematics cache for `need` frames waiting to be finished (the angle
     /// filter's delay and a margin), so the per-frame path never grows it.
     pub(super) fn reserve_kinematics(&mut self, need: usize) {
-        if self.kin.len() < need {
-            self.kin = vec![Kinematics::NONE; need];
+        if self.queue.kin.len() < need {
+            self.queue.kin = vec![Kinematics::NONE; need];
         }
     }
 
     /// The oldest frame whose neighbours are known, finished: rates by zero-lag differences,
     /// inverse dynamics (SPEC section 4) and comfort (section 5) in `finalize`.
     pub(super) fn emit_ready(&mut self) -> Option<FrameState> {
-        let ready = self.angle_filter.as_ref().map_or(self.count, |f| f.done);
-        if ready >= self.next_emit + 3 {
-            let out = self.finalize(self.next_emit);
-            self.next_emit += 1;
+        let ready = self
+            .queue
+            .angle_filter
+            .as_ref()
+            .map_or(self.queue.count, |f| f.done);
+        if ready >= self.queue.next_emit + 3 {
+            let out = self.finalize(self.queue.next_emit);
+            self.queue.next_emit += 1;
             while self
+                .queue
                 .buf
                 .front()
-                .is_some_and(|s| s.index + 2 < self.next_emit)
+                .is_some_and(|s| s.index + 2 < self.queue.next_emit)
             {
-                self.buf.pop_front();
+                self.queue.buf.pop_front();
             }
             return out;
         }
@@ -119,14 +154,14 @@ impl Solver {
 
     /// Returns the remaining frames one per call, then `None`.
     pub fn finish(&mut self) -> Option<FrameState> {
-        if self.next_emit >= self.count {
+        if self.queue.next_emit >= self.queue.count {
             return None;
         }
         // Drain the angle filter first: every frame then has its filtered angles.
         let mut drained = [None; 64];
         loop {
             let mut n = 0;
-            if let Some(af) = self.angle_filter.as_mut() {
+            if let Some(af) = self.queue.angle_filter.as_mut() {
                 while n < drained.len() {
                     match af.filter.finish() {
                         Some(f) => {
@@ -144,23 +179,23 @@ impl Solver {
                 break;
             }
         }
-        let out = self.finalize(self.next_emit);
-        self.next_emit += 1;
+        let out = self.finalize(self.queue.next_emit);
+        self.queue.next_emit += 1;
         out
     }
 
     /// Finishes frame `index`: zero-lag rates, inverse dynamics (SPEC section 4, `rnea`) and
     /// comfort (section 5, eqs. 1, 2, 7) at its angles.
     pub(super) fn finalize(&mut self, index: usize) -> Option<FrameState> {
-        let pos = self.buf.iter().position(|s| s.index == index)?;
+        let pos = self.queue.buf.iter().position(|s| s.index == index)?;
         let n = self.model.dof();
-        let (qd, qdd) = frame_rates(&self.buf, pos, n);
+        let (qd, qdd) = frame_rates(&self.queue.buf, pos, n);
         // By reference: a `Solved` is some 500 bytes, and copying the frame and its four
         // neighbours cost a tracking step about 2 % of its time.
-        let c = &self.buf[pos];
+        let c = &self.queue.buf[pos];
         let rot_t = c.base_rotation.transpose();
-        let g_base = rot_t * self.gravity;
-        restore_kinematics(&self.model, &self.kin, &mut self.out_data, c);
+        let g_base = rot_t * self.setup.gravity;
+        restore_kinematics(&self.model, &self.queue.kin, &mut self.out_data, c);
         let landmarks = self.world_landmarks(c);
         // The dynamics at the written angles with the filtered rates: one consistent triple
         // (q, qd, qdd) per frame, which an independent RNEA reproduces from the file.
@@ -206,7 +241,8 @@ impl Solver {
         for (l, lm) in self.model.landmarks.iter().enumerate().take(MAX_LANDMARKS) {
             landmarks[l] = c.base_position
                 + c.base_rotation
-                    * (c.base_offset + point_position(&self.out_data, lm.joint, &self.points[l]));
+                    * (c.base_offset
+                        + point_position(&self.out_data, lm.joint, &self.cal.points[l]));
         }
         landmarks
     }

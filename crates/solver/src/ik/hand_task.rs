@@ -21,12 +21,12 @@ impl Solver {
         resumed: bool,
     ) -> Errors {
         if resumed {
-            self.segment += 1;
+            self.run.segment += 1;
             return self.refine(target, orient, 50);
         }
         // Null-space step, then the velocity step: task velocity, DLS, joint limits, integrate.
         let qd0 = self.null_step(dt, g_base, head, Some(target), orient.as_ref());
-        let before = self.q;
+        let before = self.run.q;
         let (_, s, f) = self.update(target, orient, Some(&qd0));
         let mut track = self.refine(target, orient, self.settings.iterations);
         track.sigma_min = track.sigma_min.min(s);
@@ -35,7 +35,7 @@ impl Solver {
             track = self.recover(target, orient, &before, track);
             if track.flags & flags::REFITTED != 0 {
                 // The posture jumped: derivatives must not straddle the jump.
-                self.segment += 1;
+                self.run.segment += 1;
             }
         }
         track
@@ -74,7 +74,8 @@ impl Solver {
     ) -> Errors {
         self.ensure_fk();
         let h = self.model.hand;
-        let p = point_position(&self.data, self.model.landmarks[h].joint, &self.points[h]);
+        let joint = self.model.landmarks[h].joint;
+        let p = point_position(&self.data, joint, &self.cal.points[h]);
         let orientation = orient.map_or(0.0, |rt| {
             rotation_log(&(rt * hand_rotation(&self.model, &self.data).transpose())).norm()
         });

@@ -49,7 +49,7 @@ impl Solver {
     /// Rejects non-finite input and time stamps that do not increase.
     pub(super) fn check_frame(&self, input: &FrameInput) -> Result<(), SolveError> {
         check_input(input)?;
-        if let Some(prev) = self.last_time
+        if let Some(prev) = self.run.last_time
             && input.time <= prev
         {
             return Err(SolveError::NonIncreasingTime {

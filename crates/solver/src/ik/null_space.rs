@@ -25,12 +25,12 @@ impl Solver {
             return qd0;
         }
         let mut grad = [0.0; MAX_DOF];
-        let q = self.q;
+        let q = self.run.q;
         if self.settings.objective == Objective::Learned {
             // `hand` is about this frame's base; the fit's coordinates about the first frame's.
-            let shift = self.base_offset - self.first_offset;
+            let shift = self.run.base_offset - self.cal.first_offset;
             let (Some((_, norm, _)), Some((elbow, goal))) = (
-                self.learned.as_ref(),
+                self.setup.learned.as_ref(),
                 hand.and_then(|h| self.learned_elbow(&(h + shift), orient)),
             ) else {
                 return qd0;
@@ -41,7 +41,7 @@ impl Solver {
                 &self.model,
                 &self.data,
                 elbow,
-                &self.points[elbow],
+                &self.cal.points[elbow],
                 &goal,
                 norm.scale,
                 &mut grad,
@@ -50,7 +50,7 @@ impl Solver {
         }
         if self.settings.objective == Objective::Manipulability {
             // The finishing workspace serves as scratch: `finalize` runs its own kinematics.
-            let hand = self.points[self.model.hand];
+            let hand = self.cal.points[self.model.hand];
             let ok = head.and_then(|h| {
                 manipulability::gradient(
                     &self.model,
@@ -111,13 +111,11 @@ impl Solver {
     fn current_rates(&self) -> ([f64; MAX_DOF], [f64; MAX_DOF]) {
         let mut qd = [0.0; MAX_DOF];
         let mut qdd = [0.0; MAX_DOF];
-        let k = self.buf.len();
+        let buf = &self.queue.buf;
+        let k = buf.len();
         let same = |a: &Solved, b: &Solved| !a.held && !b.held && a.segment == b.segment;
-        if k >= 3
-            && same(&self.buf[k - 1], &self.buf[k - 2])
-            && same(&self.buf[k - 2], &self.buf[k - 3])
-        {
-            let (p2, p1, c) = (&self.buf[k - 3], &self.buf[k - 2], &self.buf[k - 1]);
+        if k >= 3 && same(&buf[k - 1], &buf[k - 2]) && same(&buf[k - 2], &buf[k - 3]) {
+            let (p2, p1, c) = (&buf[k - 3], &buf[k - 2], &buf[k - 1]);
             for i in 0..self.model.dof() {
                 let (d1, d2) = lagrange3(
                     [p2.time, p1.time, c.time],
@@ -127,8 +125,8 @@ impl Solver {
                 qd[i] = d1;
                 qdd[i] = d2;
             }
-        } else if k >= 2 && same(&self.buf[k - 1], &self.buf[k - 2]) {
-            let (p1, c) = (&self.buf[k - 2], &self.buf[k - 1]);
+        } else if k >= 2 && same(&buf[k - 1], &buf[k - 2]) {
+            let (p1, c) = (&buf[k - 2], &buf[k - 1]);
             for i in 0..self.model.dof() {
                 qd[i] = (c.q[i] - p1.q[i]) / (c.time - p1.time);
             }

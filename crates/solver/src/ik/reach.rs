@@ -46,7 +46,7 @@ impl Solver {
         }
         // Tracking by the weights alone (no tolerance) lets the hand compromise: nothing lost.
         let weights_alone = tracking.is_some() && self.settings.hand_tolerance <= 0.0;
-        let Some(ik) = self.swivel.filter(|_| !weights_alone) else {
+        let Some(ik) = self.setup.swivel.filter(|_| !weights_alone) else {
             return track;
         };
         // More local refinement first: a hand the frame's steps left just outside the tolerance
@@ -72,8 +72,8 @@ impl Solver {
         // however it is solved: after a search that found nothing better, the next ones wait
         // 2, 4, ... 1024 frames (the count restarts after a search that helps). A hand lost to
         // a wrong branch is found by the first search.
-        if tracking.is_some() && self.reach_skip > 0 {
-            self.reach_skip -= 1;
+        if tracking.is_some() && self.run.reach_skip > 0 {
+            self.run.reach_skip -= 1;
             return track;
         }
         // A tracked hand a few mm off is the markers' compromise, not a wrong branch: searching
@@ -100,23 +100,23 @@ impl Solver {
         self.ensure_fk();
         let had = hand_rotation(&self.model, &self.data);
         let rotations = [orient.unwrap_or(had), had];
-        let local = self.points[self.model.hand];
-        let q = ik.reachable(target, &rotations, &local, &self.q, &self.limits)?;
+        let local = self.cal.points[self.model.hand];
+        let q = ik.reachable(target, &rotations, &local, &self.run.q, &self.cal.limits)?;
         let score = |e: &Errors| reach_score(e, tol, tracking.is_some());
-        let (stuck_q, stuck_boost) = (self.q, self.hand_boost);
+        let (stuck_q, stuck_boost) = (self.run.q, self.run.hand_boost);
         let best = self.closed_form_candidate(&q, target, orient, tracking, score);
         if score(&best) >= score(&track) {
-            (self.q, self.hand_boost) = (stuck_q, stuck_boost);
+            (self.run.q, self.run.hand_boost) = (stuck_q, stuck_boost);
             if tracking.is_some() {
-                self.reach_misses = (self.reach_misses + 1).min(10);
-                self.reach_skip = 1 << self.reach_misses;
+                self.run.reach_misses = (self.run.reach_misses + 1).min(10);
+                self.run.reach_skip = 1 << self.run.reach_misses;
             }
             return Some(track);
         }
-        self.reach_misses = 0;
+        self.run.reach_misses = 0;
         if track.flags & flags::REFITTED == 0 {
             // The posture jumped: derivatives must not straddle the jump.
-            self.segment += 1;
+            self.run.segment += 1;
         }
         Some(Errors {
             flags: track.flags | best.flags | flags::REFITTED,
@@ -136,7 +136,7 @@ impl Solver {
         tracking: Option<&Targets>,
         score: impl Fn(&Errors) -> f64,
     ) -> Errors {
-        self.q = *q;
+        self.run.q = *q;
         // The unrefined posture ignores the elbow and wrist: a candidate of the hand task only.
         let exact = tracking
             .is_none()
@@ -151,7 +151,7 @@ impl Solver {
         };
         match exact {
             Some(x) if score(&x) < score(&refined) => {
-                self.q = *q;
+                self.run.q = *q;
                 x
             }
             _ => refined,
@@ -162,7 +162,7 @@ impl Solver {
     pub(super) fn boosted(&self, t: &Targets) -> Targets {
         let mut b = *t;
         if let Some(k) = (0..t.len).find(|&k| t.landmark[k] == self.model.hand) {
-            b.weight[k] *= self.hand_boost;
+            b.weight[k] *= self.run.hand_boost;
         }
         b
     }
@@ -183,7 +183,7 @@ impl Solver {
         let tol = self.settings.hand_tolerance;
         let k = (0..t.len).find(|&k| t.landmark[k] == self.model.hand);
         let Some(k) = k.filter(|&k| tol > 0.0 && t.weight[k] > 0.0) else {
-            self.hand_boost = 1.0;
+            self.run.hand_boost = 1.0;
             return e;
         };
         // Aim below the tolerance: the compromise is only roughly quadratic.
@@ -191,13 +191,14 @@ impl Solver {
         let mut held = self.boosted(t);
         let mut now = e;
         for _ in 0..4 {
-            if now.position <= tol || self.hand_boost >= MAX_HAND_BOOST {
+            if now.position <= tol || self.run.hand_boost >= MAX_HAND_BOOST {
                 break;
             }
             // Capped: where no weight gets the hand there (a joint at its range end), a boost
             // grown frame after frame would only drag the floating base away.
-            self.hand_boost = (self.hand_boost * (now.position / aim).sqrt()).min(MAX_HAND_BOOST);
-            held.weight[k] = t.weight[k] * self.hand_boost;
+            self.run.hand_boost =
+                (self.run.hand_boost * (now.position / aim).sqrt()).min(MAX_HAND_BOOST);
+            held.weight[k] = t.weight[k] * self.run.hand_boost;
             let r = self.refine_tracking(&held, orient, 3);
             now = Errors {
                 sigma_min: now.sigma_min.min(r.sigma_min),
@@ -207,7 +208,7 @@ impl Solver {
         }
         if now.position < aim {
             let decay = (now.position / aim).sqrt().max(0.8);
-            self.hand_boost = (self.hand_boost * decay).max(1.0);
+            self.run.hand_boost = (self.run.hand_boost * decay).max(1.0);
         }
         let cost = if held.weight[k] == t.weight[k] {
             now.cost
@@ -223,7 +224,7 @@ impl Solver {
     /// shoulder to wrist). A target beyond it is out of reach in any posture.
     fn hand_point_reach(&self) -> f64 {
         let l = &self.model.landmarks[self.model.hand];
-        let local = self.points[self.model.hand];
+        let local = self.cal.points[self.model.hand];
         let seg_sum: f64 = self
             .model
             .segments

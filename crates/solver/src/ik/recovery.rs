@@ -30,9 +30,9 @@ impl Solver {
         for k in 0..t.len {
             fit_targets[k] = FitTarget {
                 landmark: t.landmark[k],
-                position: t.position[k] - self.base_offset,
+                position: t.position[k] - self.run.base_offset,
                 weight: t.weight[k],
-                local: Some(self.points[t.landmark[k]]),
+                local: Some(self.cal.points[t.landmark[k]]),
             };
         }
         let opts = FitOptions {
@@ -52,9 +52,9 @@ impl Solver {
             if let Some(d) = d {
                 directions[nd] = FitDirection {
                     joint: axis.joint,
-                    vector: self.axis_vectors[k],
+                    vector: self.cal.axis_vectors[k],
                     direction: *d,
-                    weight: self.axis_weights[k],
+                    weight: self.setup.axis_weights[k],
                 };
                 nd += 1;
             }
@@ -69,7 +69,7 @@ impl Solver {
         let clamped = if self.settings.tracking_limits {
             n
         } else {
-            self.distal_from
+            self.setup.distal_from
         };
         self.keep_if_better(
             &fit.q,
@@ -101,17 +101,17 @@ impl Solver {
             landmark: model.hand,
             position: *target,
             weight: 3.0,
-            local: Some(self.points[model.hand]),
+            local: Some(self.cal.points[model.hand]),
         }; 3];
         let mut count = 1;
         for name in ["elbow", "wrist"] {
             if let Some(l) = model.landmark(name).filter(|l| *l < MAX_LANDMARKS) {
-                let p = point_position(&self.data, model.landmarks[l].joint, &self.points[l]);
+                let p = point_position(&self.data, model.landmarks[l].joint, &self.cal.points[l]);
                 targets[count] = FitTarget {
                     landmark: l,
                     position: p,
                     weight: 0.3,
-                    local: Some(self.points[l]),
+                    local: Some(self.cal.points[l]),
                 };
                 count += 1;
             }
@@ -126,13 +126,13 @@ impl Solver {
         // First the closed form: every posture over the swivel that puts the hand there (in
         // its target orientation, or the one it had), the best of them refined.
         let mut stuck = stuck;
-        if let Some(ik) = self.swivel {
+        if let Some(ik) = self.setup.swivel {
             // The target orientation first, then the one the hand had: when the ranges do not
             // allow the first, the position (which has priority) may still be reachable.
             let had = hand_rotation(&self.model, &self.data);
-            let local = self.points[self.model.hand];
+            let local = self.cal.points[self.model.hand];
             for rotation in [orient, Some(had)].into_iter().flatten() {
-                let Some(q) = ik.solve(target, &rotation, &local, before, &self.limits) else {
+                let Some(q) = ik.solve(target, &rotation, &local, before, &self.cal.limits) else {
                     continue;
                 };
                 // `stuck` becomes whichever posture is kept, so what follows compares with it.
@@ -170,9 +170,10 @@ impl Solver {
         refine: impl FnOnce(&mut Self) -> Errors,
         score: impl Fn(&Errors) -> f64,
     ) -> Errors {
-        let stuck_q = self.q;
-        self.q = *q;
-        for (q, (lo, hi)) in self.q.iter_mut().zip(self.limits.iter()).take(clamped) {
+        let stuck_q = self.run.q;
+        self.run.q = *q;
+        let limits = self.cal.limits.iter();
+        for (q, (lo, hi)) in self.run.q.iter_mut().zip(limits).take(clamped) {
             *q = q.clamp(*lo, *hi);
         }
         let e = refine(self);
@@ -183,7 +184,7 @@ impl Solver {
                 ..e
             }
         } else {
-            self.q = stuck_q;
+            self.run.q = stuck_q;
             stuck
         }
     }

@@ -1,10 +1,15 @@
 //! The solver's settings (SPEC section 6 and what was measured beyond it): the objective, the
 //! gains and damping of each frame's step, and what drives the tracking; read once, before the
-//! first frame.
+//! first frame, into the `Setup` the stages use with them.
 
-use crate::learned::LearnedGoal;
+use super::targets::TRACKED;
+use crate::learned::{ElbowRegression, LearnedGoal, Normalisation};
+use crate::model::{MAX_AXES, MAX_DOF, MAX_LANDMARKS, Model};
 use crate::objective::{Aggregate, Objective};
+use crate::swivel::SwivelIk;
 use crate::tracking::{Track, TrackWeights};
+use armcomfort_names::flags;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// The solver's settings (objective, gains, damping, tracking); `Default` is the measured defaults.
@@ -178,4 +183,98 @@ impl Settings {
             ..Settings::default()
         }
     }
+}
+
+/// A segment a measured axis twists about: its frame's joint, and its unit direction
+/// (proximal to distal) in that joint's frame.
+pub(super) type Twist = (usize, Vector3<f64>);
+
+/// What `Solver::new` derives from the model and the settings; never changes afterwards.
+pub(super) struct Setup {
+    /// Gravitational acceleration (m/s^2), world frame (`Settings::gravity`).
+    pub(super) gravity: Vector3<f64>,
+    /// Tracking weight of each model axis (`TrackWeights::axis`).
+    pub(super) axis_weights: [f64; MAX_AXES],
+    /// Per model axis, the segment it twists about.
+    pub(super) axis_twist: [Option<Twist>; MAX_AXES],
+    /// First joint that does not move the elbow landmark (see `Settings::orientation_distal`).
+    pub(super) distal_from: usize,
+    /// Elbow, wrist and hand: model landmark index, tracking weight, `*_PREDICTED` bit.
+    pub(super) tracked: [Option<(usize, f64, u32)>; TRACKED],
+    /// The `*_PREDICTED` bits of every landmark in `tracked`.
+    pub(super) predicted_all: u32,
+    /// The closed form over the swivel (`swivel.rs`) when the model has the arm's structure
+    /// and the hand point sits in the last joint's frame.
+    pub(super) swivel: Option<SwivelIk>,
+    /// `Objective::Learned`'s fit, the model's lengths and side for it, and the elbow
+    /// landmark (`learned.rs`); what the first frame gives it is `Calibration::first`.
+    pub(super) learned: Option<(ElbowRegression, Normalisation, usize)>,
+    /// The hand's axial rotation at the wrist (`TrackWeights::wrist_twist`), by joint index.
+    pub(super) wrist_twist: Option<usize>,
+}
+
+impl Setup {
+    /// Read once, in `Solver::new`.
+    pub(super) fn new(model: &Model, settings: &Settings) -> Setup {
+        let tracked = tracked_landmarks(model, &settings.weights);
+        let (axis_weights, axis_twist) = measured_axes(model, settings);
+        Setup {
+            gravity: Vector3::from(settings.gravity),
+            axis_weights,
+            axis_twist,
+            distal_from: model
+                .landmark("elbow")
+                .and_then(|l| model.landmarks[l].joint)
+                .map_or(0, |j| j + 1),
+            tracked,
+            predicted_all: tracked.iter().flatten().fold(0, |b, t| b | t.2),
+            swivel: SwivelIk::new(model)
+                .filter(|_| model.landmarks[model.hand].joint == Some(model.dof() - 1)),
+            // The embedded fit is checked by a test; a model without an elbow landmark or the
+            // two arm segments leaves the null space alone, as Manipulability without a head.
+            learned: (settings.objective == Objective::Learned)
+                .then(|| {
+                    let reg = ElbowRegression::embedded().ok()?;
+                    Some((reg, Normalisation::of(model)?, model.landmark("elbow")?))
+                })
+                .flatten(),
+            wrist_twist: model
+                .joints
+                .iter()
+                .position(|j| j.name == "wrist_rotation")
+                .filter(|j| *j < MAX_DOF),
+        }
+    }
+}
+
+/// Per model axis: its tracking weight, and the segment it twists about (the last one whose
+/// frame is at or before the axis's).
+fn measured_axes(
+    model: &Model,
+    settings: &Settings,
+) -> ([f64; MAX_AXES], [Option<Twist>; MAX_AXES]) {
+    let mut axis_weights = [0.0; MAX_AXES];
+    let mut axis_twist = [None; MAX_AXES];
+    for (k, a) in model.axes.iter().enumerate().take(MAX_AXES) {
+        axis_weights[k] = settings.weights.axis(&a.name);
+        axis_twist[k] = a.joint.and_then(|j| {
+            model
+                .segments
+                .iter()
+                .filter(|s| s.joint <= j)
+                .max_by_key(|s| s.joint)
+                .map(|s| (s.joint, s.direction.normalize()))
+        });
+    }
+    (axis_weights, axis_twist)
+}
+
+/// Elbow, wrist and hand: model landmark index, tracking weight, `*_PREDICTED` bit.
+fn tracked_landmarks(model: &Model, w: &TrackWeights) -> [Option<(usize, f64, u32)>; TRACKED] {
+    [
+        (model.landmark("elbow"), w.elbow, flags::ELBOW_PREDICTED),
+        (model.landmark("wrist"), w.wrist, flags::WRIST_PREDICTED),
+        (Some(model.hand), w.hand, flags::HAND_PREDICTED),
+    ]
+    .map(|(l, w, bit)| l.filter(|l| *l < MAX_LANDMARKS).map(|l| (l, w, bit)))
 }

@@ -57,13 +57,13 @@ const RETURN_BLEND_S: f64 = 0.1;
 impl Solver {
     /// Notes which elbow and wrist landmarks come back this frame after missing ones.
     pub(super) fn note_returns(&mut self, input: &FrameInput) {
-        for (k, slot) in self.tracked.iter().enumerate().take(TRACKED - 1) {
+        for (k, slot) in self.setup.tracked.iter().enumerate().take(TRACKED - 1) {
             let Some((l, _, _)) = *slot else { continue };
             let seen = input.landmarks[l].is_some();
-            if seen && self.missing[k] {
-                self.returned_at[k] = Some(input.time);
+            if seen && self.run.missing[k] {
+                self.run.returned_at[k] = Some(input.time);
             }
-            self.missing[k] = !seen;
+            self.run.missing[k] = !seen;
         }
     }
 
@@ -82,7 +82,12 @@ impl Solver {
             axis: [None; MAX_AXES],
             orientation: self.settings.weights.orientation,
         };
-        for ((slot, d), w) in t.axis.iter_mut().zip(&input.axes).zip(&self.axis_weights) {
+        for ((slot, d), w) in t
+            .axis
+            .iter_mut()
+            .zip(&input.axes)
+            .zip(&self.setup.axis_weights)
+        {
             if *w > 0.0 {
                 *slot = d
                     .map(|d| rot_t * d)
@@ -91,7 +96,7 @@ impl Solver {
             }
         }
         // `tracked` is elbow, wrist, hand: k < TRACKED - 1 is not the hand.
-        for (k, slot) in self.tracked.iter().enumerate() {
+        for (k, slot) in self.setup.tracked.iter().enumerate() {
             let Some((l, w, bit)) = *slot else { continue };
             let x = if l == self.model.hand {
                 input.hand
@@ -106,7 +111,7 @@ impl Solver {
                     }
                     if w > 0.0 {
                         // The hand (k = TRACKED - 1) is held at full weight.
-                        let back = (k + 1 < TRACKED).then(|| self.returned_at[k]).flatten();
+                        let back = (k + 1 < TRACKED).then(|| self.run.returned_at[k]).flatten();
                         let blend = back.map_or(1.0, |t0| {
                             (0.1 + 0.9 * (input.time - t0) / RETURN_BLEND_S).clamp(0.1, 1.0)
                         });
@@ -130,7 +135,7 @@ impl Solver {
     /// in such a frame, so the goal is put one upper arm from the chain's shoulder, where the
     /// elbow can be.
     pub(super) fn add_learned_elbow(&self, t: &mut Targets, orient: Option<&Matrix3<f64>>) {
-        let Some(hand) = t.hand.map(|h| h - self.first_offset) else {
+        let Some(hand) = t.hand.map(|h| h - self.cal.first_offset) else {
             return;
         };
         if t.len >= TRACKED {
@@ -140,31 +145,32 @@ impl Solver {
             return;
         };
         let (Some(first), Some(goal)) = (
-            self.first.as_ref(),
-            (goal + self.first_offset - self.base_offset).try_normalize(1e-9),
+            self.cal.first.as_ref(),
+            (goal + self.cal.first_offset - self.run.base_offset).try_normalize(1e-9),
         ) else {
             return;
         };
-        let w = self.tracked[0]
+        let w = self.setup.tracked[0]
             .map(|t| t.1)
             .filter(|w| *w > 0.0)
             .unwrap_or(TrackWeights::default().elbow);
         t.landmark[t.len] = elbow;
-        t.position[t.len] = goal * first.elbow.norm() + self.base_offset;
+        t.position[t.len] = goal * first.elbow.norm() + self.run.base_offset;
         t.weight[t.len] = w;
         t.len += 1;
         t.others += 1;
     }
 
     /// The elbow landmark and where `Objective::Learned`'s fit puts it for the hand target
-    /// `hand`, both about the first frame's origin (`first_offset`) in the chain's base frame.
+    /// `hand`, both about the first frame's origin (`Calibration::first_offset`) in the
+    /// chain's base frame.
     pub(super) fn learned_elbow(
         &self,
         hand: &Vector3<f64>,
         orient: Option<&Matrix3<f64>>,
     ) -> Option<(usize, Vector3<f64>)> {
-        let (reg, norm, elbow) = self.learned.as_ref()?;
-        let first = self.first.as_ref()?;
+        let (reg, norm, elbow) = self.setup.learned.as_ref()?;
+        let first = self.cal.first.as_ref()?;
         Some((*elbow, reg.elbow(norm, hand, orient, first)))
     }
 
@@ -184,12 +190,12 @@ impl Solver {
         let (elbow, mut goal) = self.learned_elbow(hand, orient)?;
         if orient.is_none() {
             // A pinned base: the elbow can only be one upper arm from the shoulder.
-            let first = self.first.as_ref()?;
+            let first = self.cal.first.as_ref()?;
             goal = goal.try_normalize(1e-9)? * first.elbow.norm();
         }
         let d = TrackWeights::default();
         let weight = |k: usize, fallback: f64| {
-            self.tracked[k]
+            self.setup.tracked[k]
                 .map(|t| t.1)
                 .filter(|w| *w > 0.0)
                 .unwrap_or(fallback)
@@ -200,13 +206,13 @@ impl Solver {
             weight: [0.0; TRACKED],
             len: 2,
             others: 1,
-            hand: Some(hand + self.first_offset),
+            hand: Some(hand + self.cal.first_offset),
             predicted: if orient.is_some() {
                 // `floats` reads these: the learned elbow and the hand's pose stand in for
                 // the elbow and wrist markers.
                 0
             } else {
-                self.predicted_all & !flags::HAND_PREDICTED
+                self.setup.predicted_all & !flags::HAND_PREDICTED
             },
             shoulder: if orient.is_some() {
                 self.settings.weights.shoulder
@@ -217,7 +223,8 @@ impl Solver {
             orientation: self.settings.learned_orientation,
         };
         t.landmark[..2].copy_from_slice(&[elbow, self.model.hand]);
-        t.position[..2].copy_from_slice(&[goal + self.first_offset, hand + self.first_offset]);
+        t.position[..2]
+            .copy_from_slice(&[goal + self.cal.first_offset, hand + self.cal.first_offset]);
         t.weight[..2].copy_from_slice(&[weight(0, d.elbow), weight(TRACKED - 1, d.hand)]);
         Some(t)
     }
@@ -227,7 +234,7 @@ impl Solver {
         input: &FrameInput,
         rot_t: &Matrix3<f64>,
     ) -> Option<Matrix3<f64>> {
-        match (input.hand_orientation, self.orientation_offset) {
+        match (input.hand_orientation, self.cal.orientation_offset) {
             (Some(r), Some(off)) => Some(rot_t * r * off.transpose()),
             _ => None,
         }

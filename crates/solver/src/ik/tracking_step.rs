@@ -37,30 +37,31 @@ impl Solver {
         let boosted = self.boosted(targets);
         if resumed {
             // After a gap the posture catches up with the markers freely.
-            self.frame_start = None;
-            self.segment += 1;
+            self.run.frame_start = None;
+            self.run.segment += 1;
             let e = self.refine_tracking(&boosted, orient, 50);
             return self.hold_hand(targets, orient, e);
         }
-        self.frame_start = Some(self.q);
+        self.run.frame_start = Some(self.run.q);
         let qd0 = self.null_step(dt, g_base, head, hand.as_ref(), orient.as_ref());
-        let before = self.q;
+        let before = self.run.q;
         let (s, f, _) = self.update_tracking(&boosted, orient, Some(&qd0));
         let mut track = self.refine_tracking(&boosted, orient, self.settings.tracking_iterations);
         track.sigma_min = track.sigma_min.min(s);
         track.flags |= f;
         // A refit only where the fit got worse than usual: markers that never fit one rigid
         // arm (a synthetic recording, a bad map) would otherwise refit every frame.
-        let usual = self.tracking_cost.unwrap_or(0.0);
+        let usual = self.run.tracking_cost.unwrap_or(0.0);
         if track.cost > TRACK_RECOVER_RMS && track.cost > 2.0 * usual {
             track = self.recover_tracking(&boosted, orient, &before, track);
             if track.flags & flags::REFITTED != 0 {
-                self.segment += 1;
+                self.run.segment += 1;
             }
         }
         track = self.hold_hand(targets, orient, track);
-        self.tracking_cost = Some(
-            self.tracking_cost
+        self.run.tracking_cost = Some(
+            self.run
+                .tracking_cost
                 .map_or(track.cost, |c| 0.9 * c + 0.1 * track.cost),
         );
         track
@@ -101,13 +102,13 @@ impl Solver {
         if t.floats() {
             // The shoulder marker is the base frame's origin.
             let w2 = t.shoulder * t.shoulder;
-            sum += w2 * (self.base_offset + self.shoulder_point()).norm_squared();
+            sum += w2 * (self.run.base_offset + self.shoulder_point()).norm_squared();
             wsum += w2;
         }
         for k in 0..t.len {
             let l = t.landmark[k];
-            let p = self.base_offset
-                + point_position(&self.data, self.model.landmarks[l].joint, &self.points[l]);
+            let joint = self.model.landmarks[l].joint;
+            let p = self.run.base_offset + point_position(&self.data, joint, &self.cal.points[l]);
             let e2 = (t.position[k] - p).norm_squared();
             let w2 = t.weight[k] * t.weight[k];
             sum += w2 * e2;
@@ -120,7 +121,7 @@ impl Solver {
             if let Some(d) = d
                 && let Some((twist, _)) = self.axis_twist_error(k, axis.joint, d)
             {
-                let wa2 = self.axis_weights[k].powi(2);
+                let wa2 = self.setup.axis_weights[k].powi(2);
                 sum += wa2 * twist * twist;
                 wsum += wa2;
             }
@@ -177,7 +178,7 @@ impl Solver {
     ) -> f64 {
         let s = &self.settings;
         if free_base {
-            let e = -(self.base_offset + self.shoulder_point());
+            let e = -(self.run.base_offset + self.shoulder_point());
             ne.add(None, true, &e, t.shoulder);
         }
         // One scratch for the Jacobian columns of the landmark and the axes' rows.
@@ -215,8 +216,8 @@ impl Solver {
         for k in 0..t.len {
             let l = t.landmark[k];
             let joint = self.model.landmarks[l].joint;
-            let p = point_position(&self.data, joint, &self.points[l]);
-            let mut e = t.position[k] - self.base_offset - p;
+            let p = point_position(&self.data, joint, &self.cal.points[l]);
+            let mut e = t.position[k] - self.run.base_offset - p;
             let norm = e.norm();
             if norm > s.max_task_step {
                 e *= s.max_task_step / norm;
@@ -254,7 +255,7 @@ impl Solver {
             // a small turn only (uncapped, `--weights elbow_axis=0.3` with a static trial threw
             // the shipped corpus trials' arms 0.5 m off their markers).
             let twist = twist.clamp(-max_turn, max_turn);
-            ne.add(Some(cols), false, &(a * twist), self.axis_weights[k]);
+            ne.add(Some(cols), false, &(a * twist), self.setup.axis_weights[k]);
         }
     }
 
@@ -264,14 +265,15 @@ impl Solver {
     fn add_coordinates(&self, ne: &mut NormalEquations) {
         let n = self.model.dof();
         let s = &self.settings;
-        if let Some(j) = self.wrist_twist
+        if let Some(j) = self.setup.wrist_twist
             && s.weights.wrist_twist > 0.0
         {
             // A coordinate task: one row, q_j + dq_j toward 0.
-            ne.add_coordinate(j, -self.q[j], s.weights.wrist_twist);
+            ne.add_coordinate(j, -self.run.q[j], s.weights.wrist_twist);
         }
         // The recorded arm's (`Track::All`); the learned elbow's prediction stays as fitted.
         if let Some(q0) = self
+            .run
             .frame_start
             .filter(|_| s.weights.continuity > 0.0 && s.track == Track::All)
         {
@@ -279,8 +281,8 @@ impl Solver {
             // term, so a frame changes one by a step only when the markers ask for more than it
             // costs. Not the shoulder's and elbow's: what the markers leave free there (the
             // swivel) stays the objective's to fill.
-            for j in self.distal_from..n {
-                ne.add_coordinate(j, q0[j] - self.q[j], s.weights.continuity);
+            for j in self.setup.distal_from..n {
+                ne.add_coordinate(j, q0[j] - self.run.q[j], s.weights.continuity);
             }
         }
     }
@@ -288,7 +290,7 @@ impl Solver {
     /// Whether joint `j` is held inside its range while tracking (`Settings::tracking_limits`).
     #[inline(always)]
     fn clamps(&self, j: usize) -> bool {
-        self.settings.tracking_limits || j < self.distal_from
+        self.settings.tracking_limits || j < self.setup.distal_from
     }
 
     /// Correction 6 (joint ranges) as an active set on one linearisation: a joint the step
@@ -308,8 +310,11 @@ impl Solver {
         let lambda = self.settings.tracking_damping;
         let mut warm = [false; MAX_DOF];
         for j in 0..n {
-            let (lo, hi) = self.limits[j];
-            if self.held_at_limit[j] && self.clamps(j) && (self.q[j] <= lo || self.q[j] >= hi) {
+            let (lo, hi) = self.cal.limits[j];
+            if self.run.held_at_limit[j]
+                && self.clamps(j)
+                && (self.run.q[j] <= lo || self.run.q[j] >= hi)
+            {
                 fixed[j] = Some(0.0);
                 warm[j] = true;
             }
@@ -326,7 +331,7 @@ impl Solver {
                     continue;
                 }
                 let g = ne.slope(j, &dq, &db, lambda, null);
-                let at_upper = self.q[j] >= self.limits[j].1;
+                let at_upper = self.run.q[j] >= self.cal.limits[j].1;
                 if (at_upper && g > 0.0) || (!at_upper && g < 0.0) {
                     fixed[j] = None;
                     warm[j] = false;
@@ -340,10 +345,10 @@ impl Solver {
                 if fixed[j].is_some() || !self.clamps(j) {
                     continue;
                 }
-                let qn = self.q[j] + dq[j];
-                let (lo, hi) = self.limits[j];
+                let qn = self.run.q[j] + dq[j];
+                let (lo, hi) = self.cal.limits[j];
                 if qn < lo || qn > hi {
-                    fixed[j] = Some(qn.clamp(lo, hi) - self.q[j]);
+                    fixed[j] = Some(qn.clamp(lo, hi) - self.run.q[j]);
                     changed = true;
                 }
             }
@@ -377,23 +382,23 @@ impl Solver {
         }
         let mut largest = db.amax();
         for j in 0..n {
-            let mut qn = self.q[j] + dq[j];
+            let mut qn = self.run.q[j] + dq[j];
             if self.clamps(j) {
-                qn = qn.clamp(self.limits[j].0, self.limits[j].1);
+                qn = qn.clamp(self.cal.limits[j].0, self.cal.limits[j].1);
             }
-            largest = largest.max((qn - self.q[j]).abs());
-            self.q[j] = qn;
-            self.held_at_limit[j] = fixed[j].is_some();
+            largest = largest.max((qn - self.run.q[j]).abs());
+            self.run.q[j] = qn;
+            self.run.held_at_limit[j] = fixed[j].is_some();
         }
         if fixed[..n].iter().any(Option::is_some) {
             flags |= flags::AT_JOINT_LIMIT;
         }
-        self.base_offset += db;
+        self.run.base_offset += db;
         if !s.tracking_limits {
             let model = &self.model;
-            if (self.distal_from..n)
-                .any(|j| self.q[j] < model.joints[j].lower || self.q[j] > model.joints[j].upper)
-            {
+            if (self.setup.distal_from..n).any(|j| {
+                self.run.q[j] < model.joints[j].lower || self.run.q[j] > model.joints[j].upper
+            }) {
                 flags |= flags::AT_JOINT_LIMIT;
             }
         }
@@ -410,9 +415,10 @@ impl Solver {
         joint: Option<usize>,
         d: &Vector3<f64>,
     ) -> Option<(f64, Vector3<f64>)> {
-        let (sj, dir) = self.axis_twist[k]?;
+        let (sj, dir) = self.setup.axis_twist[k]?;
         let a = self.data.rot[sj] * dir;
-        let v = joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]) * self.axis_vectors[k];
+        let v =
+            joint.map_or_else(Matrix3::identity, |j| self.data.rot[j]) * self.cal.axis_vectors[k];
         let vp = v - a * a.dot(&v);
         let dp = d - a * a.dot(d);
         if vp.norm() < 1e-6 || dp.norm() < 1e-6 {
@@ -427,7 +433,7 @@ impl Solver {
         self.model
             .landmark("shoulder")
             .filter(|l| *l < MAX_LANDMARKS && self.model.landmarks[*l].joint.is_none())
-            .map_or_else(Vector3::zeros, |l| self.points[l])
+            .map_or_else(Vector3::zeros, |l| self.cal.points[l])
     }
 }
 
