@@ -137,6 +137,9 @@ fn print_arm(s: &ConvertSummary, pad: &str, copied: bool) {
     if !ends.is_empty() {
         say!("{pad}at a joint range's end: {ends}");
     }
+    if let Some(advice) = s.range_end_advice() {
+        say!("{pad}note: {advice}");
+    }
     let steps = s.step_line(STEP_WARN_DEG);
     if !steps.is_empty() {
         say!(

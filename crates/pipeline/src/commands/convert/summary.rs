@@ -239,6 +239,38 @@ impl ConvertSummary {
         ends.into_iter().map(|e| e.1).collect::<Vec<_>>().join(", ")
     }
 
+    /// What to do about a joint held at one end of its range for at least half the frames
+    /// ("much of a recording"), naming the longest; `None` when none is. A joint held at its
+    /// limit that long is where the markers sit on the arm until shown otherwise: on the
+    /// UE_ADL corpus the wrist's deviation sits at its radial end in 55.8 % of frames
+    /// calibrated on the first frame and 8.5 % on the static trial (subjects 1-6,
+    /// docs/src/guide/tracking.md).
+    pub fn range_end_advice(&self) -> Option<String> {
+        let (name, n, end) = self
+            .joint_limits
+            .iter()
+            .flat_map(|(name, lo, hi)| [(name, *lo, "lower"), (name, *hi, "upper")])
+            .max_by_key(|e| e.1)?;
+        if self.frames == 0 || 2 * n < self.frames {
+            return None;
+        }
+        let share = 100.0 * n as f64 / self.frames as f64;
+        let what = format!("{name} sits at its {end} end in {share:.0} % of frames");
+        Some(match self.static_trial {
+            None => format!(
+                "{what}; check it before reading it as the subject's: a joint held at its limit \
+                 that long is more often where the markers sit on the arm (the first frame \
+                 placed them, in whatever posture it had) than the subject; the subject's static \
+                 trial (--static) places them in a neutral posture (the tracking guide, \
+                 docs/src/guide/tracking.md)"
+            ),
+            Some(_) => format!(
+                "{what} even calibrated on the static trial; check that joint's markers and the \
+                 static's posture (the wrist neutral) before reading it as the subject's"
+            ),
+        })
+    }
+
     /// The tracking errors as one line, e.g. "shoulder 0.3/1.2 mm, elbow 3.1/9.0 mm, ...".
     pub fn marker_error_line(&self) -> String {
         self.marker_errors
@@ -479,5 +511,32 @@ mod tests {
              (0.20 s) at its lower end, wrist_deviation 10 frames (0.10 s) at its lower end"
         );
         assert_eq!(ConvertSummary::default().range_end_line(), "");
+    }
+
+    #[test]
+    fn a_joint_at_a_range_end_in_half_the_frames_or_more_gets_the_static_trial_advice() {
+        let mut s = ConvertSummary {
+            frames: 100,
+            joint_limits: vec![
+                ("shoulder_rotation".into(), 0, 49),
+                ("wrist_deviation".into(), 50, 3),
+            ],
+            ..ConvertSummary::default()
+        };
+        let advice = s.range_end_advice().unwrap();
+        assert!(
+            advice.starts_with("wrist_deviation sits at its lower end in 50 % of frames; "),
+            "{advice}"
+        );
+        assert!(advice.contains("--static"), "{advice}");
+        s.static_trial = Some("static.trc".into());
+        let advice = s.range_end_advice().unwrap();
+        assert!(
+            advice.contains("even calibrated on the static trial"),
+            "{advice}"
+        );
+        s.joint_limits[1].1 = 49;
+        assert_eq!(s.range_end_advice(), None);
+        assert_eq!(ConvertSummary::default().range_end_advice(), None);
     }
 }
