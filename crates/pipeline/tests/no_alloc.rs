@@ -1,5 +1,5 @@
-//! Steady state allocates nothing per frame: counted with a global allocator. One test in
-//! this binary so no other thread allocates while counting.
+//! Steady state allocates nothing per frame: counted with a global allocator, on this thread
+//! only (the test harness's own thread may allocate while the test runs).
 
 use armcomfort_pipeline::filter::{Biquad, ZeroLagFilter};
 use armcomfort_pipeline::setup::landmarks::resolve;
@@ -9,7 +9,7 @@ use armcomfort_pipeline::stages::hand_frame::HandFrameTracker;
 
 #[global_allocator]
 static A: armcomfort_alloc_probe::Probe = armcomfort_alloc_probe::Probe;
-use armcomfort_alloc_probe::{allocations, count_allocations};
+use armcomfort_alloc_probe::{allocations, count_thread_allocations};
 
 #[test]
 fn push_and_finish_do_not_allocate() {
@@ -34,7 +34,7 @@ fn push_and_finish_do_not_allocate() {
     let mut hand_markers = [None; 4];
     for k in 0..n + 1 {
         if k == 1000 {
-            count_allocations(true);
+            count_thread_allocations(true);
         }
         for (ch, p) in frame.iter_mut().enumerate() {
             let t = k as f64 / 100.0;
@@ -83,7 +83,7 @@ fn push_and_finish_do_not_allocate() {
     while filt.finish().is_some() {
         emitted += 1;
     }
-    count_allocations(false);
+    count_thread_allocations(false);
     assert_eq!(emitted, n);
     assert!(sink.is_finite());
     assert_eq!(allocations(), 0, "allocations in steady state");

@@ -1,7 +1,8 @@
 //! `Solver::push` allocates nothing per frame on a real recording, refits included: counted
 //! with a global allocator over corpus trials solved from the hand alone (where the local
 //! updates lose the hand and the closed form and the multi-seed fit recover it) and tracked.
-//! One test in this binary, so no other thread allocates while counting.
+//! This thread's allocations are counted: the test harness's own thread may allocate while
+//! the test runs (a CI run once caught 4 of its allocations under load).
 
 use armcomfort_names::flags;
 use armcomfort_solver::{
@@ -11,7 +12,7 @@ use nalgebra::{Matrix3, Vector3};
 
 #[global_allocator]
 static A: armcomfort_alloc_probe::Probe = armcomfort_alloc_probe::Probe;
-use armcomfort_alloc_probe::{allocations, count_allocations, reset_allocations};
+use armcomfort_alloc_probe::{allocations, count_thread_allocations, reset_allocations};
 
 /// The trial's frames as solver inputs: the base at the shoulder marker with the corpus's axes
 /// (x = +Y, y = -X, z up), the hand, and the elbow and wrist landmarks.
@@ -83,7 +84,7 @@ fn solver_push_and_finish_allocate_nothing_per_frame_refits_included() {
             // The first frame's fit may allocate (it runs once).
             let mut out = solver.push(&frames[0]).unwrap().map(|s| s.flags);
             reset_allocations();
-            count_allocations(true);
+            count_thread_allocations(true);
             let mut flagged = 0u64;
             for f in &frames[1..] {
                 if let Some(s) = solver.push(f).unwrap() {
@@ -95,7 +96,7 @@ fn solver_push_and_finish_allocate_nothing_per_frame_refits_included() {
                 flagged += u64::from(s.flags & flags::REFITTED != 0);
                 out = Some(s.flags);
             }
-            count_allocations(false);
+            count_thread_allocations(false);
             let n = allocations();
             assert!(out.is_some());
             assert_eq!(
