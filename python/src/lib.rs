@@ -725,6 +725,8 @@ fn summary_dict<'py>(py: Python<'py>, s: &ConvertSummary) -> PyResult<Bound<'py,
         limits.set_item(name, (lo, hi))?;
     }
     d.set_item("frames_at_range_end", limits)?;
+    // A joint at a range end for half the frames or more: what to check (as the CLI notes).
+    d.set_item("range_end_note", s.range_end_advice())?;
     d.set_item("limiting_frames", s.limiting_frames.to_vec())?;
     d.set_item("frame", &s.frame)?;
     d.set_item("up", s.up.to_vec())?;

@@ -185,3 +185,19 @@ def test_the_streaming_solver_stamps_frames_with_the_exact_ns_stamps_given() -> 
         frames += stream.push(m.times[k], m.positions[k], time_ns=stamps[k])
     frames += stream.flush()
     assert [f["time_ns"] for f in frames] == stamps
+
+
+def test_the_summary_notes_a_joint_held_at_a_range_end_for_half_the_recording(
+    tmp_path: Path,
+) -> None:
+    # The box sample's wrist sits at its ulnar end in 471 of 580 frames (first-frame
+    # calibration): the note says to check it and to give the static trial.
+    box = ac.convert(BOX_MCAP, tmp_path / "box.mcap")
+    lo, hi = box["frames_at_range_end"]["wrist_deviation"]
+    assert 2 * hi >= box["frames"], (lo, hi, box["frames"])
+    note = box["range_end_note"]
+    assert note.startswith("wrist_deviation sits at its upper end in 81 % of frames"), note
+    assert "--static" in note
+    # A forward reach with no joint at an end that long has no note.
+    plain = ac.convert(ADL_TRC, tmp_path / "reach.mcap", map=ADL_MAP)
+    assert plain["range_end_note"] is None
