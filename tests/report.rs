@@ -581,3 +581,36 @@ fn a_side_the_file_does_not_hold_fails_naming_the_arm_it_holds() {
     let b = report_text(&input, &d.path().join("b.html"), &["--side", "right"]);
     assert_eq!(a, b);
 }
+
+#[test]
+fn a_ros2_profile_file_reports_the_same_page_as_its_protobuf_twin() {
+    // The ros2 profile's armcomfort_msgs read back as their protobuf twins: one arm (box) and
+    // two (the serve), each page the protobuf file's but for the file's name.
+    let d = tempfile::tempdir().unwrap();
+    for name in ["box_transfer", "tennis_serve"] {
+        let mut pages = Vec::new();
+        for profile in ["protobuf", "ros2"] {
+            let file = format!("{name}.{profile}.mcap");
+            let out = d.path().join(&file);
+            let r = run(&[
+                "convert",
+                s(&sample(&format!("{name}.mcap"))),
+                "-o",
+                s(&out),
+                "--quiet",
+                "--profile",
+                profile,
+            ]);
+            assert_eq!(r.status, 0, "convert: {}", r.stderr);
+            for ext in ["html", "svg"] {
+                let page = report_text(&out, &d.path().join(format!("{file}.{ext}")), &[]);
+                pages.push((ext, page.replace(&file, "FILE")));
+            }
+        }
+        let (protobuf, ros2) = pages.split_at(2);
+        for ((ext, a), (_, b)) in protobuf.iter().zip(ros2) {
+            assert!(a.contains("FILE"), "{name} {ext}: the file is named");
+            assert!(a == b, "{name} {ext}: the ros2 file's report differs");
+        }
+    }
+}

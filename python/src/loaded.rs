@@ -7,7 +7,7 @@
 use armcomfort_names::topics;
 use armcomfort_reader::MessageReader;
 use armcomfort_reader::mcap_input::InputMessage;
-use armcomfort_reader::ros2::{Schema, Value, cdr};
+use armcomfort_reader::ros2::{ConvertedError, FromRos2, Schema, Value, cdr};
 use armcomfort_schemas::{Comfort, JointAngles, JointTorques, MarkerErrors, MarkerFrame};
 use prost::Message as _;
 use pyo3::prelude::*;
@@ -54,120 +54,29 @@ enum Decoded {
     Errors(Vec<String>, Vec<(f64, bool, bool)>),
 }
 
-fn strings(v: Option<&Value>) -> Vec<String> {
-    v.and_then(Value::as_array)
-        .unwrap_or(&[])
-        .iter()
-        .map(|s| s.as_str().unwrap_or("").to_string())
-        .collect()
-}
-
-fn floats(v: Option<&Value>) -> Vec<f64> {
-    v.and_then(Value::as_array)
-        .unwrap_or(&[])
-        .iter()
-        .map(|x| x.as_f64().unwrap_or(f64::NAN))
-        .collect()
-}
-
-fn decode_cdr(topic: &str, v: &Value) -> Option<Decoded> {
-    let names = strings(v.get("name"));
-    let col = |k: &str| floats(v.get(k));
-    Some(match topic {
-        topics::JOINT_ANGLES => {
-            let (a, b, c) = (col("angle"), col("velocity"), col("acceleration"));
-            let rows = (0..names.len())
-                .map(|i| [a.get(i), b.get(i), c.get(i)].map(|x| x.copied().unwrap_or(f64::NAN)))
-                .collect();
-            Decoded::Angles(names, rows)
-        }
-        topics::JOINT_TORQUES => {
-            let (a, b) = (col("torque"), col("max_torque"));
-            let rows = (0..names.len())
-                .map(|i| [a.get(i), b.get(i)].map(|x| x.copied().unwrap_or(f64::NAN)))
-                .collect();
-            Decoded::Torques(names, rows)
-        }
-        topics::COMFORT => {
-            let (a, b) = (col("comfort"), col("discomfort"));
-            let rows = (0..names.len())
-                .map(|i| [a.get(i), b.get(i)].map(|x| x.copied().unwrap_or(f64::NAN)))
-                .collect();
-            Decoded::Comfort(
-                names,
-                rows,
-                v.get("arm_discomfort")
-                    .and_then(Value::as_f64)
-                    .unwrap_or(f64::NAN),
-                v.get("limiting_joint")
-                    .and_then(Value::as_str)
-                    .unwrap_or("")
-                    .to_string(),
-                v.get("flags").and_then(Value::as_i64).unwrap_or(0) as u32,
-            )
-        }
+/// A ros2-profile message (decoded against its channel's schema) of `topic`, read as its
+/// protobuf twin (`armcomfort_reader::ros2::converted`) and then as a protobuf one.
+fn decode_cdr(topic: &str, v: &Value) -> Result<Option<Decoded>, String> {
+    let e = |e: ConvertedError| e.to_string();
+    Ok(Some(match topic {
+        topics::JOINT_ANGLES => angles(JointAngles::from_ros2(v).map_err(e)?),
+        topics::JOINT_TORQUES => torques(JointTorques::from_ros2(v).map_err(e)?),
+        topics::COMFORT => comfort(Comfort::from_ros2(v).map_err(e)?),
         topics::LANDMARKS | topics::MEASURED_LANDMARKS => {
-            let pos = v.get("position").and_then(Value::as_array).unwrap_or(&[]);
-            let occ = v.get("occluded").and_then(Value::as_array).unwrap_or(&[]);
-            let points = pos
-                .iter()
-                .enumerate()
-                .map(|(i, p)| {
-                    let hidden = matches!(occ.get(i), Some(Value::Bool(true)));
-                    let xyz = ["x", "y", "z"]
-                        .map(|k| p.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN));
-                    (!hidden).then_some(xyz)
-                })
-                .collect();
-            Decoded::Points(names, points)
+            points(MarkerFrame::from_ros2(v).map_err(e)?)
         }
-        _ => return None,
-    })
+        _ => return Ok(None),
+    }))
 }
 
 fn decode_protobuf(topic: &str, data: &[u8]) -> Result<Option<Decoded>, String> {
     let e = |e: prost::DecodeError| e.to_string();
     Ok(Some(match topic {
-        topics::JOINT_ANGLES => {
-            let m = JointAngles::decode(data).map_err(e)?;
-            Decoded::Angles(
-                m.joints.iter().map(|j| j.name.clone()).collect(),
-                m.joints
-                    .iter()
-                    .map(|j| [j.angle, j.velocity, j.acceleration])
-                    .collect(),
-            )
-        }
-        topics::JOINT_TORQUES => {
-            let m = JointTorques::decode(data).map_err(e)?;
-            Decoded::Torques(
-                m.joints.iter().map(|j| j.name.clone()).collect(),
-                m.joints.iter().map(|j| [j.torque, j.max_torque]).collect(),
-            )
-        }
-        topics::COMFORT => {
-            let m = Comfort::decode(data).map_err(e)?;
-            Decoded::Comfort(
-                m.joints.iter().map(|j| j.name.clone()).collect(),
-                m.joints.iter().map(|j| [j.comfort, j.discomfort]).collect(),
-                m.arm_discomfort,
-                m.limiting_joint,
-                m.flags,
-            )
-        }
+        topics::JOINT_ANGLES => angles(JointAngles::decode(data).map_err(e)?),
+        topics::JOINT_TORQUES => torques(JointTorques::decode(data).map_err(e)?),
+        topics::COMFORT => comfort(Comfort::decode(data).map_err(e)?),
         topics::LANDMARKS | topics::MEASURED_LANDMARKS => {
-            let m = MarkerFrame::decode(data).map_err(e)?;
-            let points = (0..m.names.len())
-                .map(|i| {
-                    let hidden = m.occluded.get(i).copied().unwrap_or(false);
-                    let p = m.positions.get(3 * i..3 * i + 3);
-                    match p {
-                        Some(p) if !hidden => Some([p[0], p[1], p[2]]),
-                        _ => None,
-                    }
-                })
-                .collect();
-            Decoded::Points(m.names, points)
+            points(MarkerFrame::decode(data).map_err(e)?)
         }
         topics::MARKER_ERRORS => {
             let m = MarkerErrors::decode(data).map_err(e)?;
@@ -181,6 +90,47 @@ fn decode_protobuf(topic: &str, data: &[u8]) -> Result<Option<Decoded>, String> 
         }
         _ => return Ok(None),
     }))
+}
+
+fn angles(m: JointAngles) -> Decoded {
+    Decoded::Angles(
+        m.joints.iter().map(|j| j.name.clone()).collect(),
+        m.joints
+            .iter()
+            .map(|j| [j.angle, j.velocity, j.acceleration])
+            .collect(),
+    )
+}
+
+fn torques(m: JointTorques) -> Decoded {
+    Decoded::Torques(
+        m.joints.iter().map(|j| j.name.clone()).collect(),
+        m.joints.iter().map(|j| [j.torque, j.max_torque]).collect(),
+    )
+}
+
+fn comfort(m: Comfort) -> Decoded {
+    Decoded::Comfort(
+        m.joints.iter().map(|j| j.name.clone()).collect(),
+        m.joints.iter().map(|j| [j.comfort, j.discomfort]).collect(),
+        m.arm_discomfort,
+        m.limiting_joint,
+        m.flags,
+    )
+}
+
+/// A landmark frame's points, `None` where occluded.
+fn points(m: MarkerFrame) -> Decoded {
+    let points = (0..m.names.len())
+        .map(|i| {
+            let hidden = m.occluded.get(i).copied().unwrap_or(false);
+            match m.positions.get(3 * i..3 * i + 3) {
+                Some(p) if !hidden => Some([p[0], p[1], p[2]]),
+                _ => None,
+            }
+        })
+        .collect();
+    Decoded::Points(m.names, points)
 }
 
 /// The values of `names` in the order `want`, NaN where absent.
@@ -336,7 +286,7 @@ pub(crate) fn load(path: &Path) -> Result<LoadedFile, String> {
                 }
             };
             let v = cdr::decode(schema, &msg.data).map_err(|e| bad(e.to_string()))?;
-            decode_cdr(topic, &v)
+            decode_cdr(topic, &v).map_err(bad)?
         } else {
             decode_protobuf(topic, &msg.data).map_err(bad)?
         };

@@ -53,6 +53,20 @@ pub mod flags {
         | FILLED_FROM_RECORDING;
 }
 
+/// The ROS 2 message types of the ros2 profile's own channels
+/// (`schemas/armcomfort_msgs/msg/*.msg`), each the twin of the protobuf message of its name:
+/// the writer writes them, the reader reads them back.
+pub mod ros2_msgs {
+    /// `armcomfort_msgs/msg/JointAngles`.
+    pub const JOINT_ANGLES: &str = "armcomfort_msgs/msg/JointAngles";
+    /// `armcomfort_msgs/msg/JointTorques`.
+    pub const JOINT_TORQUES: &str = "armcomfort_msgs/msg/JointTorques";
+    /// `armcomfort_msgs/msg/Comfort`.
+    pub const COMFORT: &str = "armcomfort_msgs/msg/Comfort";
+    /// `armcomfort_msgs/msg/Landmarks`.
+    pub const LANDMARKS: &str = "armcomfort_msgs/msg/Landmarks";
+}
+
 /// Topic names of the channels `armcomfort convert` writes (and `armcomfort report` reads).
 pub mod topics {
     /// Joint angles per frame (`armcomfort.JointAngles`).

@@ -8,6 +8,8 @@ use serde::Serialize;
 
 use crate::ReportError;
 use crate::stats::{Fit, fit};
+use armcomfort_reader::ros2::msgdef::normalise;
+use armcomfort_reader::ros2::{FromRos2, Schema, cdr};
 use armcomfort_reader::{ChannelInfo, InputMessage, McapOverview, MessageReader};
 use std::io::Cursor;
 
@@ -168,41 +170,76 @@ impl<M> Default for Topic<M> {
     }
 }
 
-fn check_schema(
+/// The channel's messages: protobuf `expected` (the protobuf profile) or its `armcomfort_msgs`
+/// twin (the ros2 profile); anything else is refused.
+fn check_schema<M: FromRos2>(
     file: &str,
     channel: &ChannelInfo,
     expected: &'static str,
-) -> Result<(), ReportError> {
+) -> Result<Encoding, ReportError> {
     let schema = channel.has_schema().then_some(channel.schema_name.as_str());
-    if channel.message_encoding != "protobuf" || schema != Some(expected) {
-        return Err(ReportError::WrongSchema {
-            file: file.to_string(),
-            topic: channel.topic.clone(),
-            found: format!(
-                "{} ({})",
-                schema.unwrap_or("schemaless"),
-                channel.message_encoding
-            ),
-            expected,
-        });
+    if channel.message_encoding == "protobuf" && schema == Some(expected) {
+        return Ok(Encoding::Protobuf);
     }
-    Ok(())
+    if channel.message_encoding == "cdr"
+        && channel.schema_encoding == "ros2msg"
+        && schema.is_some_and(|s| normalise(s) == normalise(M::ROS2_TYPE))
+    {
+        return Ok(Encoding::Ros2);
+    }
+    Err(ReportError::WrongSchema {
+        file: file.to_string(),
+        topic: channel.topic.clone(),
+        found: format!(
+            "{} ({})",
+            schema.unwrap_or("schemaless"),
+            channel.message_encoding
+        ),
+        expected,
+        ros2: M::ROS2_TYPE,
+    })
 }
 
-fn push<M: prost::Message + Default>(
+/// How a channel's messages are encoded.
+enum Encoding {
+    Protobuf,
+    Ros2,
+}
+
+/// Each ros2-profile channel's schema, parsed once (by channel id).
+type Ros2Schemas = HashMap<u16, Schema>;
+
+fn push<M: prost::Message + Default + FromRos2>(
     file: &str,
     topic: &mut Topic<M>,
     m: &InputMessage,
     expected: &'static str,
+    schemas: &mut Ros2Schemas,
 ) -> Result<(), ReportError> {
-    check_schema(file, &m.channel, expected)?;
-    let decoded = M::decode(m.data.as_slice()).map_err(|e| ReportError::Decode {
+    let error = |message: String| ReportError::Decode {
         file: file.to_string(),
         topic: m.channel.topic.clone(),
         index: topic.messages.len(),
         expected,
-        message: e.to_string(),
-    })?;
+        message,
+    };
+    let decoded = match check_schema::<M>(file, &m.channel, expected)? {
+        Encoding::Protobuf => M::decode(m.data.as_slice()).map_err(|e| error(e.to_string()))?,
+        Encoding::Ros2 => {
+            let schema = match schemas.entry(m.channel.id) {
+                std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+                std::collections::hash_map::Entry::Vacant(e) => {
+                    let text = std::str::from_utf8(&m.channel.schema_data)
+                        .map_err(|_| error("its ros2msg schema is not UTF-8".into()))?;
+                    let parsed = Schema::parse(&m.channel.schema_name, text)
+                        .map_err(|e| error(format!("its ros2msg schema: {e}")))?;
+                    e.insert(parsed)
+                }
+            };
+            let v = cdr::decode(schema, &m.data).map_err(|e| error(e.to_string()))?;
+            M::from_ros2(&v).map_err(|e| error(e.to_string()))?
+        }
+    };
     topic.messages.push((m.log_time, decoded));
     Ok(())
 }
@@ -440,17 +477,24 @@ fn decode_sides(
     let mut arms: Vec<ArmTopics> = sides.iter().map(|_| ArmTopics::default()).collect();
     let mut reader = MessageReader::new(Cursor::new(bytes), file)?;
     let mut m = InputMessage::default();
+    let mut schemas = Ros2Schemas::new();
     while reader.read_into(&mut m)? {
         let Some(&(i, kind)) = routes.get(m.channel.topic.as_str()) else {
             continue;
         };
         let a = &mut arms[i];
         match kind {
-            Kind::Angles => push(file, &mut a.angles, &m, names::JOINT_ANGLES)?,
-            Kind::Torques => push(file, &mut a.torques, &m, names::JOINT_TORQUES)?,
-            Kind::Comfort => push(file, &mut a.comfort, &m, names::COMFORT)?,
-            Kind::Predicted => push(file, &mut a.predicted, &m, names::MARKER_FRAME)?,
-            Kind::Measured => push(file, &mut a.measured, &m, names::MARKER_FRAME)?,
+            Kind::Angles => push(file, &mut a.angles, &m, names::JOINT_ANGLES, &mut schemas)?,
+            Kind::Torques => push(file, &mut a.torques, &m, names::JOINT_TORQUES, &mut schemas)?,
+            Kind::Comfort => push(file, &mut a.comfort, &m, names::COMFORT, &mut schemas)?,
+            Kind::Predicted => push(
+                file,
+                &mut a.predicted,
+                &m,
+                names::MARKER_FRAME,
+                &mut schemas,
+            )?,
+            Kind::Measured => push(file, &mut a.measured, &m, names::MARKER_FRAME, &mut schemas)?,
         }
     }
     sides

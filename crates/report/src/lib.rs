@@ -1,6 +1,8 @@
 //! `armcomfort report`: plots of an armcomfort output MCAP as one HTML page or one SVG.
 //!
-//! [`decode`] turns the bytes of a file written by `armcomfort convert` into time series
+//! [`decode`] turns the bytes of a file written by `armcomfort convert` (either profile: the
+//! ros2 profile's `armcomfort_msgs` read as their protobuf twins,
+//! `armcomfort_reader::ros2::converted`) into time series
 //! ([`ReportData`]); [`render()`] draws one panel per plotted quantity (every joint's angle,
 //! torque and discomfort; dcl* shaded by the limiting joint, with a strip of the flagged frames;
 //! predicted against measured elbow and wrist per axis with R^2 and mean absolute error);
@@ -140,7 +142,7 @@ pub enum ReportError {
         held: String,
     },
     #[error(
-        "{topic} in {file} holds {found} messages, not protobuf {expected}: is this a file written by `armcomfort convert`?"
+        "{topic} in {file} holds {found} messages, not protobuf {expected} or ros2msg {ros2}: is this a file written by `armcomfort convert`?"
     )]
     /// A channel holds other messages than convert writes on it.
     WrongSchema {
@@ -152,6 +154,8 @@ pub enum ReportError {
         found: String,
         /// The schema convert writes.
         expected: &'static str,
+        /// Its twin in the ros2 profile.
+        ros2: &'static str,
     },
     #[error("{file}: message {index} on {topic} is not a valid {expected}: {message}")]
     /// A message does not decode.

@@ -30,20 +30,15 @@
 //! | [`PLOT_COMFORT`](crate::topics::PLOT_COMFORT) | `position` | comfort level cl, [`comfort`] |
 //! | [`PLOT_DISCOMFORT`](crate::topics::PLOT_DISCOMFORT) | `position` | dcl = 1 - cl, then [`DCL_STAR`](crate::topics::DCL_STAR) = dcl*, [`discomfort`] |
 
+use armcomfort_names::ros2_msgs;
+
 /// Schema names.
 pub mod names {
     /// `sensor_msgs/msg/JointState`.
     pub const JOINT_STATE: &str = "sensor_msgs/msg/JointState";
     /// `tf2_msgs/msg/TFMessage`.
     pub const TF_MESSAGE: &str = "tf2_msgs/msg/TFMessage";
-    /// `armcomfort_msgs/msg/JointAngles`.
-    pub const JOINT_ANGLES: &str = "armcomfort_msgs/msg/JointAngles";
-    /// `armcomfort_msgs/msg/JointTorques`.
-    pub const JOINT_TORQUES: &str = "armcomfort_msgs/msg/JointTorques";
-    /// `armcomfort_msgs/msg/Comfort`.
-    pub const COMFORT: &str = "armcomfort_msgs/msg/Comfort";
-    /// `armcomfort_msgs/msg/Landmarks`.
-    pub const LANDMARKS: &str = "armcomfort_msgs/msg/Landmarks";
+    // armcomfort's own types: `armcomfort_names::ros2_msgs`.
 }
 
 const SEPARATOR: &str =
@@ -80,19 +75,19 @@ pub fn schema(name: &str) -> Option<String> {
             ]
             .to_vec(),
         ),
-        names::JOINT_ANGLES => (
+        ros2_msgs::JOINT_ANGLES => (
             include_str!("../../../schemas/armcomfort_msgs/msg/JointAngles.msg"),
             header.to_vec(),
         ),
-        names::JOINT_TORQUES => (
+        ros2_msgs::JOINT_TORQUES => (
             include_str!("../../../schemas/armcomfort_msgs/msg/JointTorques.msg"),
             header.to_vec(),
         ),
-        names::COMFORT => (
+        ros2_msgs::COMFORT => (
             include_str!("../../../schemas/armcomfort_msgs/msg/Comfort.msg"),
             header.to_vec(),
         ),
-        names::LANDMARKS => (
+        ros2_msgs::LANDMARKS => (
             include_str!("../../../schemas/armcomfort_msgs/msg/Landmarks.msg"),
             [header[0], header[1], ("geometry_msgs/Point", POINT)].to_vec(),
         ),
@@ -420,10 +415,10 @@ mod tests {
         for n in [
             names::JOINT_STATE,
             names::TF_MESSAGE,
-            names::JOINT_ANGLES,
-            names::JOINT_TORQUES,
-            names::COMFORT,
-            names::LANDMARKS,
+            ros2_msgs::JOINT_ANGLES,
+            ros2_msgs::JOINT_TORQUES,
+            ros2_msgs::COMFORT,
+            ros2_msgs::LANDMARKS,
         ] {
             let s = schema(n).unwrap();
             for dep in ["std_msgs/Header", "builtin_interfaces/Time"] {

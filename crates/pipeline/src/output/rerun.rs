@@ -1125,9 +1125,9 @@ mod tests {
             for (topic, schema) in ARM_TOPICS {
                 let ch = if encoding == "cdr" {
                     let ros2_name = match topic {
-                        topics::JOINT_ANGLES => ros2::names::JOINT_ANGLES,
-                        topics::JOINT_TORQUES => ros2::names::JOINT_TORQUES,
-                        _ => ros2::names::COMFORT,
+                        topics::JOINT_ANGLES => armcomfort_names::ros2_msgs::JOINT_ANGLES,
+                        topics::JOINT_TORQUES => armcomfort_names::ros2_msgs::JOINT_TORQUES,
+                        _ => armcomfort_names::ros2_msgs::COMFORT,
                     };
                     w.ros2_channel(topic, ros2_name).unwrap()
                 } else if topic == topics::COMFORT {

@@ -1,12 +1,15 @@
 //! ROS 2 input: the `.msg` schema text rosbag2 stores ([`msgdef`]), CDR messages decoded
-//! against it ([`cdr`]), and `mocap4r2_msgs/msg/Markers` read from the decoded value.
+//! against it ([`cdr`]), `mocap4r2_msgs/msg/Markers` read from the decoded value, and a
+//! converted file's own `armcomfort_msgs` read back as their protobuf twins ([`converted`]).
 
 pub mod cdr;
+pub mod converted;
 pub mod msgdef;
 
 use thiserror::Error;
 
 pub use cdr::{CdrError, Value};
+pub use converted::{ConvertedError, FromRos2};
 pub use msgdef::{Schema, SchemaError};
 
 /// The marker message types read, the current name and the one before MOCAP4ROS2's rename.

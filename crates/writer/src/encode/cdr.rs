@@ -3,7 +3,7 @@
 
 use std::borrow::Cow;
 
-use armcomfort_names::topics;
+use armcomfort_names::{ros2_msgs, topics};
 use foxglove::messages::{FrameTransforms, JointStates};
 
 use super::{ArmPart, Encoder, Kind, Msg, Spec};
@@ -19,7 +19,7 @@ impl Encoder for Ros2 {
     fn channel(&self, kind: Kind) -> Result<Option<Spec>, WriteError> {
         let (topic, schema) = match kind {
             Kind::Arm(part) => arm_channel(part),
-            Kind::MeasuredLandmarks => (topics::MEASURED_LANDMARKS, names::LANDMARKS),
+            Kind::MeasuredLandmarks => (topics::MEASURED_LANDMARKS, ros2_msgs::LANDMARKS),
             Kind::Tf => (topics::TF, names::TF_MESSAGE),
             Kind::TfStatic => (topics::TF_STATIC, names::TF_MESSAGE),
             // What robot_state_publisher and RViz read.
@@ -56,10 +56,10 @@ impl Encoder for Ros2 {
 
 fn arm_channel(part: ArmPart) -> (&'static str, &'static str) {
     match part {
-        ArmPart::JointAngles => (topics::JOINT_ANGLES, names::JOINT_ANGLES),
-        ArmPart::JointTorques => (topics::JOINT_TORQUES, names::JOINT_TORQUES),
-        ArmPart::Comfort => (topics::COMFORT, names::COMFORT),
-        ArmPart::Landmarks => (topics::LANDMARKS, names::LANDMARKS),
+        ArmPart::JointAngles => (topics::JOINT_ANGLES, ros2_msgs::JOINT_ANGLES),
+        ArmPart::JointTorques => (topics::JOINT_TORQUES, ros2_msgs::JOINT_TORQUES),
+        ArmPart::Comfort => (topics::COMFORT, ros2_msgs::COMFORT),
+        ArmPart::Landmarks => (topics::LANDMARKS, ros2_msgs::LANDMARKS),
         ArmPart::PlotAngle => (topics::PLOT_ANGLE, names::JOINT_STATE),
         ArmPart::PlotCapacity => (topics::PLOT_CAPACITY, names::JOINT_STATE),
         ArmPart::PlotComfort => (topics::PLOT_COMFORT, names::JOINT_STATE),
