@@ -1,10 +1,10 @@
 //! The long fuzz run:
 //!
 //! ```text
-//! cargo run --release -p armcomfort-fuzz --example fuzz -- --execs 1000000 --seed 1 [--target mcap|c3d|trc|first-pass|ros2|all]
+//! cargo run --release -p armcomfort-fuzz --example fuzz -- --execs 1000000 --seed 1 [--target mcap|c3d|trc|first-pass|ros2|converted|all]
 //! ```
 //!
-//! `--target all` (the default) splits the executions evenly over the five targets. Failing
+//! `--target all` (the default) splits the executions evenly over the six targets. Failing
 //! inputs are saved in `crates/fuzz/regressions/` (or `--crash-dir DIR`); the process exits 1
 //! if any execution failed, aborts past the memory cap (`--cap-mib`, 256) and exits 3 on an
 //! execution longer than `--timeout-ms` (2000).
@@ -64,7 +64,7 @@ fn parse() -> Result<Args, String> {
             }
             "-h" | "--help" => {
                 return Err(
-                    "usage: fuzz [--execs N] [--seed N] [--target mcap|c3d|trc|first-pass|ros2|all] \
+                    "usage: fuzz [--execs N] [--seed N] [--target mcap|c3d|trc|first-pass|ros2|converted|all] \
                             [--crash-dir DIR] [--timeout-ms MS] [--cap-mib MIB]"
                         .into(),
                 );

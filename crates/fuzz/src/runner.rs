@@ -256,6 +256,14 @@ pub fn generate(target: Target, seeds: &Seeds, rng: &mut StdRng) -> Vec<u8> {
                 c3d_mut::mutate(rng, &s.bytes, l)
             }
         }
+        Target::Converted => {
+            let (s, f) = &seeds.converted[rng.random_range(0..seeds.converted.len())];
+            if plain {
+                s.bytes.clone()
+            } else {
+                mcap_mut::mutate(rng, f, &seeds.donors)
+            }
+        }
         Target::Trc => {
             let s = &seeds.trc[rng.random_range(0..seeds.trc.len())];
             if plain {

@@ -1,7 +1,8 @@
 //! The seed corpus: the repository's sample recordings, cut short for speed, and MCAP files
 //! rewritten from them in the layouts a reader must handle (chunked zstd with a summary, lz4,
 //! uncompressed chunks, no chunks, no summary, no chunk CRCs, JSON marker messages), and the
-//! ROS 2 test bags (`tests/data/ros2`) rewritten the same ways but JSON.
+//! ROS 2 test bags (`tests/data/ros2`) rewritten the same ways but JSON; and converted files,
+//! both profiles, of the cut samples (what `armcomfort report` and the Python `load` read).
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -57,6 +58,9 @@ pub struct Seeds {
     pub c3d: Vec<(Seed, c3d_mut::Layout)>,
     /// TRC seeds.
     pub trc: Vec<Seed>,
+    /// Converted files (`armcomfort convert`'s output of the cut samples, one and two arms,
+    /// protobuf and ros2 profiles, without the viewer channels), each with its records.
+    pub converted: Vec<(Seed, mcap_mut::McapFile)>,
     /// Records of every MCAP seed (ROS 2 ones included), for splicing into others.
     pub donors: Vec<mcap_mut::Rec>,
 }
@@ -292,8 +296,10 @@ impl Seeds {
         if trc.is_empty() {
             return Err(bad("tests/data/ue_adl", "no .trc files"));
         }
+        let converted = converted_seeds(&mcap)?;
         let donors = mcap
             .iter()
+            .chain(&converted)
             .map(|(_, f)| f)
             .chain(ros2.iter().map(|(_, r)| &r.file))
             .flat_map(mcap_mut::donors)
@@ -303,7 +309,59 @@ impl Seeds {
             ros2,
             c3d,
             trc,
+            converted,
             donors,
         })
     }
+}
+
+/// Each sample's first seed (`<stem>-<first layout>.mcap`) converted in both profiles: the box
+/// (one arm) and the serve (both arms). Through files, as `convert` reads and writes them.
+fn converted_seeds(
+    mcap: &[(Seed, mcap_mut::McapFile)],
+) -> Result<Vec<(Seed, mcap_mut::McapFile)>, SeedError> {
+    use armcomfort_pipeline::commands::convert::{ConvertOptions, convert};
+    let dir = std::env::temp_dir().join(format!("armcomfort-fuzz-seeds-{}", std::process::id()));
+    let io = |path: &Path, source| SeedError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
+    let mut out = Vec::new();
+    let first = layouts()[0].0;
+    for stem in ["box_transfer", "tennis_serve"] {
+        let name = format!("{stem}-{first}.mcap");
+        let Some((seed, _)) = mcap.iter().find(|(s, _)| s.name == name) else {
+            return Err(bad(&name, "no such MCAP seed"));
+        };
+        let input = dir.join(&name);
+        std::fs::write(&input, &seed.bytes).map_err(|e| io(&input, e))?;
+        for profile in [
+            armcomfort_writer::Profile::Protobuf,
+            armcomfort_writer::Profile::Ros2,
+        ] {
+            let mut opts = ConvertOptions::defaults().map_err(|e| bad(&name, e))?;
+            opts.viz_rate_hz = None;
+            opts.write.profile = profile;
+            opts.write.force = true;
+            // Several chunks, so chunk-level mutations have neighbours to break.
+            opts.write.chunk_size = Some(16 << 10);
+            let out_name = format!("{stem}-converted-{profile:?}.mcap").to_lowercase();
+            let path = dir.join(&out_name);
+            convert(&input, &path, &opts, &|_, _| {}).map_err(|e| bad(&name, e))?;
+            let bytes = read(&path)?;
+            let parsed =
+                mcap_mut::parse(&bytes).ok_or_else(|| bad(&out_name, "does not parse back"))?;
+            out.push((
+                Seed {
+                    name: out_name,
+                    bytes,
+                },
+                parsed,
+            ));
+        }
+    }
+    // Best effort: the seeds are in memory now.
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(out)
 }

@@ -37,16 +37,20 @@ pub enum Target {
     FirstPass,
     /// The ROS 2 seeds (CDR `Markers`, ros2msg schemas) through both `mcap` and `first-pass`.
     Ros2,
+    /// A converted file read back as `armcomfort report` reads it (every arm, either profile:
+    /// the ros2 one's `armcomfort_msgs` through `armcomfort_reader::ros2::converted`).
+    Converted,
 }
 
 impl Target {
     /// Every target.
-    pub const ALL: [Target; 5] = [
+    pub const ALL: [Target; 6] = [
         Target::Mcap,
         Target::C3d,
         Target::Trc,
         Target::FirstPass,
         Target::Ros2,
+        Target::Converted,
     ];
 
     /// The target's name, as on the command line and in saved file names.
@@ -57,6 +61,7 @@ impl Target {
             Target::Mcap => "mcap",
             Target::FirstPass => "first-pass",
             Target::Ros2 => "ros2",
+            Target::Converted => "converted",
         }
     }
 
@@ -70,7 +75,7 @@ impl Target {
         match self {
             Target::C3d => "fuzz.c3d",
             Target::Trc => "fuzz.trc",
-            Target::Mcap | Target::FirstPass | Target::Ros2 => "fuzz.mcap",
+            Target::Mcap | Target::FirstPass | Target::Ros2 | Target::Converted => "fuzz.mcap",
         }
     }
 
@@ -90,8 +95,45 @@ impl Target {
                     Outcome::Refused
                 })
             }
+            Target::Converted => converted(data, self.file_name()),
         }
     }
+}
+
+/// The oracle on a converted file read back: every arm's series as long as its times, the
+/// times finite and in order; an error names the file.
+fn converted(data: &[u8], file: &str) -> Result<Outcome, String> {
+    let arms = match armcomfort_report::decode_arms(data, file) {
+        Ok(a) => a,
+        Err(e) => {
+            let msg = e.to_string();
+            if !msg.contains(file) {
+                return Err(format!("error does not name the file: {msg}"));
+            }
+            return Ok(Outcome::Refused);
+        }
+    };
+    for a in &arms {
+        let mut series: Vec<(&str, &armcomfort_report::Series)> = vec![("dcl*", &a.dcl_star)];
+        series.extend(a.angles.iter().map(|j| (j.name.as_str(), &j.series)));
+        series.extend(a.discomfort.iter().map(|j| (j.name.as_str(), &j.series)));
+        for t in &a.torques {
+            series.push((t.name.as_str(), &t.torque));
+            series.push((t.name.as_str(), &t.max_torque));
+        }
+        for (name, s) in series {
+            if s.t.len() != s.y.len() {
+                return Err(format!("{name}: {} times, {} values", s.t.len(), s.y.len()));
+            }
+            if s.t.iter().any(|t| !t.is_finite()) || s.t.windows(2).any(|w| w[1] < w[0]) {
+                return Err(format!("{name}: times not finite and in order"));
+            }
+        }
+        if !(a.duration_s.is_finite() && a.duration_s >= 0.0) {
+            return Err(format!("duration {} s", a.duration_s));
+        }
+    }
+    Ok(Outcome::Accepted)
 }
 
 fn named(what: &str, msg: &str, file: &str) -> Result<(), String> {

@@ -18,7 +18,7 @@ static A: armcomfort_alloc_probe::Probe = armcomfort_alloc_probe::Probe;
 /// Executions per target in the suite (about 30 s in all on the project's 2-core machine).
 fn short_run(t: Target) -> u64 {
     match t {
-        Target::Mcap | Target::Ros2 => 5_000,
+        Target::Mcap | Target::Ros2 | Target::Converted => 5_000,
         Target::FirstPass => 8_000,
         Target::C3d | Target::Trc => 40_000,
     }
@@ -110,6 +110,15 @@ fn every_seed_is_read_by_its_target() {
             );
         }
     }
+    for (seed, _) in &s.converted {
+        assert_eq!(
+            Target::Converted.execute(&seed.bytes),
+            Ok(Outcome::Accepted),
+            "{}",
+            seed.name
+        );
+    }
+    assert_eq!(s.converted.len(), 4);
     assert_eq!(s.mcap.len(), 14);
     assert_eq!(s.ros2.len(), 18);
     assert_eq!(s.c3d.len(), 2);
