@@ -168,3 +168,44 @@ pub(crate) fn arm_options(
     }
     Ok(o)
 }
+
+/// A warning when the arms of one recording found different up axes. Each arm finds its own
+/// from its markers, as its one-arm conversion would, so they can disagree where one arm's cue
+/// is weak (the summary's "up uncertain"): one arm then takes gravity, and so its torques,
+/// along the wrong axis. `arms`: each arm's name and up (unit).
+pub(super) fn up_disagreement(arms: &[(&str, [f64; 3])]) -> Option<String> {
+    let [(a, ua), (b, ub)] = arms else {
+        return None;
+    };
+    let dot: f64 = ua.iter().zip(ub).map(|(x, y)| x * y).sum();
+    // Both are unit vectors: 1e-9 is far below any axis a marker cue could find.
+    if dot > 1.0 - 1e-9 {
+        return None;
+    }
+    let name = crate::setup::frame::axis_name;
+    Some(format!(
+        "the arms found different up axes ({a} arm {}, {b} arm {}, each from its own markers): \
+         one arm's torques take gravity along the wrong axis; give the recording's up with \
+         --up",
+        name(*ua),
+        name(*ub)
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::up_disagreement;
+
+    #[test]
+    fn arms_that_found_different_up_axes_are_warned_about_and_agreeing_ones_are_not() {
+        let z = [0.0, 0.0, 1.0];
+        assert_eq!(up_disagreement(&[("right", z), ("left", z)]), None);
+        assert_eq!(up_disagreement(&[("right", z)]), None);
+        let w = up_disagreement(&[("right", z), ("left", [0.0, 1.0, 0.0])]).unwrap();
+        assert!(
+            w.starts_with("the arms found different up axes (right arm +Z, left arm +Y"),
+            "{w}"
+        );
+        assert!(w.contains("--up"), "{w}");
+    }
+}

@@ -216,6 +216,17 @@ fn set_up_arms(
         }
         runs.push(run);
     }
+    let ups: Vec<(&str, [f64; 3])> = runs
+        .iter()
+        .map(|r| {
+            let side = r
+                .choice
+                .side
+                .map_or("one", crate::setup::landmarks::side_name);
+            (side, r.prepared.up)
+        })
+        .collect();
+    warnings.extend(arms::up_disagreement(&ups));
     warnings.extend(first.notes.iter().cloned());
     Ok((runs, warnings))
 }
