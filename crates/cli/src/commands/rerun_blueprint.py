@@ -505,7 +505,7 @@ if SIDES:
         )
         if p
     ]
-    layout = rrb.Horizontal(scene, *columns, column_shares=[4] + [3] * len(columns)) if columns else scene
+    layout = rrb.Horizontal(scene, *columns, column_shares=[5] + [3] * len(columns)) if columns else scene
 else:
     right = arm_plots(joints)
     if right:
