@@ -5,7 +5,9 @@
 //! new entry points are byte-identical to the old ones.
 
 mod arms_fixture;
+mod common;
 
+use common::{f64_of, field, list, msg, quat, str_of, urdf_fk, xyz};
 use std::collections::{BTreeMap, BTreeSet};
 use std::f64::consts::PI;
 use std::path::Path;
@@ -19,8 +21,8 @@ use armcomfort_writer::urdf::{
 use armcomfort_writer::viz::{COMFORT_GREEN, COMFORT_RED, VizFrame, VizWriter};
 use armcomfort_writer::{OutputWriter, Profile, WriteOptions};
 use arms_fixture::*;
-use nalgebra::{Isometry3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
-use prost_reflect::{DescriptorPool, DynamicMessage, Value};
+use nalgebra::{Isometry3, Translation3, Vector3};
+use prost_reflect::{DescriptorPool, DynamicMessage};
 use urdf_rs::{JointType, Robot};
 
 const RIGHT: &str = "right_";
@@ -75,42 +77,6 @@ fn decode(path: &Path) -> BTreeMap<String, Vec<DynamicMessage>> {
             .push(DynamicMessage::decode(desc, &m.data[..]).unwrap());
     }
     out
-}
-
-fn field(m: &DynamicMessage, name: &str) -> Value {
-    m.get_field_by_name(name)
-        .unwrap_or_else(|| panic!("no field {name}"))
-        .into_owned()
-}
-fn msg(m: &DynamicMessage, name: &str) -> DynamicMessage {
-    field(m, name).as_message().unwrap().clone()
-}
-fn list(m: &DynamicMessage, name: &str) -> Vec<DynamicMessage> {
-    field(m, name)
-        .as_list()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_message().unwrap().clone())
-        .collect()
-}
-fn f64_of(m: &DynamicMessage, name: &str) -> f64 {
-    field(m, name).as_f64().unwrap()
-}
-fn str_of(m: &DynamicMessage, name: &str) -> String {
-    field(m, name).as_str().unwrap().to_owned()
-}
-fn xyz(m: &DynamicMessage) -> Vector3<f64> {
-    Vector3::new(f64_of(m, "x"), f64_of(m, "y"), f64_of(m, "z"))
-}
-fn quat(m: &DynamicMessage) -> UnitQuaternion<f64> {
-    let q = Quaternion::new(
-        f64_of(m, "w"),
-        f64_of(m, "x"),
-        f64_of(m, "y"),
-        f64_of(m, "z"),
-    );
-    assert!((q.norm() - 1.0).abs() < 1e-12, "{q:?}");
-    UnitQuaternion::new_unchecked(q)
 }
 
 /// A one-arm file through the old entry points (`new`, `write_frame`, `write_arm_frame`,
@@ -268,43 +234,6 @@ fn each_arms_channels_carry_a_one_arm_files_messages_byte_for_byte() {
     }
     // The arms differ, so comparing per side above could not pass by swapping them.
     assert_ne!(right[1].q, left[1].q);
-}
-
-/// World pose of every link from the parsed URDF, floating joints at their origin.
-fn urdf_fk(robot: &Robot, q: &BTreeMap<String, f64>) -> BTreeMap<String, Isometry3<f64>> {
-    let mut poses = BTreeMap::new();
-    poses.insert("world".to_owned(), Isometry3::identity());
-    while poses.len() < robot.links.len() {
-        let before = poses.len();
-        for j in &robot.joints {
-            let Some(parent) = poses.get(&j.parent.link).copied() else {
-                continue;
-            };
-            if poses.contains_key(&j.child.link) {
-                continue;
-            }
-            let o = &j.origin;
-            let origin = Isometry3::from_parts(
-                Translation3::new(o.xyz[0], o.xyz[1], o.xyz[2]),
-                UnitQuaternion::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]),
-            );
-            let motion = match j.joint_type {
-                JointType::Fixed | JointType::Floating => Isometry3::identity(),
-                JointType::Revolute | JointType::Continuous => {
-                    let a = &j.axis.xyz;
-                    let axis = Unit::new_normalize(Vector3::new(a[0], a[1], a[2]));
-                    Isometry3::from_parts(
-                        Translation3::identity(),
-                        UnitQuaternion::from_axis_angle(&axis, q[&j.name]),
-                    )
-                }
-                ref t => panic!("unexpected joint type {t:?}"),
-            };
-            poses.insert(j.child.link.clone(), parent * origin * motion);
-        }
-        assert!(poses.len() > before, "links not reachable from world");
-    }
-    poses
 }
 
 #[test]

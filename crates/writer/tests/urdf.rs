@@ -1,6 +1,8 @@
 //! The URDF export, checked through an independent parser (`urdf-rs`) and independent
 //! kinematics (nalgebra), against the solver's model, kinematics and RNEA.
 
+mod common;
+use common::urdf_fk;
 use std::collections::BTreeMap;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::fmt::Write as _;
@@ -12,7 +14,7 @@ use armcomfort_solver::{Data, Model, ModelSpec, StrengthProfile, Subject};
 use armcomfort_writer::urdf::{
     THORAX_JOINTS, VELOCITY_LIMIT, arm_urdf, joint_names_with_thorax, link_names, thorax_angles,
 };
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use urdf_rs::{Geometry, JointType, Robot};
 
 const HAND_LOAD_KG: f64 = 2.0;
@@ -323,43 +325,6 @@ fn thorax_angles_round_trip() {
         }
     }
     assert_eq!(thorax_angles(&Matrix3::identity()), [0.0, 0.0, 0.0]);
-}
-
-/// World pose of every link from the parsed URDF alone.
-fn urdf_fk(robot: &Robot, q: &BTreeMap<String, f64>) -> BTreeMap<String, Isometry3<f64>> {
-    let mut poses = BTreeMap::new();
-    poses.insert("world".to_owned(), Isometry3::identity());
-    // Joints may be listed in any order: sweep until every child is placed.
-    while poses.len() < robot.links.len() {
-        let before = poses.len();
-        for j in &robot.joints {
-            let Some(parent) = poses.get(&j.parent.link).copied() else {
-                continue;
-            };
-            if poses.contains_key(&j.child.link) {
-                continue;
-            }
-            let rpy = v3(&j.origin.rpy);
-            let origin = Isometry3::from_parts(
-                Translation3::from(v3(&j.origin.xyz)),
-                UnitQuaternion::from_euler_angles(rpy.x, rpy.y, rpy.z),
-            );
-            let motion = match j.joint_type {
-                JointType::Fixed => Isometry3::identity(),
-                JointType::Revolute | JointType::Continuous => {
-                    let axis = Unit::new_normalize(v3(&j.axis.xyz));
-                    Isometry3::from_parts(
-                        Translation3::identity(),
-                        UnitQuaternion::from_axis_angle(&axis, q[&j.name]),
-                    )
-                }
-                ref t => panic!("unexpected joint type {t:?}"),
-            };
-            poses.insert(j.child.link.clone(), parent * origin * motion);
-        }
-        assert!(poses.len() > before, "links not reachable from world");
-    }
-    poses
 }
 
 #[test]

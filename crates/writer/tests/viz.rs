@@ -2,7 +2,9 @@
 //! from the schemas stored in the file only; transforms checked against the solver's FK and
 //! the URDF parsed by `urdf-rs`.
 
+mod common;
 use armcomfort_names::topics;
+use common::{f64_of, field, list, msg, quat, str_of, timestamp_of, xyz};
 use std::collections::{BTreeMap, BTreeSet};
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
@@ -14,8 +16,8 @@ use armcomfort_writer::viz::{
     COMFORT_GREEN, COMFORT_RED, URDF_ATTACHMENT, URDF_MEDIA_TYPE, VizFrame, VizWriter,
 };
 use armcomfort_writer::{OutputWriter, WriteError, WriteOptions};
-use nalgebra::{Isometry3, Matrix3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
-use prost_reflect::{DescriptorPool, DynamicMessage, ReflectMessage, Value};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use prost_reflect::{DescriptorPool, DynamicMessage};
 use urdf_rs::JointType;
 
 const LAB: &str = "lab";
@@ -230,46 +232,6 @@ fn read(path: &Path) -> Read {
     out
 }
 
-fn field(m: &DynamicMessage, name: &str) -> Value {
-    m.get_field_by_name(name)
-        .unwrap_or_else(|| panic!("{} has no field {name}", m.descriptor().full_name()))
-        .into_owned()
-}
-fn msg(m: &DynamicMessage, name: &str) -> DynamicMessage {
-    field(m, name).as_message().unwrap().clone()
-}
-fn list(m: &DynamicMessage, name: &str) -> Vec<DynamicMessage> {
-    field(m, name)
-        .as_list()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_message().unwrap().clone())
-        .collect()
-}
-fn f64_of(m: &DynamicMessage, name: &str) -> f64 {
-    field(m, name).as_f64().unwrap()
-}
-fn str_of(m: &DynamicMessage, name: &str) -> String {
-    field(m, name).as_str().unwrap().to_owned()
-}
-fn xyz(m: &DynamicMessage) -> Vector3<f64> {
-    Vector3::new(f64_of(m, "x"), f64_of(m, "y"), f64_of(m, "z"))
-}
-fn quat(m: &DynamicMessage) -> UnitQuaternion<f64> {
-    let q = Quaternion::new(
-        f64_of(m, "w"),
-        f64_of(m, "x"),
-        f64_of(m, "y"),
-        f64_of(m, "z"),
-    );
-    assert!((q.norm() - 1.0).abs() < 1e-12, "{q:?}");
-    UnitQuaternion::new_unchecked(q)
-}
-fn stamp(m: &DynamicMessage) -> u64 {
-    let ts = msg(m, "timestamp");
-    field(&ts, "seconds").as_i64().unwrap() as u64 * 1_000_000_000
-        + field(&ts, "nanos").as_i32().unwrap() as u64
-}
 fn rgb(m: &DynamicMessage) -> [f64; 3] {
     let c = msg(m, "color");
     assert_eq!(f64_of(&c, "a"), 1.0);
@@ -416,7 +378,7 @@ fn check_tf(
         .iter()
         .flat_map(|(m, t)| list(m, "transforms").into_iter().map(move |x| (x, *t)))
     {
-        assert_eq!(stamp(&x), t_want, "{ctx}");
+        assert_eq!(timestamp_of(&x), t_want, "{ctx}");
         let parent = str_of(&x, "parent_frame_id");
         let child = str_of(&x, "child_frame_id");
         assert!(
@@ -491,7 +453,7 @@ impl Frame {
 }
 
 fn check_cloud(m: &DynamicMessage, f: &Frame, ctx: &str) {
-    assert_eq!(stamp(m), f.t, "{ctx}");
+    assert_eq!(timestamp_of(m), f.t, "{ctx}");
     assert_eq!(str_of(m, "frame_id"), LAB);
     assert_eq!(field(m, "point_stride").as_u32(), Some(12), "{ctx}");
     let fields: Vec<(String, u32, i32)> = list(m, "fields")
@@ -527,7 +489,7 @@ fn check_scene(m: &DynamicMessage, f: &Frame, model: &Model, ctx: &str) {
     let e = &entities[0];
     assert_eq!(str_of(e, "id"), "arm");
     assert_eq!(str_of(e, "frame_id"), LAB);
-    assert_eq!(stamp(e), f.t, "{ctx}");
+    assert_eq!(timestamp_of(e), f.t, "{ctx}");
 
     let cylinders = list(e, "cylinders");
     assert_eq!(cylinders.len(), 3, "{ctx}");
@@ -584,7 +546,7 @@ fn check_scene(m: &DynamicMessage, f: &Frame, model: &Model, ctx: &str) {
 }
 
 fn check_joint_states(m: &DynamicMessage, f: &Frame, model: &Model, ctx: &str) {
-    assert_eq!(stamp(m), f.t, "{ctx}");
+    assert_eq!(timestamp_of(m), f.t, "{ctx}");
     let joints = list(m, "joints");
     let names: Vec<String> = joints.iter().map(|j| str_of(j, "name")).collect();
     assert_eq!(names, joint_names_with_thorax(model));

@@ -4,7 +4,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use armcomfort_writer::ArmFrame;
+use nalgebra::{Isometry3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
 use prost_reflect::{DescriptorPool, DynamicMessage, Value};
+use urdf_rs::{JointType, Robot};
 
 pub const JOINTS: [&str; 3] = ["shoulder_flexion", "shoulder_abduction", "elbow_flexion"];
 pub const LANDMARKS: [&str; 2] = ["elbow", "wrist"];
@@ -139,6 +141,77 @@ pub fn str_of(m: &DynamicMessage, name: &str) -> String {
 
 pub fn list_of(m: &DynamicMessage, name: &str) -> Vec<Value> {
     field(m, name).as_list().unwrap().to_vec()
+}
+
+/// Message field `name`.
+pub fn msg(m: &DynamicMessage, name: &str) -> DynamicMessage {
+    field(m, name).as_message().unwrap().clone()
+}
+
+/// The messages of repeated field `name`.
+pub fn list(m: &DynamicMessage, name: &str) -> Vec<DynamicMessage> {
+    field(m, name)
+        .as_list()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_message().unwrap().clone())
+        .collect()
+}
+
+/// A `foxglove.Vector3` or `Point3`.
+pub fn xyz(m: &DynamicMessage) -> Vector3<f64> {
+    Vector3::new(f64_of(m, "x"), f64_of(m, "y"), f64_of(m, "z"))
+}
+
+/// A `foxglove.Quaternion`, which must be a unit one.
+pub fn quat(m: &DynamicMessage) -> UnitQuaternion<f64> {
+    let q = Quaternion::new(
+        f64_of(m, "w"),
+        f64_of(m, "x"),
+        f64_of(m, "y"),
+        f64_of(m, "z"),
+    );
+    assert!((q.norm() - 1.0).abs() < 1e-12, "{q:?}");
+    UnitQuaternion::new_unchecked(q)
+}
+
+/// Every link's pose in `world` at joint angles `q` (by joint name), from the URDF alone: a
+/// floating joint at its origin (the one `/tf` moves, the two-arm file's base mounts).
+pub fn urdf_fk(robot: &Robot, q: &BTreeMap<String, f64>) -> BTreeMap<String, Isometry3<f64>> {
+    let mut poses = BTreeMap::new();
+    poses.insert("world".to_owned(), Isometry3::identity());
+    // Joints may be listed in any order: sweep until every child is placed.
+    while poses.len() < robot.links.len() {
+        let before = poses.len();
+        for j in &robot.joints {
+            let Some(parent) = poses.get(&j.parent.link).copied() else {
+                continue;
+            };
+            if poses.contains_key(&j.child.link) {
+                continue;
+            }
+            let o = &j.origin;
+            let origin = Isometry3::from_parts(
+                Translation3::new(o.xyz[0], o.xyz[1], o.xyz[2]),
+                UnitQuaternion::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]),
+            );
+            let motion = match j.joint_type {
+                JointType::Fixed | JointType::Floating => Isometry3::identity(),
+                JointType::Revolute | JointType::Continuous => {
+                    let a = &j.axis.xyz;
+                    let axis = Unit::new_normalize(Vector3::new(a[0], a[1], a[2]));
+                    Isometry3::from_parts(
+                        Translation3::identity(),
+                        UnitQuaternion::from_axis_angle(&axis, q[&j.name]),
+                    )
+                }
+                ref t => panic!("unexpected joint type {t:?}"),
+            };
+            poses.insert(j.child.link.clone(), parent * origin * motion);
+        }
+        assert!(poses.len() > before, "links not reachable from world");
+    }
+    poses
 }
 
 /// (sec, nanos) of the `timestamp` field.
