@@ -42,6 +42,7 @@ use armcomfort_schemas::{Comfort, JointAngles, JointTorques, names};
 use armcomfort_writer::{ChannelId, OutputWriter, Profile, WriteOptions, ros2};
 
 use crate::error::PipelineError;
+use crate::output::side_records::{Keep, copy_side_records};
 
 /// The topic of one arm's channel in a file with both arms (for the viewers' callers).
 pub use armcomfort_names::topics::of_arm;
@@ -325,51 +326,19 @@ pub fn rerun_copy(
     summary.warnings.extend(reader.warnings().iter().cloned());
     drop(reader);
 
-    let side = armcomfort_reader::mcap_input::side_records(&mut source, file)?;
+    let side = copy_side_records(
+        &mut w,
+        &mut source,
+        file,
+        ATTACHMENT_PIECE,
+        Keep {
+            attachment: |_: &str| true,
+            metadata: |_: &str| true,
+        },
+        "; convert the recording again",
+    )?;
     summary.warnings.extend(side.warnings);
-    for a in &side.attachments {
-        w.start_attachment(
-            &a.name,
-            &a.media_type,
-            a.log_time,
-            a.create_time,
-            a.data_len,
-        )?;
-        // The writer's error is kept whole (copy_range's callback returns only a sentence).
-        let mut write_error = None;
-        let copied = armcomfort_reader::mcap_input::copy_range(
-            &mut source,
-            file,
-            a.data_offset,
-            a.data_len,
-            ATTACHMENT_PIECE,
-            |piece| {
-                w.attachment_bytes(piece).map_err(|e| {
-                    let why = e.to_string();
-                    write_error = Some(e);
-                    why
-                })
-            },
-        )?;
-        if let Some(e) = write_error {
-            return Err(e.into());
-        }
-        copied.map_err(|why| {
-            PipelineError::file(
-                file,
-                format!(
-                    "attachment {}: {why}; convert the recording again",
-                    armcomfort_reader::shown::name(&a.name)
-                ),
-            )
-        })?;
-        w.finish_attachment()?;
-        summary.copied_side_records += 1;
-    }
-    for md in side.metadata {
-        w.write_metadata(&md.name, md.metadata)?;
-        summary.copied_side_records += 1;
-    }
+    summary.copied_side_records += side.attachments + side.metadata;
     summary.bytes = w.finish()?.bytes;
     Ok(summary)
 }

@@ -75,7 +75,7 @@ pub(super) fn write_output(
     back: std::sync::mpsc::SyncSender<Batch>,
     setup: WriterSetup,
     input: &Path,
-) -> Result<Carried, PipelineError> {
+) -> Result<SideCopied, PipelineError> {
     let mut out = Output::new(w, setup, input)?;
     for mut batch in rx {
         for cmd in batch.cmds.drain(..) {
@@ -365,10 +365,10 @@ impl<'a> Output<'a> {
 
     /// The rest of the copied messages, the side records and the metadata; the file finished.
     /// Without the metadata (a failed conversion) nothing is kept.
-    fn finish(mut self) -> Result<Carried, PipelineError> {
+    fn finish(mut self) -> Result<SideCopied, PipelineError> {
         let Some(meta) = self.meta.take() else {
             // The conversion failed; dropping `w` removes the temporary file.
-            return Ok(Carried::default());
+            return Ok(SideCopied::default());
         };
         self.copy_until(u64::MAX)?;
         let mut carried = carry_side_records(&mut self.w, self.input)?;
@@ -451,68 +451,16 @@ fn checked_schema(c: &ChannelInfo, input: &Path) -> (Vec<u8>, Option<String>) {
     )
 }
 
-/// What [`carry_side_records`] copied.
-#[derive(Default)]
-pub(super) struct Carried {
-    pub(super) attachments: u64,
-    pub(super) metadata: u64,
-    pub(super) warnings: Vec<String>,
-}
-
 /// Copies the input's attachments (in 1 MiB pieces) and metadata records into the output. An
-/// earlier conversion's `armcomfort` metadata and URDF attachment are left out: this
-/// conversion writes its own.
-fn carry_side_records(w: &mut OutputWriter, input: &Path) -> Result<Carried, PipelineError> {
+/// earlier conversion's own records (its URDF attachment, its `armcomfort` and
+/// `armcomfort/<side>` metadata) are left out: this conversion writes its own.
+fn carry_side_records(w: &mut OutputWriter, input: &Path) -> Result<SideCopied, PipelineError> {
     let name = file_name(input);
-    let open = || {
-        std::fs::File::open(input)
-            .map_err(|e| PipelineError::file(&name, format!("cannot open: {e}")))
+    let file = std::fs::File::open(input)
+        .map_err(|e| PipelineError::file(&name, format!("cannot open: {e}")))?;
+    let keep = Keep {
+        attachment: |n: &str| n != armcomfort_writer::viz::URDF_ATTACHMENT,
+        metadata: |n: &str| n != "armcomfort" && !n.starts_with("armcomfort/"),
     };
-    let side = armcomfort_reader::mcap_input::side_records(open()?, &name)?;
-    let mut c = Carried {
-        warnings: side.warnings,
-        ..Carried::default()
-    };
-    for a in &side.attachments {
-        // An earlier conversion's own attachment: this one writes it afresh (when it has
-        // viewer channels).
-        if a.name == armcomfort_writer::viz::URDF_ATTACHMENT {
-            continue;
-        }
-        w.start_attachment(
-            &a.name,
-            &a.media_type,
-            a.log_time,
-            a.create_time,
-            a.data_len,
-        )?;
-        let copied = armcomfort_reader::mcap_input::copy_range(
-            open()?,
-            &name,
-            a.data_offset,
-            a.data_len,
-            1 << 20,
-            |piece| w.attachment_bytes(piece).map_err(|e| e.to_string()),
-        )?;
-        copied.map_err(|e| {
-            PipelineError::file(
-                &name,
-                format!(
-                    "copying attachment {}: {e}",
-                    armcomfort_reader::shown::name(&a.name)
-                ),
-            )
-        })?;
-        w.finish_attachment()?;
-        c.attachments += 1;
-    }
-    for m in side.metadata {
-        // An earlier conversion's own records (`armcomfort`, and `armcomfort/<side>` of a
-        // two-armed one): this conversion writes its own.
-        if m.name != "armcomfort" && !m.name.starts_with("armcomfort/") {
-            w.write_metadata(&m.name, m.metadata)?;
-            c.metadata += 1;
-        }
-    }
-    Ok(c)
+    copy_side_records(w, std::io::BufReader::new(file), &name, 1 << 20, keep, "")
 }

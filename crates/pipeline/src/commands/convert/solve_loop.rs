@@ -5,7 +5,7 @@ use super::*;
 
 /// What the solve loop did beside the arms' own totals.
 pub(super) struct Solved {
-    pub(super) carried: Carried,
+    pub(super) carried: SideCopied,
     pub(super) done: u64,
     pub(super) copied_messages: u64,
     pub(super) own_topics_skipped: bool,
