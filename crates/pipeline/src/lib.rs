@@ -5,7 +5,7 @@
 //! ([`input`]); the stages between the reader and the solver ([`stages`]: the streaming arm
 //! pipeline, short-gap filling, long-occlusion filling, the hand's frame; zero-lag low-pass
 //! filtering is [`filter`]); and what a converted file gets beside the convert's own output
-//! ([`output`]: the Rerun-ready copy).
+//! ([`output`]: the Rerun-ready copy, and the input's attachments and metadata copied over).
 //!
 //! The gap filler and the filter are streaming: frames are pushed one at a time and come out
 //! after a fixed delay, with memory fixed at construction (nothing grows with the input and
